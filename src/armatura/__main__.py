@@ -1,0 +1,5 @@
+"""``python -m armatura`` runs the CLI."""
+
+from armatura.cli.main import main
+
+main()

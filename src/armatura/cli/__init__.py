@@ -1,0 +1,1 @@
+"""The ``armatura`` command line: one module per command group; no logic of its own."""

@@ -1,0 +1,29 @@
+"""``armatura demo``: the main job on bundled data, with a progress bar."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.progress import Progress
+
+from armatura.render.demo import run_demo
+
+
+def demo(
+    out: Annotated[Path, typer.Option("--out", help="Output folder.")] = Path("armatura-demo"),
+    fps: Annotated[float, typer.Option(help="Preview frame rate.")] = 30.0,
+) -> None:
+    with Progress(transient=True) as bar:
+        tasks: dict[str, int] = {}
+
+        def progress(name: str, done: int, total: int) -> None:
+            if name not in tasks:
+                tasks[name] = bar.add_task(f"rendering {name}", total=total)
+            bar.update(tasks[name], completed=done)
+
+        result = run_demo(out, fps=fps, progress=progress)
+    typer.echo(f"motion: {result.source} ({result.frames} frames at {result.fps:g} fps)")
+    typer.echo(f"wrote {result.gif}")
+    typer.echo(f"wrote {result.mp4}")

@@ -1,0 +1,40 @@
+"""Entry point: the typer app, and the one place that turns ArmaturaError into ``exit 1``."""
+
+from __future__ import annotations
+
+import sys
+
+import typer
+
+from armatura.cli import demo, info, sample
+from armatura.errors import ArmaturaError
+
+app = typer.Typer(
+    name="armatura",
+    help="Character motion generation for VR and games.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+app.command("info", help="Show a motion file's joint tree, frames, frame rate, duration, units.")(
+    info.info
+)
+app.command("sample", help="Sample a clip at given times; print joint transforms as JSON.")(
+    sample.sample
+)
+app.command("demo", help="Run the main job on bundled data: write a GIF and an MP4 preview.")(
+    demo.demo
+)
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Run the CLI; ArmaturaError becomes one line on stderr and exit code 1."""
+    try:
+        app(args=argv, prog_name="armatura")
+    except ArmaturaError as exc:
+        sys.stderr.write(f"armatura: error: {exc}\n")
+        sys.exit(1)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

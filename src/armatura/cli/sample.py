@@ -1,0 +1,39 @@
+"""``armatura sample FILE --at T1,T2,...``: joint transforms at given times, as JSON."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from armatura.errors import ValidationError
+from armatura.io.report import sample_report
+
+
+def parse_times(text: str) -> list[float]:
+    """``"0.5,1,2.25"`` to floats; a clear error for anything else."""
+    out: list[float] = []
+    for part in text.split(","):
+        part = part.strip()
+        try:
+            value = float(part)
+        except ValueError:
+            raise ValidationError(f"--at: expected comma-separated seconds, got {part!r}") from None
+        if value != value or value in (float("inf"), float("-inf")):
+            raise ValidationError(f"--at: expected finite seconds, got {part!r}")
+        out.append(value)
+    return out
+
+
+def sample(
+    file: Annotated[Path, typer.Argument(help="A .bvh motion file.")],
+    at: Annotated[str, typer.Option("--at", help="Comma-separated times in seconds.")],
+    clip: Annotated[
+        str | None, typer.Option("--clip", help="Clip name or index (default: the first).")
+    ] = None,
+    indent: Annotated[int | None, typer.Option(help="Pretty-print with this indent.")] = None,
+) -> None:
+    report = sample_report(file, times=parse_times(at), clip=clip)
+    typer.echo(json.dumps(report, indent=indent, allow_nan=False))

@@ -1,0 +1,75 @@
+"""The main job, ``armatura demo``: bundled motion capture in, moving previews out."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from armatura.anim.sample import sample
+from armatura.io import bvh
+from armatura.render.preview import write_preview
+from armatura.skeleton.fk import local_to_model
+
+__all__ = ["CMU_TO_METERS", "DemoResult", "bundled_motion", "run_demo"]
+
+#: CMU cgspeed BVH units to meters: the conversion scaled inches by 1/0.45.
+CMU_TO_METERS = (1.0 / 0.45) * 2.54 / 100.0
+
+Progress = Callable[[str, int, int], None]
+
+
+@dataclass(frozen=True, slots=True)
+class DemoResult:
+    gif: Path
+    mp4: Path
+    frames: int
+    fps: float
+    source: str
+
+
+def bundled_motion() -> Path:
+    """Path of the CMU walk that ships in the package (credits: armatura/data/CREDITS.md)."""
+    return Path(str(resources.files("armatura.data").joinpath("walk.bvh")))
+
+
+def run_demo(
+    out_dir: str | os.PathLike[str] = "armatura-demo",
+    *,
+    fps: float = 30.0,
+    size: tuple[int, int] = (480, 480),
+    progress: Progress | None = None,
+) -> DemoResult:
+    """Load the bundled walk in meters, sample it at ``fps`` and write ``walk.gif``/``walk.mp4``."""
+    source = bundled_motion()
+    data = bvh.read(source, scale=CMU_TO_METERS)
+    clip, skeleton = data.clip, data.skeleton
+    times = np.arange(clip.start, clip.end + 1e-9, 1.0 / fps)
+    positions = local_to_model(skeleton, sample(clip, skeleton, times))[..., :3, 3]
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for suffix in (".gif", ".mp4"):
+        target = out / f"walk{suffix}"
+
+        def tick(done: int, total: int, _name: str = target.name) -> None:
+            if progress is not None:
+                progress(_name, done, total)
+
+        paths.append(
+            write_preview(
+                target,
+                positions,
+                skeleton.parents,
+                fps=fps,
+                size=size,
+                title="CMU 131_01 start-walk-stop",
+                names=skeleton.names,
+                progress=tick,
+            )
+        )
+    return DemoResult(paths[0], paths[1], len(times), fps, source.name)
