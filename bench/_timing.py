@@ -45,7 +45,7 @@ class Config:
 
     @classmethod
     def make(cls, *, quick: bool) -> Config:
-        return cls(quick=quick, repeats=3 if quick else 5, budget_s=1.5 if quick else 6.0)
+        return cls(quick=quick, repeats=3 if quick else 5, budget_s=1.0 if quick else 3.0)
 
     def rng(self) -> np.random.Generator:
         return np.random.default_rng(self.seed)
@@ -114,9 +114,12 @@ class Case:
     run: Callable[[Config], list[Row]]
 
 
-def skipped(group: str, name: str, peer: str, note: str) -> Row:
-    """A row for a benchmark that could not run, with the reason."""
-    return Row(group, name, peer, None, None, None, note)
+def skipped(group: str, name: str, peer: str, note: str, peer_timed: Timed | None = None) -> Row:
+    """A row for a benchmark whose one side could not run, with the reason (and the peer's
+    time when it did run)."""
+    if peer_timed is None:
+        return Row(group, name, peer, None, None, None, note)
+    return Row(group, name, peer, None, peer_timed.seconds, None, note, (0, peer_timed.runs))
 
 
 def max_abs(a: ArrayLike, b: ArrayLike) -> float:

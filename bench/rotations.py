@@ -25,6 +25,10 @@ def _size(config: Config) -> int:
     return 100_000 if config.quick else 1_000_000
 
 
+def _count(n: int) -> str:
+    return f"{n // 1_000_000}M" if n % 1_000_000 == 0 else f"{n // 1_000}k"
+
+
 def _unit_quats(rng: np.random.Generator, n: int) -> Float:
     q = rng.normal(size=(n, 4))
     return q / np.linalg.norm(q, axis=-1, keepdims=True)
@@ -44,13 +48,20 @@ def _multiply(config: Config) -> list[Row]:
     aw, bw = wxyz(a), wxyz(b)
     return compare(
         GROUP,
-        f"quat.multiply ({n:.0e})",
+        f"quat.multiply ({_count(n)})",
         config,
         lambda: quat.multiply(a, b),
         [
-            Peer("scipy from_quat*from_quat", lambda: (Rotation.from_quat(a) * Rotation.from_quat(b)).as_quat()),
+            Peer(
+                "scipy from_quat*from_quat",
+                lambda: (Rotation.from_quat(a) * Rotation.from_quat(b)).as_quat(),
+            ),
             Peer("scipy ra*rb (pre-built)", lambda: ra * rb, lambda r: r.as_quat()),
-            Peer("p3d batch_concatenate_quaternions", lambda: ptb.batch_concatenate_quaternions(aw, bw), xyzw),
+            Peer(
+                "p3d batch_concatenate_quaternions",
+                lambda: ptb.batch_concatenate_quaternions(aw, bw),
+                xyzw,
+            ),
         ],
         quat_max_abs,
     )
@@ -63,7 +74,7 @@ def _rotate(config: Config) -> list[Row]:
     rq = Rotation.from_quat(q)
     return compare(
         GROUP,
-        f"quat.rotate ({n:.0e})",
+        f"quat.rotate ({_count(n)})",
         config,
         lambda: quat.rotate(q, v),
         [
@@ -78,7 +89,7 @@ def _slerp_pairwise(config: Config) -> list[Row]:
     n = _size(config)
     a, b, t = _unit_quats(rng, n), _unit_quats(rng, n), rng.uniform(size=n)
     ra, rb = Rotation.from_quat(a), Rotation.from_quat(b)
-    name = f"quat.slerp pairwise ({n:.0e})"
+    name = f"quat.slerp pairwise ({_count(n)})"
     rows = compare(
         GROUP,
         name,
@@ -99,7 +110,7 @@ def _slerp_pairwise(config: Config) -> list[Row]:
             GROUP,
             name,
             "p3d quaternion_slerp_batch",
-            "p3d slerps one pair over many t only; see next row",
+            "p3d has no pairwise slerp (one pair, many t: next row)",
         )
     )
     return rows
@@ -114,11 +125,15 @@ def _slerp_one_pair(config: Config) -> list[Row]:
     pair = Rotation.from_quat(np.stack([a, b]))
     return compare(
         GROUP,
-        f"quat.slerp 1 pair x {n:.0e} t",
+        f"quat.slerp 1 pair x {_count(n)} t",
         config,
         lambda: quat.slerp(a, b, t),
         [
-            Peer("scipy Slerp([0,1], [a,b])(t)", lambda: Slerp([0.0, 1.0], pair)(t), lambda r: r.as_quat()),
+            Peer(
+                "scipy Slerp([0,1], [a,b])(t)",
+                lambda: Slerp([0.0, 1.0], pair)(t),
+                lambda r: r.as_quat(),
+            ),
             Peer(
                 "p3d quaternion_slerp_batch",
                 lambda: ptb.quaternion_slerp_batch(aw, bw, t, shortest_path=True),
@@ -137,7 +152,7 @@ def _matrix(config: Config) -> list[Row]:
     m = Rotation.from_quat(q).as_matrix()
     rows = compare(
         GROUP,
-        f"quat.as_matrix ({n:.0e})",
+        f"quat.as_matrix ({_count(n)})",
         config,
         lambda: quat.as_matrix(q),
         [
@@ -151,7 +166,7 @@ def _matrix(config: Config) -> list[Row]:
     )
     rows += compare(
         GROUP,
-        f"quat.from_matrix ({n:.0e})",
+        f"quat.from_matrix ({_count(n)})",
         config,
         lambda: quat.from_matrix(m),
         [
@@ -175,7 +190,7 @@ def _rotvec(config: Config) -> list[Row]:
     rv = Rotation.from_quat(q).as_rotvec()
     rows = compare(
         GROUP,
-        f"quat.as_rotvec ({n:.0e})",
+        f"quat.as_rotvec ({_count(n)})",
         config,
         lambda: quat.as_rotvec(q),
         [
@@ -184,13 +199,13 @@ def _rotvec(config: Config) -> list[Row]:
                 "p3d axis_angles_from_quaternions",
                 lambda: ptb.axis_angles_from_quaternions(qw),
                 _compact,
-                "(axis, angle) -> rotvec outside timing",
+                "axis*angle outside timing",
             ),
         ],
     )
     rows += compare(
         GROUP,
-        f"quat.from_rotvec ({n:.0e})",
+        f"quat.from_rotvec ({_count(n)})",
         config,
         lambda: quat.from_rotvec(rv),
         [Peer("scipy from_rotvec(r).as_quat", lambda: Rotation.from_rotvec(rv).as_quat())],
@@ -199,16 +214,16 @@ def _rotvec(config: Config) -> list[Row]:
     rows.append(
         skipped(
             GROUP,
-            f"quat.from_rotvec ({n:.0e})",
+            f"quat.from_rotvec ({_count(n)})",
             "p3d",
-            "no batched rotvec -> quaternion in p3d",
+            "p3d has no batched rotvec -> quaternion",
         )
     )
     return rows
 
 
 def _euler(config: Config) -> list[Row]:
-    name = f"euler from/as 'zyx' ({_size(config):.0e})"
+    name = f"euler from/as 'zyx' ({_count(_size(config))})"
     try:
         from armatura.math import euler
     except ImportError as exc:
@@ -226,15 +241,20 @@ def _euler(config: Config) -> list[Row]:
     q = _unit_quats(rng, n)
     rows = compare(
         GROUP,
-        f"euler.from_euler 'zyx' ({n:.0e})",
+        f"euler.from_euler 'zyx' ({_count(n)})",
         config,
         lambda: euler.from_euler(angles, "zyx"),
-        [Peer("scipy from_euler('ZYX').as_quat", lambda: Rotation.from_euler("ZYX", angles).as_quat())],
+        [
+            Peer(
+                "scipy from_euler('ZYX').as_quat",
+                lambda: Rotation.from_euler("ZYX", angles).as_quat(),
+            )
+        ],
         quat_max_abs,
     )
     rows += compare(
         GROUP,
-        f"euler.as_euler 'zyx' ({n:.0e})",
+        f"euler.as_euler 'zyx' ({_count(n)})",
         config,
         lambda: euler.as_euler(q, "zyx"),
         [Peer("scipy from_quat(q).as_euler('ZYX')", lambda: Rotation.from_quat(q).as_euler("ZYX"))],
@@ -243,7 +263,7 @@ def _euler(config: Config) -> list[Row]:
     return rows
 
 
-def cases() -> list[Case]:
+def cases(config: Config) -> list[Case]:
     return [
         Case(GROUP, "multiply", _multiply),
         Case(GROUP, "rotate", _rotate),

@@ -1,5 +1,5 @@
 """``python -m armatura`` runs the CLI."""
 
-from armatura.cli.main import main
+from armatura.cli import main
 
 main()

@@ -25,14 +25,10 @@ def random_skeleton(rng: np.random.Generator, joints: int) -> Skeleton:
     )
 
 
-def random_pose(
-    rng: np.random.Generator, shape: tuple[int, ...], joints: int, scale: bool
-) -> Pose:
+def random_pose(rng: np.random.Generator, shape: tuple[int, ...], joints: int, scale: bool) -> Pose:
     rot = Rotation.random(int(np.prod(shape)) * joints, random_state=rng.integers(1 << 31))
     s = rng.uniform(0.5, 2.0, (*shape, joints, 3)) if scale else np.ones((*shape, joints, 3))
-    return Pose(
-        rng.normal(size=(*shape, joints, 3)), rot.as_quat().reshape(*shape, joints, 4), s
-    )
+    return Pose(rng.normal(size=(*shape, joints, 3)), rot.as_quat().reshape(*shape, joints, 4), s)
 
 
 def naive_fk(skeleton: Skeleton, pose: Pose) -> np.ndarray:

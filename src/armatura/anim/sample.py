@@ -44,7 +44,8 @@ def sample(
         if j is None:
             if strict:
                 raise ValidationError(
-                    f"clip {clip.name!r}: channel target {c.target!r} is not a joint of the skeleton"
+                    f"clip {clip.name!r}: channel target {c.target!r} is not a joint of the "
+                    "skeleton"
                 )
             continue
         key = id(c.track.times)

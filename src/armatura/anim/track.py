@@ -84,7 +84,9 @@ class Track:
     @property
     def element_shape(self) -> tuple[int, ...]:
         """Shape of one sampled value."""
-        return tuple(self.values.shape[2:] if self.interpolation == "cubicspline" else self.values.shape[1:])
+        return tuple(
+            self.values.shape[2:] if self.interpolation == "cubicspline" else self.values.shape[1:]
+        )
 
     @property
     def key_values(self) -> Float:

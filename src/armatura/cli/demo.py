@@ -6,7 +6,7 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-from rich.progress import Progress
+from rich.progress import Progress, TaskID
 
 from armatura.render.demo import run_demo
 
@@ -16,7 +16,7 @@ def demo(
     fps: Annotated[float, typer.Option(help="Preview frame rate.")] = 30.0,
 ) -> None:
     with Progress(transient=True) as bar:
-        tasks: dict[str, int] = {}
+        tasks: dict[str, TaskID] = {}
 
         def progress(name: str, done: int, total: int) -> None:
             if name not in tasks:

@@ -28,7 +28,9 @@ def _format(path: Path) -> str:
     fmt = _FORMATS.get(path.suffix.lower())
     if fmt is None:
         known = ", ".join(sorted(_FORMATS))
-        raise ParseError(path, f"unsupported file type {path.suffix or '(none)'!r}; expected {known}")
+        raise ParseError(
+            path, f"unsupported file type {path.suffix or '(none)'!r}; expected {known}"
+        )
     return fmt
 
 

@@ -17,7 +17,9 @@ def as_float(x: ArrayLike, name: str, trailing: tuple[int, ...] = ()) -> Float:
     try:
         arr = np.asarray(x, dtype=np.float64)
     except (TypeError, ValueError) as exc:
-        raise ValidationError(f"{name}: expected an array of numbers, got {type(x).__name__}") from exc
+        raise ValidationError(
+            f"{name}: expected an array of numbers, got {type(x).__name__}"
+        ) from exc
     n = len(trailing)
     if n and (arr.ndim < n or arr.shape[arr.ndim - n :] != trailing):
         want = "(..., " + ", ".join(str(t) for t in trailing) + ")"

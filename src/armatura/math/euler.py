@@ -34,6 +34,7 @@ from numpy.typing import ArrayLike
 
 from armatura.errors import ValidationError
 from armatura.math._checks import Float, as_float, as_quat
+from armatura.math.quat import canonical
 
 __all__ = ["as_euler", "from_euler"]
 
@@ -75,6 +76,7 @@ def from_euler(angles: ArrayLike, order: str, *, extrinsic: bool = False) -> Flo
     ``angles[..., n]`` is the angle about the ``n``-th letter of ``order``. Intrinsic by
     default (``q = q_a(angles[0]) * q_b(angles[1]) * q_c(angles[2])`` for ``order == "abc"``);
     ``extrinsic=True`` gives ``q = q_c(angles[2]) * q_b(angles[1]) * q_a(angles[0])``.
+    Of ``q`` and ``-q`` (the same rotation) the result is the one with ``w >= 0``.
     """
     i, j, k = _extrinsic_axes(order, extrinsic)
     angles = as_float(angles, "angles", (3,))
@@ -98,7 +100,7 @@ def from_euler(angles: ArrayLike, order: str, *, extrinsic: bool = False) -> Flo
         out[..., i] = c2 * np.sin(s)
         out[..., j] = s2 * np.cos(d)
         out[..., m] = (eps * s2) * np.sin(d)
-        return out
+        return canonical(out)
     eps = _parity(i, j, k)
     c1, s1 = np.cos(h1), np.sin(h1)
     c2, s2 = np.cos(h2), np.sin(h2)
@@ -113,7 +115,7 @@ def from_euler(angles: ArrayLike, order: str, *, extrinsic: bool = False) -> Flo
     out[..., j] = c1s2 * c3 + s1c2 * es3
     qk = c1c2 * es3 - s1s2 * c3  # eps * q_k
     out[..., k] = qk if eps > 0 else -qk
-    return out
+    return canonical(out)
 
 
 def _wrap_in_place(a: Float) -> Float:

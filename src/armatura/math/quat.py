@@ -84,7 +84,10 @@ def inverse(q: ArrayLike) -> Float:
 
 def dot(a: ArrayLike, b: ArrayLike) -> Float:
     """4-D dot product, broadcast over the batch axes."""
-    return np.einsum("...i,...i->...", as_quat(a, "a"), as_quat(b, "b"))
+    a = as_quat(a, "a")
+    b = as_quat(b, "b")
+    broadcast("dot", a[..., 0], b[..., 0])
+    return np.einsum("...i,...i->...", a, b)
 
 
 def normalize(q: ArrayLike) -> Float:
@@ -147,7 +150,11 @@ def log(q: ArrayLike) -> Float:
     q = as_quat(q)
     s = np.linalg.norm(q[..., :3], axis=-1)
     half = np.arctan2(s, q[..., 3])
-    return q[..., :3] / _sinc(half)[..., None]
+    # v * half / |v|; dividing by sin(half) instead loses all precision as half -> pi
+    out = q[..., :3] * (half / np.where(s > 0.0, s, 1.0))[..., None]
+    # q == -1 (theta == 2 pi) has no axis to scale, and the line above gives 0: take +X
+    full_turn = (s == 0.0) & (q[..., 3] < 0.0)
+    return np.where(full_turn[..., None], np.array([np.pi, 0.0, 0.0]), out)
 
 
 def from_rotvec(rotvec: ArrayLike) -> Float:
@@ -178,7 +185,7 @@ def from_axis_angle(axis: ArrayLike, angle: ArrayLike) -> Float:
 def as_axis_angle(q: ArrayLike) -> tuple[Float, Float]:
     """``(axis (..., 3), angle (...))`` with angle in [0, pi]; the axis of no rotation is +X."""
     rv = as_rotvec(q)
-    angle = np.linalg.norm(rv, axis=-1)
+    angle = np.minimum(np.linalg.norm(rv, axis=-1), np.pi)  # a half turn can round to pi + ulp
     safe = np.where(angle > 0, angle, 1.0)
     axis = np.where((angle > 0)[..., None], rv / safe[..., None], np.array([1.0, 0.0, 0.0]))
     return axis, angle
@@ -188,6 +195,7 @@ def angle_between(a: ArrayLike, b: ArrayLike) -> Float:
     """Angle in [0, pi] of the rotation that takes ``a`` to ``b`` (of ``conj(a) * b``)."""
     a = as_quat(a, "a")
     b = as_quat(b, "b")
+    broadcast("angle_between", a[..., 0], b[..., 0])
     sign = np.where(np.einsum("...i,...i->...", a, b) < 0, -1.0, 1.0)[..., None]
     b = b * sign
     return 4.0 * np.arctan2(np.linalg.norm(a - b, axis=-1), np.linalg.norm(a + b, axis=-1))
@@ -198,6 +206,7 @@ def nlerp(a: ArrayLike, b: ArrayLike, t: ArrayLike) -> Float:
     a = as_quat(a, "a")
     b = as_quat(b, "b")
     t = as_float(t, "t")[..., None]
+    broadcast("nlerp", a[..., 0], b[..., 0], t[..., 0])
     sign = np.where(np.einsum("...i,...i->...", a, b) < 0, -1.0, 1.0)[..., None]
     return normalize(a + t * (b * sign - a))
 
@@ -211,6 +220,7 @@ def slerp(a: ArrayLike, b: ArrayLike, t: ArrayLike) -> Float:
     a = as_quat(a, "a")
     b = as_quat(b, "b")
     t = as_float(t, "t")
+    broadcast("slerp", a[..., 0], b[..., 0], t)
     sign = np.where(np.einsum("...i,...i->...", a, b) < 0, -1.0, 1.0)[..., None]
     b = b * sign
     phi = 2.0 * np.arctan2(np.linalg.norm(a - b, axis=-1), np.linalg.norm(a + b, axis=-1))
@@ -287,6 +297,7 @@ def from_two_vectors(u: ArrayLike, v: ArrayLike) -> Float:
     """
     u = as_vec3(u, "u")
     v = as_vec3(v, "v")
+    broadcast("from_two_vectors", u[..., 0], v[..., 0])
     nu = np.linalg.norm(u, axis=-1)
     nv = np.linalg.norm(v, axis=-1)
     if np.any(nu == 0.0) or np.any(nv == 0.0):
@@ -294,18 +305,21 @@ def from_two_vectors(u: ArrayLike, v: ArrayLike) -> Float:
     u = u / nu[..., None]
     v = v / nv[..., None]
     u, v = np.broadcast_arrays(u, v)
-    w = 1.0 + np.einsum("...i,...i->...", u, v)
-    xyz = np.cross(u, v)
-    opposite = w < 1e-12
+    c = np.einsum("...i,...i->...", u, v)
+    # u x (v - c u) == u x v, but stays perpendicular to u when u and v are nearly parallel or
+    # opposite (the error of v - c u along u drops out of the cross product)
+    xyz = np.cross(u, v - c[..., None] * u)
+    s2 = np.einsum("...i,...i->...", xyz, xyz)
+    # w = 1 + c cancels as c -> -1; there use (1 + c) (1 - c) = |u x v|^2 instead
+    w = np.where(c < 0, s2 / (1.0 + np.abs(c)), 1.0 + c)
+    opposite = w < 1e-200  # exactly opposite: u x v vanishes as well
     if np.any(opposite):
         # any axis perpendicular to u: cross with the coordinate axis least aligned with u
-        uo = u[opposite]
-        pick = np.eye(3)[np.argmin(np.abs(uo), axis=-1)]
-        perp = np.cross(uo, pick)
-        xyz = xyz.copy()
-        w = w.copy()
-        xyz[opposite] = perp / np.linalg.norm(perp, axis=-1, keepdims=True)
-        w[opposite] = 0.0
+        pick = np.eye(3)[np.argmin(np.abs(u), axis=-1)]
+        perp = np.cross(u, pick)
+        perp = perp / np.linalg.norm(perp, axis=-1, keepdims=True)
+        xyz = np.where(opposite[..., None], perp, xyz)
+        w = np.where(opposite, 0.0, w)
     q = np.concatenate([xyz, w[..., None]], axis=-1)
     return q / np.linalg.norm(q, axis=-1, keepdims=True)
 

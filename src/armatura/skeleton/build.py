@@ -70,9 +70,7 @@ def build(
     order = depth_first_order(idx)
     inverse = np.empty_like(order)
     inverse[order] = np.arange(order.size)
-    new_parents = np.array(
-        [-1 if idx[o] < 0 else inverse[idx[o]] for o in order], dtype=np.int32
-    )
+    new_parents = np.array([-1 if idx[o] < 0 else inverse[idx[o]] for o in order], dtype=np.int32)
     rest = Pose.identity(len(names)) if rest is None else rest
     if rest.shape != () or rest.joint_count != len(names):
         raise ValidationError(f"rest: expected a Pose of {len(names)} joints and no batch axes")

@@ -13,7 +13,7 @@ from armatura.math._checks import Float, as_float
 from armatura.skeleton.pose import Pose
 from armatura.skeleton.skeleton import Skeleton
 
-__all__ = ["local_to_model", "model_to_local", "model_positions"]
+__all__ = ["local_to_model", "model_positions", "model_to_local"]
 
 
 def _rotation_soa(q: Float, out: Float) -> None:
@@ -96,9 +96,7 @@ def model_to_local(skeleton: Skeleton, model: Float) -> Pose:
     """
     m = as_float(model, "model", (4, 4))
     if m.ndim < 3 or m.shape[-3] != len(skeleton):
-        raise ValidationError(
-            f"model: expected shape (..., {len(skeleton)}, 4, 4), got {m.shape}"
-        )
+        raise ValidationError(f"model: expected shape (..., {len(skeleton)}, 4, 4), got {m.shape}")
     parents = skeleton.parents
     parent_m = m[..., np.maximum(parents, 0), :, :]
     local = np.matmul(transform.inverse(parent_m), m)

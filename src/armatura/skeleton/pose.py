@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -75,8 +76,8 @@ class Pose:
         """The batch shape (leading axes before the joint axis)."""
         return tuple(self.translation.shape[:-2])
 
-    def __getitem__(self, index: object) -> Pose:
-        return Pose(self.translation[index], self.rotation[index], self.scale[index])  # type: ignore[index]
+    def __getitem__(self, index: Any) -> Pose:
+        return Pose(self.translation[index], self.rotation[index], self.scale[index])
 
     def broadcast_to(self, shape: tuple[int, ...]) -> Pose:
         """The same pose repeated over batch ``shape``."""

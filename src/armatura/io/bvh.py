@@ -1,0 +1,231 @@
+"""BVH (Biovision Hierarchy) motion capture files: :func:`read` and :func:`write`.
+
+``skeleton, clip = bvh.read(path)`` unpacks the :class:`Bvh` result (its ``__iter__`` yields
+the skeleton and the clip); keep the whole object for the channel layout, the frame time and
+the End Site flags.
+
+What a loaded file becomes:
+
+- **Joints.** The :class:`~armatura.skeleton.Skeleton` holds every ``ROOT`` / ``JOINT`` *and*
+  every ``End Site`` in depth-first file order. End Sites are ordinary leaf joints named
+  ``f"{parent}_End"`` (``_2``, ``_3``, ... appended if that name is taken) and flagged in
+  ``Bvh.end_site``. Several ``ROOT`` hierarchies in one file give several roots. Joint names
+  made of several words are joined with single spaces.
+- **Rest pose.** translation = ``OFFSET * scale``, identity rotation, unit scale.
+- **Units.** Unchanged (BVH files are often centimetres or inches) unless ``scale=`` is given;
+  ``scale`` multiplies every offset and position. Angles are read as degrees, times in seconds.
+- **Clip.** Named after the file stem; frame ``k`` is at ``k * frame_time`` seconds.
+  Per joint with rotation channels: a ``'rotation'`` channel (``linear``, i.e. slerp) of unit
+  quaternions, the rotation channels taken in their file order as *intrinsic* rotations, so
+  ``Zrotation Xrotation Yrotation`` is ``q = qz(a) * qx(b) * qy(c)``; one, two or three
+  rotation channels in any order. Per joint with position channels: a ``'translation'``
+  channel with ``(OFFSET + position values) * scale``, where an axis without a position
+  channel keeps its OFFSET (three.js semantics). Joints without channels get no channel.
+  ``Bvh.channels`` lists each joint's channel names in file order (normalized to
+  ``Xposition`` ... ``Zrotation``; empty for End Sites).
+- **Tolerated.** CRLF or LF line ends, tabs, blank lines, trailing whitespace, a UTF-8 byte
+  order mark, any capitalization of keywords and channel names (``End Site`` / ``End site``),
+  any spacing in ``Frames:`` and ``Frame Time:``, braces written against words.
+- **Extra motion lines.** When more frame lines follow than ``Frames:`` declares, the declared
+  number is read and an :class:`~armatura.errors.ArmaturaWarning` names the file, the declared
+  count and the ignored lines (three.js does the same; Blender reads every line).
+  ``Bvh.frame_time`` is the value written in the file (``.0083333``, not ``1/120``).
+- **Errors.** Broken input raises :class:`~armatura.errors.ParseError` with the file path, the
+  1-based line and, where meaningful, the column: ``walk.bvh:12:5: expected OFFSET, got
+  OFSET``. Fewer frame lines than ``Frames:`` declares is an error (checked against the lines
+  present before anything is allocated), as are short or long frame lines, NaN / inf or
+  non-numeric values, unknown keywords or channel names, duplicate channels, a ``JOINT``
+  without ``CHANNELS``, a ``CHANNELS`` count that disagrees with its names, unbalanced braces,
+  bytes that are not UTF-8, and a missing, zero or negative ``Frame Time``. ``OFFSET`` must
+  come first in a joint and ``CHANNELS`` second; one frame per line. A missing file or a
+  directory is a ParseError too.
+
+The MOTION block is parsed in one vectorized pass (see :mod:`armatura.io.bvh_motion`), so a
+10 000-frame file reads in a fraction of a second. Conventions: docs/conventions.md.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from armatura.anim.clip import Channel, Clip
+from armatura.anim.track import Track
+from armatura.errors import ParseError, ValidationError
+from armatura.io.bvh_hierarchy import Header, parse_header
+from armatura.io.bvh_motion import parse_motion
+from armatura.io.bvh_write import euler_order
+from armatura.io.bvh_write import write as _write
+from armatura.math.euler import from_euler
+from armatura.skeleton.pose import Pose
+from armatura.skeleton.skeleton import Skeleton
+
+__all__ = ["Bvh", "read", "write"]
+
+
+@dataclass(frozen=True, slots=True)
+class Bvh:
+    """A loaded BVH file. ``skeleton, clip = bvh`` unpacks the two main parts.
+
+    ``channels[j]`` are joint ``j``'s channel names in file order (empty for End Sites),
+    ``end_site[j]`` tells End Sites apart, ``frame_time`` is the file's value in seconds and
+    ``frame_count`` the number of frames read.
+    """
+
+    skeleton: Skeleton
+    clip: Clip
+    channels: tuple[tuple[str, ...], ...]
+    frame_time: float
+    end_site: tuple[bool, ...]
+    frame_count: int
+
+    def __post_init__(self) -> None:
+        count = len(self.skeleton)
+        channels = tuple(tuple(c) for c in self.channels)
+        end_site = tuple(bool(e) for e in self.end_site)
+        if len(channels) != count or len(end_site) != count:
+            raise ValidationError(
+                f"Bvh: expected channels and end_site for {count} joints, got {len(channels)} "
+                f"and {len(end_site)}"
+            )
+        if not (
+            isinstance(self.frame_time, int | float)
+            and math.isfinite(self.frame_time)
+            and self.frame_time > 0
+        ):
+            raise ValidationError(f"frame_time: expected a positive number, got {self.frame_time}")
+        if not isinstance(self.frame_count, int) or self.frame_count < 0:
+            raise ValidationError(f"frame_count: expected >= 0, got {self.frame_count}")
+        object.__setattr__(self, "channels", channels)
+        object.__setattr__(self, "end_site", end_site)
+
+    def __iter__(self) -> Iterator[Skeleton | Clip]:
+        yield self.skeleton
+        yield self.clip
+
+
+def _check_scale(scale: object) -> float:
+    if isinstance(scale, bool) or not isinstance(scale, int | float | np.integer | np.floating):
+        raise ValidationError(f"scale: expected a positive finite number, got {scale!r}")
+    value = float(scale)
+    if not (math.isfinite(value) and value > 0):
+        raise ValidationError(f"scale: expected a positive finite number, got {value}")
+    return value
+
+
+def _read_bytes(path: str | os.PathLike[str]) -> bytes:
+    try:
+        with open(path, "rb") as f:
+            return f.read()
+    except FileNotFoundError:
+        raise ParseError(path, "no such file") from None
+    except IsADirectoryError:
+        raise ParseError(path, "is a directory, expected a BVH file") from None
+    except PermissionError:
+        raise ParseError(path, "permission denied") from None
+    except OSError as exc:
+        raise ParseError(path, f"cannot read the file ({exc.strerror or exc})") from None
+
+
+def _channels(header: Header, values: NDArray[np.float64], scale: float) -> tuple[Channel, ...]:
+    frames = values.shape[0]
+    if frames == 0:
+        return ()
+    # one array shared by every track, so sampling does one interval search for all of them
+    times = np.asarray(np.arange(frames) * header.frame_time, dtype=np.float64)
+    out: list[Channel] = []
+    column = 0
+    for j, chans in enumerate(header.channels):
+        cols = range(column, column + len(chans))
+        column += len(chans)
+        target = header.names[j]
+        pos = [
+            (("xyz".index(c[0].lower())), k)
+            for c, k in zip(chans, cols, strict=True)
+            if c.endswith("position")
+        ]
+        rot = [k for c, k in zip(chans, cols, strict=True) if c.endswith("rotation")]
+        if pos:
+            translation = np.repeat(header.offsets[j][None], frames, axis=0)
+            for axis, k in pos:
+                translation[:, axis] += values[:, k]
+            out.append(Channel(target, "translation", Track(times, translation * scale)))
+        if rot:
+            axes = "".join(chans[k - cols.start][0].lower() for k in rot)
+            angles = np.zeros((frames, 3))
+            angles[:, : len(rot)] = np.radians(values[:, rot])
+            rotation = from_euler(angles, euler_order(axes))
+            out.append(Channel(target, "rotation", Track(times, rotation)))
+    return tuple(out)
+
+
+def read(path: str | os.PathLike[str], *, scale: float = 1.0) -> Bvh:
+    """Load a BVH file: skeleton (End Sites included), clip and channel layout.
+
+    ``skeleton, clip = read(path)`` works (see :class:`Bvh`). ``scale`` (a positive finite
+    number) multiplies offsets and positions; units are the file's otherwise. Broken files raise
+    :class:`~armatura.errors.ParseError`; more frame lines than declared warn with
+    :class:`~armatura.errors.ArmaturaWarning`. The module docstring states the full semantics.
+    """
+    factor = _check_scale(scale)
+    data = _read_bytes(path)
+    where = os.fspath(path)
+    header = parse_header(data, where)
+    channel_count = sum(len(c) for c in header.channels)
+    values = parse_motion(
+        data,
+        header.data_start,
+        header.data_line,
+        channel_count,
+        header.frame_count,
+        header.frames_line,
+        where,
+    )
+    rest = Pose.from_arrays(header.offsets * factor)
+    skeleton = Skeleton(header.names, np.asarray(header.parents, dtype=np.int32), rest)
+    clip = Clip(Path(where).stem, _channels(header, values, factor))
+    return Bvh(
+        skeleton=skeleton,
+        clip=clip,
+        channels=header.channels,
+        frame_time=header.frame_time,
+        end_site=header.end_site,
+        frame_count=int(values.shape[0]),
+    )
+
+
+def write(
+    path: str | os.PathLike[str],
+    skeleton: Skeleton,
+    clip: Clip,
+    *,
+    channels: Sequence[Sequence[str]] | None = None,
+    frame_time: float | None = None,
+    precision: int = 6,
+) -> None:
+    """Write ``clip`` on ``skeleton`` as a BVH file, sampled every ``frame_time`` seconds.
+
+    Frames run from ``clip.start`` to ``clip.end`` (frame ``k`` at ``clip.start + k *
+    frame_time``; reading the file back puts frame ``k`` at ``k * frame_time``).
+    ``frame_time`` defaults to the key spacing of the clip's first track with two or more keys,
+    or 1/30 s. ``channels=None`` gives root joints ``Xposition Yposition Zposition Zrotation
+    Yrotation Xrotation``, other joints ``Zrotation Yrotation Xrotation``, and makes leaf
+    joints the clip does not animate End Sites. Given ``channels`` (one sequence of names per
+    joint, e.g. ``Bvh.channels``) reproduce that layout exactly; a non-root leaf with no
+    channels is written as an End Site (its name is then not stored in the file).
+
+    OFFSET is the rest translation (written exactly); position values are ``translation -
+    OFFSET``; rotation values are the intrinsic Euler angles in the joint's channel order, in
+    degrees, with ``precision`` decimals. A motion the layout cannot hold (translation along an
+    axis without a position channel, rotation about axes without rotation channels, any
+    scale; End Sites are exempt from rotation and scale) is a ValidationError, raised before
+    anything is written. The file is written to a temporary file in the same directory and
+    renamed over ``path``, so a failure never leaves half a file.
+    """
+    _write(path, skeleton, clip, channels=channels, frame_time=frame_time, precision=precision)
