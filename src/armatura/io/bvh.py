@@ -139,14 +139,14 @@ def _channels(header: Header, values: NDArray[np.float64], scale: float) -> tupl
         return ()
     # one array shared by every track, so sampling does one interval search for all of them
     times = np.asarray(np.arange(frames) * header.frame_time, dtype=np.float64)
-    out: list[Channel] = []
+    translations: dict[int, NDArray[np.float64]] = {}
+    by_order: dict[str, list[tuple[int, list[int]]]] = {}  # Euler order -> (joint, columns)
     column = 0
     for j, chans in enumerate(header.channels):
         cols = range(column, column + len(chans))
         column += len(chans)
-        target = header.names[j]
         pos = [
-            (("xyz".index(c[0].lower())), k)
+            ("xyz".index(c[0].lower()), k)
             for c, k in zip(chans, cols, strict=True)
             if c.endswith("position")
         ]
@@ -155,13 +155,25 @@ def _channels(header: Header, values: NDArray[np.float64], scale: float) -> tupl
             translation = np.repeat(header.offsets[j][None], frames, axis=0)
             for axis, k in pos:
                 translation[:, axis] += values[:, k]
-            out.append(Channel(target, "translation", Track(times, translation * scale)))
+            translations[j] = translation * scale
         if rot:
             axes = "".join(chans[k - cols.start][0].lower() for k in rot)
-            angles = np.zeros((frames, 3))
-            angles[:, : len(rot)] = np.radians(values[:, rot])
-            rotation = from_euler(angles, euler_order(axes))
-            out.append(Channel(target, "rotation", Track(times, rotation)))
+            by_order.setdefault(euler_order(axes), []).append((j, rot))
+    # every joint with the same rotation order converts in one batched call
+    rotations: dict[int, NDArray[np.float64]] = {}
+    for order, joints in by_order.items():
+        angles = np.zeros((frames, len(joints), 3))
+        for i, (_, rot) in enumerate(joints):
+            angles[:, i, : len(rot)] = values[:, rot]
+        quats = from_euler(np.radians(angles), order)
+        for i, (j, _) in enumerate(joints):
+            rotations[j] = quats[:, i]
+    out: list[Channel] = []
+    for j, target in enumerate(header.names):
+        if j in translations:
+            out.append(Channel(target, "translation", Track(times, translations[j])))
+        if j in rotations:
+            out.append(Channel(target, "rotation", Track(times, rotations[j])))
     return tuple(out)
 
 

@@ -1,5 +1,10 @@
 """BVH MOTION block: every number of every frame in one vectorized pass (internal).
 
+A well-formed block (only number characters and whitespace, one frame per line, exactly the
+declared number of frame lines) takes the fast path: numpy's C text reader (``np.loadtxt``).
+Anything else, or anything that reader refuses, goes through the exact analysis below, which
+names the offending line and column.
+
 The bytes are viewed as a ``uint8`` array; a 256-entry class table marks whitespace, number
 characters and everything else. Token starts and ends are the edges of the non-whitespace mask,
 each token's line comes from a ``searchsorted`` over the newline positions and
@@ -11,6 +16,7 @@ one ``astype``. Python loops run only on the error path, to name the offending t
 
 from __future__ import annotations
 
+import io
 import warnings
 
 import numpy as np
@@ -208,6 +214,61 @@ def _convert(tokens: _Tokens, count: int) -> NDArray[np.float64]:
     return values
 
 
+_NUMBER_BYTES = b"0123456789+-.eE \t\r\n"
+
+
+def _warn_extra(path: str, declared: int, present: int, first: int, last: int) -> None:
+    span = f"line {first}" if first == last else f"lines {first}-{last}"
+    warnings.warn(
+        f"{path}: Frames: declares {declared} frames but {present} lines of motion data "
+        f"follow; reading the declared {declared} and ignoring {present - declared} extra "
+        f"line(s) ({span})",
+        ArmaturaWarning,
+        stacklevel=4,
+    )
+
+
+def _fast_motion(
+    data: bytes, start: int, first_line: int, channel_count: int, declared: int, path: str
+) -> NDArray[np.float64] | None:
+    """The motion values when the block is plainly well formed, else None (take the slow path).
+
+    Never allocates from ``declared``: it is checked against the lines present first.
+    """
+    block = memoryview(data)[start:]
+    if declared == 0 or channel_count == 0 or bytes(block).translate(None, _NUMBER_BYTES):
+        return None  # letters (nan, inf, garbage) or odd bytes: let the analysis name them
+    buf = np.frombuffer(block, dtype=np.uint8)
+    newlines = np.flatnonzero(buf == 10)
+    if newlines.size + 1 < declared:
+        return None  # fewer lines than declared: the analysis reports it
+    end = int(newlines[declared - 1]) + 1 if newlines.size >= declared else buf.size
+    gaps = np.diff(np.flatnonzero(buf <= 32), prepend=-1, append=buf.size)  # only blanks are <= 32
+    if gaps.size and int(gaps.max()) > _MAX_TOKEN + 1:
+        return None  # an over-long number: the analysis rejects it
+    tail = bytes(block[end:]).split(b"\n")
+    extra = [k for k, line in enumerate(tail) if line.strip()]
+    try:
+        values = np.loadtxt(
+            io.BytesIO(block[:end]), dtype=np.float64, comments=None, ndmin=2, max_rows=declared
+        )
+    except ValueError:
+        return None
+    if values.shape != (declared, channel_count) or not np.isfinite(values).all():
+        return None
+    if extra:  # whole extra lines after the declared frames: read the declared, warn
+        if any(len(tail[k].split()) != channel_count for k in extra):
+            return None  # let the analysis decide what a malformed extra line means
+        _warn_extra(
+            path,
+            declared,
+            declared + len(extra),
+            first_line + declared + extra[0],
+            first_line + declared + extra[-1],
+        )
+    return values
+
+
 def parse_motion(
     data: bytes,
     start: int,
@@ -222,7 +283,11 @@ def parse_motion(
     Blank lines are skipped; every other line is one frame. Fewer frame lines than ``declared``
     is an error; more is an :class:`ArmaturaWarning` and only the first ``declared`` are read.
     """
-    buf = np.frombuffer(data, dtype=np.uint8, offset=min(start, len(data)))
+    start = min(start, len(data))
+    fast = _fast_motion(data, start, first_line, channel_count, declared, path)
+    if fast is not None:
+        return fast
+    buf = np.frombuffer(data, dtype=np.uint8, offset=start)
     tokens = _Tokens(buf, first_line, path)
     data_lines = np.flatnonzero(tokens.counts)
     present = int(data_lines.size)
@@ -245,18 +310,11 @@ def parse_motion(
             line=frames_line,
         )
     if present > declared:
-        extra_first = first_line + int(data_lines[declared])
-        extra_last = first_line + int(data_lines[-1])
-        span = (
-            f"line {extra_first}"
-            if extra_first == extra_last
-            else (f"lines {extra_first}-{extra_last}")
-        )
-        warnings.warn(
-            f"{path}: Frames: declares {declared} frames but {present} lines of motion data "
-            f"follow; reading the declared {declared} and ignoring {present - declared} extra "
-            f"line(s) ({span})",
-            ArmaturaWarning,
-            stacklevel=3,
+        _warn_extra(
+            path,
+            declared,
+            present,
+            first_line + int(data_lines[declared]),
+            first_line + int(data_lines[-1]),
         )
     return _convert(tokens, used * channel_count).reshape(used, channel_count)
