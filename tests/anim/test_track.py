@@ -91,7 +91,7 @@ def test_wrap_time_modes() -> None:
     np.testing.assert_allclose(wrap_time(t, 0.0, 2.0, "clamp"), [0, 0, 1.5, 2, 2, 2])
     np.testing.assert_allclose(wrap_time(t, 0.0, 2.0, "loop"), [1.5, 0, 1.5, 2, 0.5, 0.5])
     np.testing.assert_allclose(wrap_time(t, 0.0, 2.0, "pingpong"), [0.5, 0, 1.5, 2, 1.5, 0.5])
-    with pytest.raises(ValidationError, match="mode"):
+    with pytest.raises(ValidationError, match="extrapolation"):
         wrap_time(t, 0.0, 2.0, "bounce")  # type: ignore[arg-type]
 
 

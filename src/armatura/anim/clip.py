@@ -32,6 +32,10 @@ class Channel:
                 f"channel {self.target}.{self.path}: expected values of shape {want} per key, "
                 f"got {self.track.element_shape}"
             )
+        if self.track.interpolation == "rotation_spline" and self.path != "rotation":
+            raise ValidationError(
+                f"channel {self.target}.{self.path}: rotation_spline is for rotation channels"
+            )
         if self.path == "weights" and len(self.track.element_shape) != 1:
             raise ValidationError(
                 f"channel {self.target}.weights: expected (K, W) weight values, "

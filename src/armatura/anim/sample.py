@@ -26,12 +26,15 @@ def sample(
 ) -> Pose:
     """Local poses ``(*times.shape, J, .)``; joints the clip does not animate keep their rest TRS.
 
-    Times outside ``[clip.start, clip.end]`` are clamped, looped or ping-ponged. With
+    Times outside ``[clip.start, clip.end]`` extrapolate by ``extrapolation`` (clamp, linear,
+    loop, pingpong, cycle_offset; see :mod:`armatura.anim.interp`), every track cycling with
+    the clip's period. With
     ``strict``, a channel whose target is not a joint of ``skeleton`` is an error; otherwise it
     is skipped. ``weights`` channels are ignored here (see the morph module).
     """
     t = as_float(times, "times")
-    t = wrap_time(t, clip.start, clip.end, extrapolation)
+    span = (clip.start, clip.end)
+    wrapped = wrap_time(t, *span, extrapolation)
     shape = t.shape
     pose = skeleton.rest.broadcast_to(shape)
     arrays = {"translation": pose.translation, "rotation": pose.rotation, "scale": pose.scale}
@@ -50,8 +53,13 @@ def sample(
             continue
         key = id(c.track.times)
         if key not in searches:
-            searches[key] = locate(c.track.times, t)
+            searches[key] = locate(c.track.times, wrapped)
         arrays[c.path][..., j, :] = evaluate(
-            c.track, t, rotation=c.path == "rotation", located=searches[key]
+            c.track,
+            t,
+            rotation=c.path == "rotation",
+            extrapolation=extrapolation,
+            span=span,
+            located=searches[key],
         )
     return Pose(arrays["translation"], arrays["rotation"], arrays["scale"])

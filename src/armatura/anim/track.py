@@ -2,6 +2,21 @@
 
 A track knows its interpolation; what the values mean (a vector, a rotation, morph weights)
 is the business of the clip channel that binds it.
+
+Interpolations:
+
+- ``step``: hold the previous key (glTF STEP).
+- ``linear``: lerp, or slerp on the short arc for rotations (glTF LINEAR). With ``easing``
+  (one name per segment, ``None`` for plain), the segment fraction goes through that easing
+  curve first (:mod:`armatura.anim.easing`).
+- ``cubicspline``: glTF CUBICSPLINE, ``values (K, 3, ...)`` = in-tangent, value, out-tangent;
+  tangents are time derivatives. Cubic Hermite, Catmull-Rom, cardinal and Kochanek-Bartels
+  tracks are built as this (:mod:`armatura.anim.tangents`).
+- ``bezier``: Blender F-curve keys with 2-D handles ``handles (K, 2, 2, ...)``:
+  ``handles[k, 0]`` is key ``k``'s left handle, ``handles[k, 1]`` its right one, each as
+  ``(time, value)`` per component (:mod:`armatura.anim.bezier`).
+- ``rotation_spline``: a C1 quaternion spline through rotation keys (cumulative cubic form,
+  :mod:`armatura.anim.rotation_spline`); only for rotation channels.
 """
 
 from __future__ import annotations
@@ -17,7 +32,7 @@ from armatura.math._checks import Float, as_float
 
 __all__ = ["Interpolation", "Track", "locate"]
 
-Interpolation = Literal["step", "linear", "cubicspline"]
+Interpolation = Literal["step", "linear", "cubicspline", "bezier", "rotation_spline"]
 INTERPOLATIONS: tuple[str, ...] = get_args(Interpolation)
 
 
@@ -31,6 +46,8 @@ class Track:
     times: Float
     values: Float
     interpolation: Interpolation = "linear"
+    handles: Float | None = None
+    easing: tuple[str | None, ...] | None = None
 
     def __post_init__(self) -> None:
         times = as_float(self.times, "times")
@@ -64,10 +81,56 @@ class Track:
             )
         if not np.all(np.isfinite(values)):
             raise ValidationError("values: expected finite numbers, got NaN or inf")
+        if self.interpolation == "rotation_spline" and values.shape[1:] != (4,):
+            raise ValidationError(
+                f"values: rotation_spline keys are quaternions (K, 4), got {values.shape}"
+            )
+        self._check_handles(times, values)
+        self._check_easing(times)
         times.setflags(write=False)
         values.setflags(write=False)
         object.__setattr__(self, "times", times)
         object.__setattr__(self, "values", values)
+
+    def _check_handles(self, times: Float, values: Float) -> None:
+        if self.interpolation != "bezier":
+            if self.handles is not None:
+                raise ValidationError("handles: only bezier tracks take handles")
+            return
+        if self.handles is None:
+            raise ValidationError(
+                "handles: bezier tracks need handles (K, 2, 2, ...); "
+                "armatura.anim.bezier.auto_handles computes Blender's automatic ones"
+            )
+        handles = as_float(self.handles, "handles")
+        want = (times.size, 2, 2, *values.shape[1:])
+        if handles.shape != want:
+            raise ValidationError(f"handles: expected shape {want}, got {handles.shape}")
+        if not np.all(np.isfinite(handles)):
+            raise ValidationError("handles: expected finite numbers, got NaN or inf")
+        handles.setflags(write=False)
+        object.__setattr__(self, "handles", handles)
+
+    def _check_easing(self, times: Float) -> None:
+        if self.easing is None:
+            return
+        from armatura.anim.easing import EASINGS
+
+        easing = tuple(self.easing)
+        if self.interpolation != "linear":
+            raise ValidationError("easing: only linear tracks take per-segment easing")
+        if len(easing) != max(times.size - 1, 0):
+            raise ValidationError(
+                f"easing: expected one name (or None) per segment, {times.size - 1}, "
+                f"got {len(easing)}"
+            )
+        for k, name in enumerate(easing):
+            if name is not None and name.replace("-", "_") not in EASINGS:
+                raise ValidationError(
+                    f"easing: segment {k} has unknown easing {name!r}; expected one of "
+                    f"{', '.join(EASINGS)}"
+                )
+        object.__setattr__(self, "easing", easing)
 
     @property
     def key_count(self) -> int:
