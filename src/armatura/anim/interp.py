@@ -26,6 +26,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike
 
+from armatura.anim.polynomial import cubic_coefficients, evaluate_polynomial, linear_coefficients
 from armatura.anim.track import Track, locate
 from armatura.errors import ValidationError
 from armatura.math import quat
@@ -94,7 +95,6 @@ def _interpolate(
         single = track.key_values[0]
         return np.broadcast_to(single, (*np.shape(k), *single.shape)).copy()
     mode = track.interpolation
-    extra = (None,) * len(track.element_shape)
     if mode == "step":
         return v[np.where(alpha >= 1.0, k + 1, k)].copy()
     if mode == "linear":
@@ -102,20 +102,12 @@ def _interpolate(
             alpha = _ease(track, k, alpha)
         if rotation:
             return quat.slerp(v[k], v[k + 1], alpha)
-        a = alpha[(..., *extra)]
-        return v[k] + a * (v[k + 1] - v[k])
+        flat = v.reshape(track.key_count, -1)
+        return _polynomial(track, linear_coefficients(track.times, flat), k, alpha)
     if mode == "cubicspline":
-        # glTF cubic Hermite spline: tangents are scaled by the key interval
-        a = alpha[(..., *extra)]
-        dt = (track.times[k + 1] - track.times[k])[(..., *extra)]
-        a2 = a * a
-        a3 = a2 * a
-        out = (
-            (2 * a3 - 3 * a2 + 1) * v[k, 1]
-            + (a3 - 2 * a2 + a) * (v[k, 2] * dt)
-            + (-2 * a3 + 3 * a2) * v[k + 1, 1]
-            + (a3 - a2) * (v[k + 1, 0] * dt)
-        )
+        # glTF cubic Hermite spline: tangents are time derivatives, scaled by the key interval
+        flat = v.reshape(track.key_count, 3, -1)
+        out = _polynomial(track, cubic_coefficients(track.times, flat), k, alpha)
         return quat.normalize(out) if rotation else out
     if mode == "bezier":
         from armatura.anim.bezier import evaluate_bezier
@@ -126,6 +118,12 @@ def _interpolate(
     from armatura.anim.rotation_spline import control_rotvecs, evaluate_rotation_spline
 
     return evaluate_rotation_spline(track.times, v, k, alpha, control_rotvecs(track.times, v))
+
+
+def _polynomial(track: Track, coefficients: Float, k: np.ndarray, alpha: Float) -> Float:
+    dt = track.times[k + 1] - track.times[k]
+    out = evaluate_polynomial(coefficients, k.reshape(-1), (alpha * dt).reshape(-1))
+    return out.reshape(*k.shape, *track.element_shape)
 
 
 def _end_slopes(track: Track, rotation: bool) -> tuple[Float, Float]:
