@@ -19,7 +19,11 @@ ALLOWED: dict[str, set[str]] = {
     "data": set(),
 }
 # each heavy optional dependency lives in exactly one module
-ADAPTERS = {"matplotlib": "render/preview.py", "imageio": "render/preview.py"}
+ADAPTERS = {
+    "matplotlib": "render/_mpl.py",
+    "imageio": "render/encode.py",
+    "PIL": "render/encode.py",
+}
 
 
 def imports(path: Path) -> set[str]:

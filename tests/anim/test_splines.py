@@ -159,7 +159,9 @@ def test_extrapolation_clamp_and_linear() -> None:
 def test_extrapolation_cycles() -> None:
     # period 3 s from 1 to 4
     t = np.array([4.0, 4.5, 7.0, 8.5, -0.5])
-    np.testing.assert_allclose(evaluate(LINEAR, t, extrapolation="loop")[:, 0], [3, 1, 3, 2.25, 2.25])
+    np.testing.assert_allclose(
+        evaluate(LINEAR, t, extrapolation="loop")[:, 0], [3, 1, 3, 2.25, 2.25]
+    )
     np.testing.assert_allclose(
         evaluate(LINEAR, t, extrapolation="pingpong")[:, 0], [3, 2.75, 0, 2.25, 2.25]
     )

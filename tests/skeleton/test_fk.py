@@ -105,3 +105,24 @@ def test_pose_validation() -> None:
         Pose(np.full((2, 3), np.nan), np.zeros((2, 4)), np.ones((2, 3)))
     with pytest.raises(ValidationError, match=r"rotation: expected shape \(\.\.\., 4\)"):
         Pose(np.zeros((2, 3)), np.zeros((2, 3)), np.ones((2, 3)))
+
+
+def test_fk_across_frame_blocks() -> None:
+    """More frames than one internal block: compare with a per-joint matmul chain."""
+    from armatura.skeleton import fk
+
+    rng = np.random.default_rng(7)
+    skel = random_skeleton(rng, 9)
+    pose = random_pose(rng, (fk.BLOCK + 37,), 9, scale=True)
+    local = np.zeros((*pose.shape, 9, 4, 4))
+    local[..., :3, :3] = (
+        Rotation.from_quat(pose.rotation.reshape(-1, 4)).as_matrix().reshape(*pose.shape, 9, 3, 3)
+        * pose.scale[..., None, :]
+    )
+    local[..., :3, 3] = pose.translation
+    local[..., 3, 3] = 1.0
+    want = np.empty_like(local)
+    for j in range(9):
+        p = skel.parents[j]
+        want[:, j] = local[:, j] if p < 0 else want[:, p] @ local[:, j]
+    np.testing.assert_allclose(local_to_model(skel, pose), want, atol=1e-12)

@@ -37,7 +37,9 @@ __all__ = ["Progress", "Reduction", "reduce_clip"]
 
 Progress = Callable[[str, int, int], None]
 Index = NDArray[np.intp]
-_ROUNDS = 12  # tightening rounds before offending channels fall back to their original keys
+_ROUNDS = 12  # rounds of proportional tightening, then _ZERO of zero tolerance at the excess
+_ZERO = 3  # times, then the channels above an excess fall back to their original keys
+_GAIN, _LO, _HI = 0.9, 0.25, 0.8
 
 
 @dataclass(frozen=True, slots=True)
@@ -102,15 +104,17 @@ class _Curve:
         err[kept] = 0.0
         return err, seg
 
-    def decimate(self, tolerance: float) -> Index:
-        """Kept key indices: top-down splits at the worst sample of every failing segment
-        (all segments at once), then bottom-up removal of keys that are not needed."""
+    def decimate(self, tolerance: Float) -> Index:
+        """Kept key indices with every sample's error within its ``tolerance (K,)``: top-down
+        splits at the worst sample of each failing segment (all at once), then bottom-up
+        removal of the keys that are not needed."""
         count = self.times.size
         kept = np.arange(count) if count <= 2 else np.array([0, count - 1])
         while kept.size >= 2:
             err, seg = self.errors(kept)
-            worst = np.maximum.reduceat(err, kept[:-1])
-            hit = (err == worst[seg]) & (worst[seg] > tolerance)
+            excess = err - tolerance
+            worst = np.maximum.reduceat(excess, kept[:-1])[seg]
+            hit = (excess == worst) & (worst > 0)
             if not hit.any():
                 break
             _, first = np.unique(seg[hit], return_index=True)
@@ -122,26 +126,25 @@ class _Curve:
             kept = np.delete(kept, drop)
         return kept
 
-    def _removable(self, kept: Index, tolerance: float) -> Index:
-        """Positions in ``kept`` of interior keys that can go together: each within
-        ``tolerance`` without it, no two neighbours, the cheapest preferred."""
+    def _removable(self, kept: Index, tolerance: Float) -> Index:
+        """Positions in ``kept`` of interior keys that can go together: every sample within
+        tolerance without them, no two neighbours, the cheapest first."""
         m = kept.size
         idx = np.arange(self.times.size)
         seg = np.minimum(np.searchsorted(kept, idx, side="right") - 1, m - 2)
         # without the segment's left key (pair s-1, s+1) and without its right key (s, s+2)
-        left = self.between(idx, kept[np.maximum(seg - 1, 0)], kept[seg + 1])
-        left[seg == 0] = 0.0
-        right = self.between(idx, kept[seg], kept[np.minimum(seg + 2, m - 1)])
-        right[(seg == m - 2) | np.isin(idx, kept)] = 0.0
+        left = self.between(idx, kept[np.maximum(seg - 1, 0)], kept[seg + 1]) - tolerance
+        left[seg == 0] = -np.inf
+        right = self.between(idx, kept[seg], kept[np.minimum(seg + 2, m - 1)]) - tolerance
+        right[(seg == m - 2) | np.isin(idx, kept)] = -np.inf
         cost = np.maximum(
             np.maximum.reduceat(left, kept[:-1])[1:],
             np.maximum.reduceat(right, kept[:-1])[:-1],
         )
         pos = np.arange(1, m - 1)
-        rank = np.empty(m, dtype=np.intp)
-        rank[[0, m - 1]] = m  # the ends never go
+        rank = np.full(m, m, dtype=np.intp)  # the ends never go
         rank[pos[np.lexsort((pos, pos % 2, cost))]] = np.arange(m - 2)
-        ok = cost <= tolerance
+        ok = cost <= 0
         mine = rank[pos]
         prev_ok = np.concatenate(([False], ok[:-1]))
         next_ok = np.concatenate((ok[1:], [False]))
@@ -229,38 +232,54 @@ def _blame(
     candidates: set[int],
     clip: Clip,
     joint: dict[int, int],
-    over: NDArray[np.bool_],
     error: Float,
+    tolerance: float,
     ref: Float,
     local: dict[str, Float],
     ends: NDArray[np.intp],
-) -> dict[int, float]:
-    """Channels to tighten, each with the largest excess it takes part in. A channel's share
-    of the error at a point is its local error times its lever arm (1 for translations); the
-    main contributor of every excess, and any with a fifth of the total, are blamed."""
+) -> dict[int, Float]:
+    """Per channel, the factor ``(N,)`` to scale its local tolerance by at each check time.
+
+    A channel's share of the error at a point is its local error times its lever arm (1 for
+    translations); at every excess the main contributor, and any with a fifth of the total,
+    are tightened in proportion to the excess."""
+    over = error > tolerance
     share: dict[int, Float] = {}
     total = np.zeros(error.shape)
     top = np.zeros(error.shape)
     for i in candidates:
         a, path = joint[i], clip.channels[i].path
-        if not over[:, a : ends[a]].any():
+        span = slice(a, ends[a])
+        if not over[:, span].any():
             continue
         lever = 1.0
         if path != "translation":
-            lever = np.linalg.norm(ref[:, a : ends[a]] - ref[:, a, None, None, 0], axis=-1)
+            lever = np.linalg.norm(ref[:, span] - ref[:, a, None, None, 0], axis=-1)
         share[i] = local[path][:, a, None, None] * lever
-        total[:, a : ends[a]] += share[i]
-        np.maximum(top[:, a : ends[a]], share[i], out=top[:, a : ends[a]])
-    blame: dict[int, float] = {}
+        total[:, span] += share[i]
+        np.maximum(top[:, span], share[i], out=top[:, span])
+    blame: dict[int, Float] = {}
     for i, c in share.items():
-        a = joint[i]
-        span = slice(a, ends[a])
+        span = slice(joint[i], ends[joint[i]])
         hit = over[:, span] & (c > 0) & ((c >= top[:, span]) | (c >= 0.2 * total[:, span]))
         if hit.any():
-            blame[i] = float(error[:, span][hit].max())
-    if not blame:  # no local error explains it: blame every channel above an excess
-        blame = {i: float(error[:, joint[i] : ends[joint[i]]].max()) for i in share}
+            worst = np.where(hit, error[:, span], 0.0).max(axis=(1, 2))
+            ratio = _GAIN * tolerance / np.maximum(worst, 1e-300)
+            blame[i] = np.where(worst > 0, np.clip(ratio, _LO, _HI), 1.0)
+    if not blame:  # no local error explains it: zero tolerance where any excess shows
+        for i in share:
+            blame[i] = np.where(over[:, joint[i] : ends[joint[i]]].any(axis=(1, 2)), 0.0, 1.0)
     return blame
+
+
+def _spread(times: Float, check: Float, factor: Float) -> Float:
+    """Per-key factors from per-check-time ones: each check time reaches the keys around it."""
+    lo = np.clip(np.searchsorted(times, check, side="right") - 1, 0, times.size - 1)
+    hi = np.where(times[lo] == check, lo, np.minimum(lo + 1, times.size - 1))
+    out = np.ones(times.size)
+    np.minimum.at(out, lo, factor)
+    np.minimum.at(out, hi, factor)
+    return out
 
 
 def _check(value: object, name: str) -> float:
@@ -326,7 +345,12 @@ def reduce_clip(
     }
     joint = {i: lookup[clip.channels[i].target] for i in active}
     local = {
-        i: tol if clip.channels[i].path == "translation" else tol / reach[joint[i]] for i in curves
+        i: np.full(
+            curves[i].times.size,
+            1.0 if clip.channels[i].path == "translation" else 1.0 / reach[joint[i]],
+        )
+        * tol
+        for i in curves
     }
     kept: dict[int, Index] = {}
     exact: set[int] = set()
@@ -346,22 +370,28 @@ def reduce_clip(
         return Clip(clip.name, tuple(out))
 
     reduced = build()
-    for round_ in range(_ROUNDS + len(curves) + 1):
+    for round_ in range(_ROUNDS + _ZERO + len(curves) + 1):
         pose = sample(reduced, skeleton, check)
         error = np.linalg.norm(_points(skeleton, pose, extra) - ref, axis=-1)
         if progress is not None:
             progress("verifying", min(round_ + 1, _ROUNDS), _ROUNDS)
         if error.max(initial=0.0) <= tol:
             break
-        over = error > tol
+        open_ = set(curves) - exact
         if round_ < _ROUNDS:
             errors = _local_errors(pose, ref_pose)
-            blame = _blame(set(curves) - exact, clip, joint, over, error, ref, errors, ends)
-            for i, worst in blame.items():
-                local[i] *= min(0.8, max(0.25, 0.9 * tol / worst))
-                kept[i] = curves[i].decimate(local[i])
-        else:  # fall back: every channel above an excess keeps its original keys
-            exact |= {i for i in set(curves) - exact if over[:, joint[i] : ends[joint[i]]].any()}
+            blame = _blame(open_, clip, joint, error, tol, ref, errors, ends)
+        else:
+            above = {i: (error[:, joint[i] : ends[joint[i]]] > tol).any(axis=(1, 2)) for i in open_}
+            above = {i: a for i, a in above.items() if a.any()}
+            if round_ < _ROUNDS + _ZERO:  # zero tolerance at the times of an excess
+                blame = {i: np.where(a, 0.0, 1.0) for i, a in above.items()}
+            else:  # fall back: channels above an excess keep their original keys
+                exact |= set(above)
+                blame = {}
+        for i, factor in blame.items():
+            local[i] = local[i] * _spread(curves[i].times, check, factor)
+            kept[i] = curves[i].decimate(local[i])
         reduced = build()
     counts: dict[tuple[str, str], tuple[int, int]] = {
         (c.target, c.path): (c.track.key_count, r.track.key_count)

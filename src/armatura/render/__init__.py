@@ -1,4 +1,10 @@
-"""Previews of motion: stick-figure GIF/MP4 (:mod:`armatura.render.preview`, matplotlib).
+"""Pictures of motion: stick-figure GIF/MP4 previews and PNG plots of animation curves.
+
+- :mod:`armatura.render.camera`: :class:`Camera`, :func:`fit_camera` (pure numpy).
+- :mod:`armatura.render.preview`: :func:`render_frames`, :func:`write_preview` (stick figures).
+- :mod:`armatura.render.curves`: :func:`plot_channels`, :func:`channel_series` (curve plots).
+- :mod:`armatura.render.encode`: GIF/MP4/PNG files (imageio, Pillow), written atomically.
+- :mod:`armatura.render._mpl`: the one module that imports matplotlib.
 
 Names are loaded on first use, so importing ``armatura.render`` (or a sibling such as
 ``armatura.render.viewer``) does not import matplotlib.
@@ -10,12 +16,23 @@ import importlib
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from armatura.render.preview import Camera, fit_camera, render_frames, write_preview
+    from armatura.render.camera import Camera, fit_camera
+    from armatura.render.curves import Series, channel_series, plot_channels
+    from armatura.render.preview import render_frames, write_preview
 
-__all__ = ["Camera", "fit_camera", "render_frames", "write_preview"]
+_HOMES = {
+    "Camera": "camera",
+    "fit_camera": "camera",
+    "Series": "curves",
+    "channel_series": "curves",
+    "plot_channels": "curves",
+    "render_frames": "preview",
+    "write_preview": "preview",
+}
+__all__ = sorted(_HOMES)
 
 
 def __getattr__(name: str) -> Any:
-    if name in __all__:
-        return getattr(importlib.import_module("armatura.render.preview"), name)
+    if name in _HOMES:
+        return getattr(importlib.import_module(f"armatura.render.{_HOMES[name]}"), name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

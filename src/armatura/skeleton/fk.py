@@ -34,12 +34,54 @@ def _rotation_soa(q: Float, out: Float) -> None:
     out[2, 2] = 1.0 - (xx + yy)
 
 
+#: frames per block: the structure-of-arrays working set of a block stays in the L2 cache
+BLOCK = 2048
+
+
+def _fk_block(
+    parents: np.ndarray,
+    rotation: Float,
+    translation: Float,
+    scale: Float | None,
+    out: Float,
+) -> None:
+    """FK of one block of frames: ``rotation (n, J, 4)`` ... into ``out (n, J, 4, 4)``."""
+    n, j_count = rotation.shape[:2]
+
+    def soa(a: Float) -> Float:  # (n, J, k) -> (J, k, n), contiguous
+        return np.ascontiguousarray(np.moveaxis(a, 0, -1))
+
+    rot = soa(rotation)
+    trans = soa(translation)
+    scl = None if scale is None else soa(scale)
+    model = np.empty((j_count, 3, 4, n))
+    local = np.empty((3, 4, n))
+    for j in range(j_count):
+        _rotation_soa(rot[j], local)
+        if scl is not None:
+            local[:, :3] *= scl[j][None]
+        local[:, 3] = trans[j]
+        p = parents[j]
+        dst = model[j]
+        if p < 0:
+            dst[...] = local
+        else:
+            par = model[p]
+            np.multiply(par[:, 0, None], local[None, 0], out=dst)
+            dst += par[:, 1, None] * local[None, 1]
+            dst += par[:, 2, None] * local[None, 2]
+            dst[:, 3] += par[:, 3]
+    out[..., :3, :] = np.moveaxis(model, -1, 0)
+    out[..., 3, :3] = 0.0
+    out[..., 3, 3] = 1.0
+
+
 def local_to_model(skeleton: Skeleton, pose: Pose | None = None) -> Float:
     """Model-space matrices ``(..., J, 4, 4)`` of every joint of ``pose`` (default: rest).
 
     ``model[j] = model[parent[j]] @ T[j] @ R[j] @ S[j]``. The loop runs over joints; frames
     (any batch shape) are the last axis of a structure-of-arrays layout, so each step is a
-    handful of contiguous array operations.
+    handful of contiguous array operations, done in cache-sized blocks of frames.
     """
     pose = skeleton.rest if pose is None else pose
     if not isinstance(pose, Pose):
@@ -51,35 +93,19 @@ def local_to_model(skeleton: Skeleton, pose: Pose | None = None) -> Float:
         )
     batch = pose.shape
     n = int(np.prod(batch, dtype=np.int64))
-
-    def soa(a: Float) -> Float:  # (..., J, k) -> (J, k, N), contiguous
-        return np.ascontiguousarray(np.moveaxis(a.reshape(n, j_count, -1), 0, -1))
-
-    rot = soa(pose.rotation)
-    trans = soa(pose.translation)
-    scale = None if np.all(pose.scale == 1.0) else soa(pose.scale)
-    model = np.empty((j_count, 3, 4, n))
-    local = np.empty((3, 4, n))
-    parents = skeleton.parents
-    for j in range(j_count):
-        _rotation_soa(rot[j], local)
-        if scale is not None:
-            local[:, :3] *= scale[j][None]
-        local[:, 3] = trans[j]
-        p = parents[j]
-        out = model[j]
-        if p < 0:
-            out[...] = local
-        else:
-            par = model[p]
-            np.multiply(par[:, 0, None], local[None, 0], out=out)
-            out += par[:, 1, None] * local[None, 1]
-            out += par[:, 2, None] * local[None, 2]
-            out[:, 3] += par[:, 3]
+    rotation = pose.rotation.reshape(n, j_count, 4)
+    translation = pose.translation.reshape(n, j_count, 3)
+    scale = None if np.all(pose.scale == 1.0) else pose.scale.reshape(n, j_count, 3)
     result = np.empty((n, j_count, 4, 4))
-    result[..., :3, :] = np.moveaxis(model, -1, 0)
-    result[..., 3, :3] = 0.0
-    result[..., 3, 3] = 1.0
+    for start in range(0, n, BLOCK):  # blocks of frames, not a loop per frame
+        stop = start + BLOCK
+        _fk_block(
+            skeleton.parents,
+            rotation[start:stop],
+            translation[start:stop],
+            None if scale is None else scale[start:stop],
+            result[start:stop],
+        )
     return result.reshape(*batch, j_count, 4, 4)
 
 

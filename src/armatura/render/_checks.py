@@ -1,0 +1,83 @@
+"""Argument checks shared by the render modules (the door where caller input is validated).
+
+Pure numpy; imports no drawing or encoding library, so :mod:`armatura.render.camera` stays light.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from armatura.errors import ValidationError
+
+__all__ = ["check_names", "check_parents", "check_positions", "check_size"]
+
+Float = NDArray[np.float64]
+
+
+def check_positions(positions: ArrayLike) -> Float:
+    """Joint positions ``(F >= 1, J >= 1, 3)`` as finite float64."""
+    try:
+        arr = np.asarray(positions, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        kind = type(positions).__name__
+        raise ValidationError(f"positions: expected an array of numbers, got {kind}") from exc
+    if arr.ndim != 3 or arr.shape[2] != 3 or arr.shape[0] < 1 or arr.shape[1] < 1:
+        raise ValidationError(f"positions: expected shape (F >= 1, J >= 1, 3), got {arr.shape}")
+    bad = ~np.isfinite(arr)
+    if bad.any():
+        frame, joint, _ = np.argwhere(bad)[0]
+        value = arr[frame, joint].tolist()
+        raise ValidationError(
+            f"positions: expected finite values, got {value} at frame {frame}, joint {joint}"
+        )
+    return arr
+
+
+def check_parents(parents: ArrayLike, joints: int) -> NDArray[np.int32]:
+    """``parents (J,)`` integers with ``-1 <= parents[j] < j``."""
+    arr = np.asarray(parents)
+    if arr.dtype.kind not in "iu":
+        raise ValidationError(f"parents: expected an integer array, got dtype {arr.dtype}")
+    if arr.shape != (joints,):
+        raise ValidationError(
+            f"parents: expected shape ({joints},) to match positions' {joints} joints, "
+            f"got {arr.shape}"
+        )
+    bad = np.flatnonzero((arr < -1) | (arr >= np.arange(joints)))
+    if bad.size:
+        j = int(bad[0])
+        raise ValidationError(
+            f"parents[{j}]: expected -1 or a joint index below {j}, got {int(arr[j])}"
+        )
+    return arr.astype(np.int32)
+
+
+def check_size(size: Any) -> tuple[int, int]:
+    """An image size ``(width, height)`` of integers in ``[8, 8192]``."""
+    try:
+        width, height = (int(v) for v in size)
+        ok = (width, height) == tuple(size) and 8 <= width <= 8192 and 8 <= height <= 8192
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        raise ValidationError(f"size: expected (width, height) integers in [8, 8192], got {size!r}")
+    return width, height
+
+
+def check_names(names: Sequence[str] | None, joints: int) -> tuple[str, ...] | None:
+    """``None`` or one string per joint."""
+    if names is None:
+        return None
+    if (
+        not isinstance(names, Sequence)
+        or isinstance(names, str)
+        or not all(isinstance(n, str) for n in names)
+    ):
+        raise ValidationError(f"names: expected a sequence of {joints} strings, got {names!r}")
+    if len(names) != joints:
+        raise ValidationError(f"names: expected {joints} names (one per joint), got {len(names)}")
+    return tuple(names)
