@@ -1,15 +1,13 @@
-"""Key reduction: drop keys while every joint stays within a world-space tolerance.
+"""Key reduction: drop keys while every joint stays within a model-space tolerance.
 
-The error of a reduced clip, as in ozz-animation's offline optimizer, is the largest model-space
-distance, over the check times, between the original and the reduced clip at every joint *and*
-at a point rigidly attached one bone length beyond it (the joint's longest child offset; for a
-leaf its own offset; at least 1% of the longest bone), so a small rotation error on a hip,
-amplified down the leg, counts at the toes. Each track is decimated on its own key times with a
-local tolerance derived from the hierarchy (an angle ``tolerance / reach`` for rotations and
-scales, ``tolerance`` for translations), the whole clip is then checked in model space, and the
-channels that cause an excess get tighter local tolerances and are redone. A channel that still
-fails after a bounded number of rounds keeps its original track, so the result always meets
-the tolerance. Guide: docs/reduce.md; conventions: docs/conventions.md.
+As in ozz-animation's optimizer, the error is measured in model space at every joint and at a
+point one bone length beyond it (so a small hip rotation error, amplified down the leg, counts
+at the toes), against the original clip at the check times. Each track is decimated on its own
+key times with a local tolerance from the hierarchy (``tolerance / reach`` radians for rotation
+and scale, ``tolerance`` for translation); the whole clip is then checked, and the channels that
+cause an excess get tighter local tolerances at those times and more keys, round after round;
+what still fails keeps its original track, so the result always meets the tolerance.
+Guide: docs/reduce.md; conventions: docs/conventions.md.
 """
 
 from __future__ import annotations
@@ -37,15 +35,15 @@ __all__ = ["Progress", "Reduction", "reduce_clip"]
 
 Progress = Callable[[str, int, int], None]
 Index = NDArray[np.intp]
-_ROUNDS = 12  # rounds of proportional tightening, then _ZERO of zero tolerance at the excess
-_ZERO = 3  # times, then the channels above an excess fall back to their original keys
-_GAIN, _LO, _HI = 0.9, 0.25, 0.8
+# rounds of proportional tightening, then rounds of zero tolerance at the times of an excess;
+# after those, the channels above an excess keep their original track
+_ROUNDS, _ZERO = 12, 3
 
 
 @dataclass(frozen=True, slots=True)
 class Reduction:
-    """A reduced ``clip``: total keys (key times) before and after, the largest model-space
-    error (the skeleton's length unit) and ``per_channel[(target, path)] = (before, after)``."""
+    """The reduced ``clip``, its key (time) counts, the largest model-space error found (in
+    the skeleton's length unit) and ``per_channel[(target, path)] = (before, after)``."""
 
     clip: Clip
     keys_before: int
@@ -61,27 +59,27 @@ class Reduction:
 
 @dataclass(frozen=True, slots=True)
 class _Curve:
-    """One track's key times and values ``(K, d)``, with the finite-difference slopes used as
-    cubic Hermite tangents (``None`` for linear)."""
+    """A track's key times and values ``(K, d)``; ``slopes`` are the finite-difference
+    tangents of a cubic Hermite fit (``None``: linear, slerp for rotations)."""
 
     times: Float
     values: Float
     slopes: Float | None
     rotation: bool
 
-    def between(self, i: Index, a: Index, b: Index) -> Float:
-        """Error at samples ``i`` of the segment interpolant from key ``a`` to key ``b``
-        (the same arithmetic as :func:`armatura.anim.interp.evaluate`)."""
+    def errors(self, kept: Index) -> tuple[Float, Index]:
+        """Error of every key when only ``kept`` remain, and the segment each key falls in.
+        Same arithmetic as :func:`armatura.anim.interp.evaluate`."""
         t, v = self.times, self.values
-        alpha = (t[i] - t[a]) / (t[b] - t[a])
-        if self.slopes is None:
-            if self.rotation:
-                approx = quat.slerp(v[a], v[b], alpha)
-            else:
-                approx = v[a] + alpha[:, None] * (v[b] - v[a])
+        seg = np.minimum(np.searchsorted(kept, np.arange(t.size), side="right") - 1, kept.size - 2)
+        a, b = kept[seg], kept[seg + 1]
+        alpha = (t - t[a]) / (t[b] - t[a])
+        if self.slopes is None and self.rotation:
+            approx = quat.slerp(v[a], v[b], alpha)
+        elif self.slopes is None:
+            approx = v[a] + alpha[:, None] * (v[b] - v[a])
         else:
-            x = alpha[:, None]
-            dt = (t[b] - t[a])[:, None]
+            x, dt = alpha[:, None], (t[b] - t[a])[:, None]
             x2 = x * x
             x3 = x2 * x
             approx = (
@@ -90,127 +88,46 @@ class _Curve:
                 + (-2 * x3 + 3 * x2) * v[b]
                 + (x3 - x2) * (self.slopes[b] * dt)
             )
-            if self.rotation:
-                approx = quat.normalize(approx)
+            approx = quat.normalize(approx) if self.rotation else approx
         if self.rotation:
-            return quat.angle_between(approx, v[i])
-        return np.asarray(np.linalg.norm(approx - v[i], axis=-1))
-
-    def errors(self, kept: Index) -> tuple[Float, Index]:
-        """Error of every sample under the keys ``kept``, and each sample's segment."""
-        idx = np.arange(self.times.size)
-        seg = np.minimum(np.searchsorted(kept, idx, side="right") - 1, kept.size - 2)
-        err = self.between(idx, kept[seg], kept[seg + 1])
+            err = quat.angle_between(approx, v)
+        else:
+            err = np.linalg.norm(approx - v, axis=-1)
         err[kept] = 0.0
         return err, seg
 
-    def decimate(self, tolerance: Float) -> Index:
-        """Kept key indices with every sample's error within its ``tolerance (K,)``: top-down
-        splits at the worst sample of each failing segment (all at once), then bottom-up
-        removal of the keys that are not needed."""
-        count = self.times.size
-        kept = np.arange(count) if count <= 2 else np.array([0, count - 1])
-        while kept.size >= 2:
+    def refine(self, kept: Index, tolerance: Float) -> Index:
+        """``kept`` plus keys until every key is within its ``tolerance (K,)``: each round
+        splits every failing segment at its worst key (Ramer-Douglas-Peucker, all segments at
+        once); segments that pass are left alone. At most ``K`` rounds."""
+        while True:
             err, seg = self.errors(kept)
             excess = err - tolerance
             worst = np.maximum.reduceat(excess, kept[:-1])[seg]
             hit = (excess == worst) & (worst > 0)
             if not hit.any():
-                break
+                return kept
             _, first = np.unique(seg[hit], return_index=True)
             kept = np.union1d(kept, np.flatnonzero(hit)[first])
-        while kept.size > 2:
-            drop = self._removable(kept, tolerance)
-            if drop.size == 0:
-                break
-            kept = np.delete(kept, drop)
-        return kept
 
-    def _removable(self, kept: Index, tolerance: Float) -> Index:
-        """Positions in ``kept`` of interior keys that can go together: every sample within
-        tolerance without them, no two neighbours, the cheapest first."""
-        m = kept.size
-        idx = np.arange(self.times.size)
-        seg = np.minimum(np.searchsorted(kept, idx, side="right") - 1, m - 2)
-        # without the segment's left key (pair s-1, s+1) and without its right key (s, s+2)
-        left = self.between(idx, kept[np.maximum(seg - 1, 0)], kept[seg + 1]) - tolerance
-        left[seg == 0] = -np.inf
-        right = self.between(idx, kept[seg], kept[np.minimum(seg + 2, m - 1)]) - tolerance
-        right[(seg == m - 2) | np.isin(idx, kept)] = -np.inf
-        cost = np.maximum(
-            np.maximum.reduceat(left, kept[:-1])[1:],
-            np.maximum.reduceat(right, kept[:-1])[:-1],
-        )
-        pos = np.arange(1, m - 1)
-        rank = np.full(m, m, dtype=np.intp)  # the ends never go
-        rank[pos[np.lexsort((pos, pos % 2, cost))]] = np.arange(m - 2)
-        ok = cost <= 0
-        mine = rank[pos]
-        prev_ok = np.concatenate(([False], ok[:-1]))
-        next_ok = np.concatenate((ok[1:], [False]))
-        pick = ok & ((mine < rank[pos - 1]) | ~prev_ok) & ((mine < rank[pos + 1]) | ~next_ok)
-        return np.asarray(pos[pick])
+    def track(self, kept: Index) -> Track:
+        if self.slopes is None:
+            return Track(self.times[kept], self.values[kept], "linear")
+        m = self.slopes[kept]
+        return Track(self.times[kept], np.stack([m, self.values[kept], m], 1), "cubicspline")
 
 
 def _curve(track: Track, rotation: bool, cubic: bool) -> _Curve:
     values = np.asarray(track.key_values, dtype=np.float64)
     if rotation and cubic:  # one hemisphere, so component tangents follow the short arc
         flips = np.einsum("ki,ki->k", values[1:], values[:-1]) < 0
-        sign = np.where(np.cumsum(np.concatenate(([False], flips))) % 2 == 1, -1.0, 1.0)
-        values = values * sign[:, None]
-    slopes = None
-    if cubic:
-        if track.key_count >= 3:
-            slopes = np.gradient(values, track.times, axis=0, edge_order=2)
-        else:
-            slopes = np.gradient(values, track.times, axis=0, edge_order=1)
+        odd = np.cumsum(np.concatenate(([False], flips))) % 2 == 1
+        values = np.where(odd[:, None], -values, values)
+    slopes = np.gradient(values, track.times, axis=0) if cubic else None
     return _Curve(track.times, values, slopes, rotation)
 
 
-def _rebuild(curve: _Curve, kept: Index) -> Track:
-    times = curve.times[kept]
-    if curve.slopes is None:
-        return Track(times, curve.values[kept], "linear")
-    slopes = curve.slopes[kept]
-    return Track(times, np.stack([slopes, curve.values[kept], slopes], axis=1), "cubicspline")
-
-
-def _measure_points(skeleton: Skeleton) -> tuple[Float, Float]:
-    """Local offsets ``(J, 3)`` of the point measured beyond each joint, and each joint's reach
-    ``(J,)``: the largest rest distance from it to a point measured in its subtree."""
-    offsets = np.asarray(skeleton.rest.translation, dtype=np.float64)
-    lengths = np.linalg.norm(offsets, axis=-1)
-    longest = lengths.max(initial=0.0)
-    eps = 0.01 * longest if longest > 0 else 0.01
-    extra = offsets.copy()  # leaves: their own offset
-    best = np.full(len(skeleton), -1.0)
-    for j, p in enumerate(skeleton.parents):
-        if p >= 0 and lengths[j] > best[p]:
-            best[p], extra[p] = lengths[j], offsets[j]
-    norm = np.linalg.norm(extra, axis=-1)
-    short = norm < eps
-    direction = np.where((norm > 0)[:, None], extra / np.maximum(norm, 1e-300)[:, None], [0, 1, 0])
-    extra[short] = eps * direction[short]
-    points = _points(skeleton, skeleton.rest, extra)
-    ends = _subtree_ends(skeleton)
-    reach = np.array(
-        [
-            np.linalg.norm(points[a : ends[a]] - points[a, 0], axis=-1).max()
-            for a in range(len(ends))
-        ]
-    )
-    return extra, np.maximum(reach, eps)
-
-
-def _points(skeleton: Skeleton, pose: Pose, extra: Float) -> Float:
-    """Model-space joint positions and measured points, ``(..., J, 2, 3)``."""
-    m = local_to_model(skeleton, pose)
-    joints = m[..., :3, 3]
-    tips = np.einsum("...jab,jb->...ja", m[..., :3, :3], extra) + joints
-    return np.stack([joints, tips], axis=-2)
-
-
-def _subtree_ends(skeleton: Skeleton) -> NDArray[np.intp]:
+def _subtree_ends(skeleton: Skeleton) -> Index:
     """``ends[j]``: one past the last joint of ``j``'s subtree (depth-first order)."""
     ends = np.arange(1, len(skeleton) + 1)
     for j in range(len(skeleton) - 1, -1, -1):
@@ -220,35 +137,58 @@ def _subtree_ends(skeleton: Skeleton) -> NDArray[np.intp]:
     return ends
 
 
-def _local_errors(a: Pose, b: Pose) -> dict[str, Float]:
-    return {
-        "translation": np.linalg.norm(a.translation - b.translation, axis=-1),
-        "rotation": quat.angle_between(a.rotation, b.rotation),
-        "scale": np.linalg.norm(a.scale - b.scale, axis=-1),
-    }
+def _points(skeleton: Skeleton, pose: Pose, extra: Float) -> Float:
+    """Model-space joint positions and the points ``extra`` beyond them, ``(..., J, 2, 3)``."""
+    m = local_to_model(skeleton, pose)
+    joints = m[..., :3, 3]
+    tips = np.einsum("...jab,jb->...ja", m[..., :3, :3], extra) + joints
+    return np.stack([joints, tips], axis=-2)
+
+
+def _measure_points(skeleton: Skeleton, ends: Index) -> tuple[Float, Float]:
+    """Local offsets ``(J, 3)`` of the point measured beyond each joint (its longest child
+    offset; a leaf's own offset; at least 1% of the longest offset, +Y when there is none) and
+    each joint's reach ``(J,)``: the largest rest distance to a point measured in its subtree."""
+    offsets = np.asarray(skeleton.rest.translation, dtype=np.float64)
+    lengths = np.linalg.norm(offsets, axis=-1)
+    eps = 0.01 * (lengths.max(initial=0.0) or 1.0)
+    extra = offsets.copy()
+    best = np.full(len(skeleton), -1.0)
+    for j, p in enumerate(skeleton.parents):
+        if p >= 0 and lengths[j] > best[p]:
+            best[p], extra[p] = lengths[j], offsets[j]
+    norm = np.linalg.norm(extra, axis=-1, keepdims=True)
+    unit = np.where(norm > 0, extra / np.maximum(norm, 1e-300), [0.0, 1.0, 0.0])
+    extra = np.where(norm < eps, eps * unit, extra)
+    rest = _points(skeleton, skeleton.rest, extra)
+    reach = [
+        np.linalg.norm(rest[a : ends[a]] - rest[a, 0], axis=-1).max() for a in range(len(ends))
+    ]
+    return extra, np.maximum(np.asarray(reach), eps)
 
 
 def _blame(
-    candidates: set[int],
-    clip: Clip,
-    joint: dict[int, int],
+    channels: dict[int, tuple[int, str]],
     error: Float,
     tolerance: float,
     ref: Float,
-    local: dict[str, Float],
-    ends: NDArray[np.intp],
+    pose: Pose,
+    ref_pose: Pose,
+    ends: Index,
 ) -> dict[int, Float]:
-    """Per channel, the factor ``(N,)`` to scale its local tolerance by at each check time.
-
-    A channel's share of the error at a point is its local error times its lever arm (1 for
-    translations); at every excess the main contributor, and any with a fifth of the total,
+    """Per channel ``i: (joint, path)``, factors ``(N,)`` for its local tolerance at each check
+    time. A channel's share of the error at a point is its local error times its lever arm (1
+    for translations); at every excess the main contributor, and any with a fifth of the total,
     are tightened in proportion to the excess."""
     over = error > tolerance
+    local = {
+        "translation": np.linalg.norm(pose.translation - ref_pose.translation, axis=-1),
+        "rotation": quat.angle_between(pose.rotation, ref_pose.rotation),
+        "scale": np.linalg.norm(pose.scale - ref_pose.scale, axis=-1),
+    }
     share: dict[int, Float] = {}
-    total = np.zeros(error.shape)
-    top = np.zeros(error.shape)
-    for i in candidates:
-        a, path = joint[i], clip.channels[i].path
+    total, top = np.zeros(error.shape), np.zeros(error.shape)
+    for i, (a, path) in channels.items():
         span = slice(a, ends[a])
         if not over[:, span].any():
             continue
@@ -260,15 +200,12 @@ def _blame(
         np.maximum(top[:, span], share[i], out=top[:, span])
     blame: dict[int, Float] = {}
     for i, c in share.items():
-        span = slice(joint[i], ends[joint[i]])
+        span = slice(channels[i][0], ends[channels[i][0]])
         hit = over[:, span] & (c > 0) & ((c >= top[:, span]) | (c >= 0.2 * total[:, span]))
         if hit.any():
             worst = np.where(hit, error[:, span], 0.0).max(axis=(1, 2))
-            ratio = _GAIN * tolerance / np.maximum(worst, 1e-300)
-            blame[i] = np.where(worst > 0, np.clip(ratio, _LO, _HI), 1.0)
-    if not blame:  # no local error explains it: zero tolerance where any excess shows
-        for i in share:
-            blame[i] = np.where(over[:, joint[i] : ends[joint[i]]].any(axis=(1, 2)), 0.0, 1.0)
+            ratio = np.clip(0.9 * tolerance / np.maximum(worst, 1e-300), 0.25, 0.8)
+            blame[i] = np.where(worst > 0, ratio, 1.0)
     return blame
 
 
@@ -282,13 +219,14 @@ def _spread(times: Float, check: Float, factor: Float) -> Float:
     return out
 
 
-def _check(value: object, name: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
-        raise ValidationError(f"{name}: expected a finite number >= 0, got {value!r}")
-    number = float(value)
-    if not (math.isfinite(number) and number >= 0):
-        raise ValidationError(f"{name}: expected a finite number >= 0, got {number}")
-    return number
+def _check_times(clip: Clip, times: ArrayLike | None) -> Float:
+    if times is None:
+        keys = [c.track.times for c in clip.channels if c.path != "weights"]
+        return np.unique(np.concatenate(keys)) if keys else np.zeros(1)
+    raw = as_float(times, "times")
+    if raw.ndim != 1 or raw.size == 0 or not np.all(np.isfinite(raw)):
+        raise ValidationError(f"times: expected a non-empty 1-D array of finite seconds, got {raw}")
+    return np.unique(raw)
 
 
 def reduce_clip(
@@ -300,16 +238,20 @@ def reduce_clip(
     times: ArrayLike | None = None,
     progress: Progress | None = None,
 ) -> Reduction:
-    """Fewest keys (kept from the original key times, first and last always) such that the
-    model-space error of every joint and of the point one bone length beyond it stays within
-    ``tolerance`` (the skeleton's length unit) at the check ``times`` (default: every key time
-    of the clip).
+    """Fewest keys (a subset of each track's key times, first and last always kept) such that
+    the model-space error of every joint, and of a point one bone length beyond it, stays
+    within ``tolerance`` (the skeleton's length unit) at the check ``times`` (default: every
+    key time of the clip).
 
     ``interpolation='cubicspline'`` writes glTF Hermite keys ``(K, 3, d)`` whose tangents are
     finite differences of the original samples. ``weights`` channels pass through unchanged;
     single-key tracks stay as they are. ``progress(stage, done, total)`` reports the work.
     """
-    tol = _check(tolerance, "tolerance")
+    if isinstance(tolerance, bool) or not isinstance(tolerance, int | float | np.number):
+        raise ValidationError(f"tolerance: expected a number >= 0, got {tolerance!r}")
+    tol = float(tolerance)
+    if not (math.isfinite(tol) and tol >= 0):
+        raise ValidationError(f"tolerance: expected a finite number >= 0, got {tol}")
     if interpolation not in ("linear", "cubicspline"):
         raise ValidationError(
             f"interpolation: expected 'linear' or 'cubicspline', got {interpolation!r}"
@@ -317,59 +259,43 @@ def reduce_clip(
     if not isinstance(clip, Clip) or not isinstance(skeleton, Skeleton):
         raise ValidationError("reduce_clip: expected a Clip and a Skeleton")
     lookup = {n: j for j, n in enumerate(skeleton.names)}
-    active = [i for i, c in enumerate(clip.channels) if c.path != "weights"]
-    for i in active:
-        if clip.channels[i].target not in lookup:
+    channels: dict[int, tuple[int, str]] = {}
+    for i, c in enumerate(clip.channels):
+        if c.path != "weights" and c.target not in lookup:
             raise ValidationError(
-                f"clip {clip.name!r}: channel target {clip.channels[i].target!r} is not a joint "
-                "of the skeleton"
+                f"clip {clip.name!r}: {c.target!r} is not a joint of the skeleton"
             )
-    if times is None:
-        keys = [clip.channels[i].track.times for i in active]
-        check = np.unique(np.concatenate(keys)) if keys else np.zeros(1)
-    else:
-        raw = as_float(times, "times")
-        if raw.ndim != 1 or raw.size == 0 or not np.all(np.isfinite(raw)):
-            raise ValidationError(
-                f"times: expected a non-empty 1-D array of finite seconds, got {raw.shape}"
-            )
-        check = np.unique(raw)
+        if c.path != "weights" and c.track.key_count > 1:
+            channels[i] = (lookup[c.target], c.path)
+    check = _check_times(clip, times)
 
-    cubic = interpolation == "cubicspline"
-    extra, reach = _measure_points(skeleton)
     ends = _subtree_ends(skeleton)
+    extra, reach = _measure_points(skeleton, ends)
+    cubic = interpolation == "cubicspline"
     curves = {
-        i: _curve(clip.channels[i].track, clip.channels[i].path == "rotation", cubic)
-        for i in active
-        if clip.channels[i].track.key_count > 1
+        i: _curve(clip.channels[i].track, p == "rotation", cubic) for i, (_, p) in channels.items()
     }
-    joint = {i: lookup[clip.channels[i].target] for i in active}
     local = {
-        i: np.full(
-            curves[i].times.size,
-            1.0 if clip.channels[i].path == "translation" else 1.0 / reach[joint[i]],
-        )
-        * tol
-        for i in curves
+        i: np.full(curves[i].times.size, tol if p == "translation" else tol / reach[a])
+        for i, (a, p) in channels.items()
     }
     kept: dict[int, Index] = {}
-    exact: set[int] = set()
     for n, i in enumerate(curves):
-        kept[i] = curves[i].decimate(local[i])
+        kept[i] = curves[i].refine(np.array([0, curves[i].times.size - 1]), local[i])
         if progress is not None:
             progress("decimating", n + 1, len(curves))
-
-    ref_pose = sample(clip, skeleton, check)
-    ref = _points(skeleton, ref_pose, extra)
+    exact: set[int] = set()
 
     def build() -> Clip:
         out = list(clip.channels)
-        for i in curves:
-            if i not in exact:
-                out[i] = Channel(out[i].target, out[i].path, _rebuild(curves[i], kept[i]))
+        for i in set(curves) - exact:
+            out[i] = Channel(out[i].target, out[i].path, curves[i].track(kept[i]))
         return Clip(clip.name, tuple(out))
 
+    ref_pose = sample(clip, skeleton, check)
+    ref = _points(skeleton, ref_pose, extra)
     reduced = build()
+    # each round past _ROUNDS + _ZERO makes at least one more channel exact, so the last passes
     for round_ in range(_ROUNDS + _ZERO + len(curves) + 1):
         pose = sample(reduced, skeleton, check)
         error = np.linalg.norm(_points(skeleton, pose, extra) - ref, axis=-1)
@@ -377,21 +303,23 @@ def reduce_clip(
             progress("verifying", min(round_ + 1, _ROUNDS), _ROUNDS)
         if error.max(initial=0.0) <= tol:
             break
-        open_ = set(curves) - exact
+        candidates = {i: channels[i] for i in set(curves) - exact}
+        blame: dict[int, Float] = {}
         if round_ < _ROUNDS:
-            errors = _local_errors(pose, ref_pose)
-            blame = _blame(open_, clip, joint, error, tol, ref, errors, ends)
-        else:
-            above = {i: (error[:, joint[i] : ends[joint[i]]] > tol).any(axis=(1, 2)) for i in open_}
-            above = {i: a for i, a in above.items() if a.any()}
+            blame = _blame(candidates, error, tol, ref, pose, ref_pose, ends)
+        if not blame:
+            above = {
+                i: (error[:, a : ends[a]] > tol).any(axis=(1, 2))
+                for i, (a, _) in candidates.items()
+            }
+            above = {i: hit for i, hit in above.items() if hit.any()}
             if round_ < _ROUNDS + _ZERO:  # zero tolerance at the times of an excess
-                blame = {i: np.where(a, 0.0, 1.0) for i, a in above.items()}
-            else:  # fall back: channels above an excess keep their original keys
+                blame = {i: np.where(hit, 0.0, 1.0) for i, hit in above.items()}
+            else:  # what still fails keeps its original track
                 exact |= set(above)
-                blame = {}
         for i, factor in blame.items():
             local[i] = local[i] * _spread(curves[i].times, check, factor)
-            kept[i] = curves[i].decimate(local[i])
+            kept[i] = curves[i].refine(kept[i], local[i])
         reduced = build()
     counts: dict[tuple[str, str], tuple[int, int]] = {
         (c.target, c.path): (c.track.key_count, r.track.key_count)
@@ -401,6 +329,6 @@ def reduce_clip(
         clip=reduced,
         keys_before=sum(b for b, _ in counts.values()),
         keys_after=sum(a for _, a in counts.values()),
-        max_error=float(error.max(initial=0.0)) if curves else 0.0,
+        max_error=float(error.max(initial=0.0)),
         per_channel=MappingProxyType(counts),
     )

@@ -6,7 +6,8 @@ import sys
 
 import typer
 
-from armatura.cli import demo, info, sample
+from armatura.cli import demo, info, reduce, sample
+from armatura.cli.curves import curves
 from armatura.errors import ArmaturaError
 
 app = typer.Typer(
@@ -22,9 +23,13 @@ app.command("info", help="Show a motion file's joint tree, frames, frame rate, d
 app.command("sample", help="Sample a clip at given times; print joint transforms as JSON.")(
     sample.sample
 )
+app.command("reduce", help="Drop keys within a world-space tolerance; write .json or .bvh.")(
+    reduce.reduce
+)
 app.command("demo", help="Run the main job on bundled data: write a GIF and an MP4 preview.")(
     demo.demo
 )
+app.command("curves", help="Plot one joint's animation curves over time to a PNG.")(curves)
 
 
 def main(argv: list[str] | None = None) -> None:

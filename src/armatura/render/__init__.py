@@ -2,7 +2,8 @@
 
 - :mod:`armatura.render.camera`: :class:`Camera`, :func:`fit_camera` (pure numpy).
 - :mod:`armatura.render.preview`: :func:`render_frames`, :func:`write_preview` (stick figures).
-- :mod:`armatura.render.curves`: :func:`plot_channels`, :func:`channel_series` (curve plots).
+- :mod:`armatura.render.curves`: :func:`plot_channels`, :func:`channel_series` (curve plots);
+  :mod:`armatura.render.joint_curves`: :func:`plot_bvh_joint` (one joint of a BVH file).
 - :mod:`armatura.render.encode`: GIF/MP4/PNG files (imageio, Pillow), written atomically.
 - :mod:`armatura.render._mpl`: the one module that imports matplotlib.
 
@@ -18,6 +19,7 @@ from typing import TYPE_CHECKING, Any
 if TYPE_CHECKING:
     from armatura.render.camera import Camera, fit_camera
     from armatura.render.curves import Series, channel_series, plot_channels
+    from armatura.render.joint_curves import plot_bvh_joint
     from armatura.render.preview import render_frames, write_preview
 
 _HOMES = {
@@ -25,11 +27,21 @@ _HOMES = {
     "fit_camera": "camera",
     "Series": "curves",
     "channel_series": "curves",
+    "plot_bvh_joint": "joint_curves",
     "plot_channels": "curves",
     "render_frames": "preview",
     "write_preview": "preview",
 }
-__all__ = sorted(_HOMES)
+__all__ = [
+    "Camera",
+    "Series",
+    "channel_series",
+    "fit_camera",
+    "plot_bvh_joint",
+    "plot_channels",
+    "render_frames",
+    "write_preview",
+]
 
 
 def __getattr__(name: str) -> Any:

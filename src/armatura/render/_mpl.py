@@ -9,7 +9,6 @@ state or a GUI backend. Images are ``(H, W, 3)`` uint8 arrays.
 from __future__ import annotations
 
 import numpy as np
-from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import LineCollection
 from matplotlib.colors import to_rgba, to_rgba_array
@@ -18,7 +17,6 @@ from numpy.typing import NDArray
 
 __all__ = [
     "DPI",
-    "Axes",
     "Figure",
     "FigureCanvasAgg",
     "LineCollection",
