@@ -44,6 +44,7 @@ KEYSETS: dict[str, tuple[list[float], list[float]]] = {
     "steep": ([0, 10, 11, 20], [0.0, 1.0, 10.0, 10.5]),  # auto-clamp violations at keys 1, 2
     "pair": ([5, 29], [1.5, -2.0]),
     "single": ([7], [1.25]),
+    "seam": ([1, 9, 17, 25], [0.0, 1.0, 0.5, 0.25]),  # a minimum across the cycle's seam
 }
 
 
@@ -68,6 +69,10 @@ def bezier_cases() -> list[Case]:
         add(f"wave_{mode.lower()}_linear", "wave", mode, extrapolation="LINEAR")
         add(f"wave_{mode.lower()}_cycle", "wave", mode, cycles="REPEAT")
         add(f"steep_{mode.lower()}_cycle_offset", "steep", mode, cycles="REPEAT_OFFSET")
+    for mode in ("AUTO", "AUTO_CLAMPED"):
+        add(f"seam_{mode.lower()}_cycle", "seam", mode, cycles="REPEAT")
+    add("seam_vector_end_cycle", "seam", ["VECTOR"] + ["AUTO_CLAMPED"] * 3, cycles="REPEAT")
+    add("seam_locked_cycle", "seam", ["AUTO"] + ["AUTO_CLAMPED"] * 3, cycles="REPEAT")
     add("wave_mixed", "wave", ["VECTOR", "AUTO", "AUTO_CLAMPED", "VECTOR", "AUTO"])
     free_middle = [None, [10.0, 3.0, 17.0, 1.5], None, None, None]
     add(

@@ -3,7 +3,7 @@
 Blender runs once for this module (``blender_reference.reference``) when it is on PATH;
 otherwise the stored ``fixtures/blender_fcurves.json`` stands in. Blender keeps keys and
 handles in float32 and evaluates in float32 (the time solve in double), so we compare to
-``2e-6`` of the curve's value scale (max |key or handle value|, at least 1) and handle times to
+``1e-6`` of the curve's value scale (max |key or handle value|, at least 1) and handle times to
 ``1e-6`` of the largest frame number; the segment with a vertical tangent (both handles at full
 length) amplifies float32 rounding and gets ``1e-5``.
 """
@@ -23,7 +23,7 @@ from armatura.anim.bezier import HANDLE_MODES, auto_handles, evaluate_bezier
 from armatura.errors import ValidationError
 
 FPS = ref.FPS
-TOLERANCE = 2e-6
+TOLERANCE = 1e-6
 LOOSE = {"free_overlap_both": 1e-5}
 MODES = {"AUTO": "auto", "AUTO_CLAMPED": "auto_clamped", "VECTOR": "vector", "FREE": "free"}
 CASES = {c["name"]: c for c in ref.bezier_cases()}
@@ -36,7 +36,7 @@ def blender() -> dict[str, Any]:
     return {"results": {r["name"]: r for r in results["results"]}, "fixture": fixture, "live": live}
 
 
-def _inputs(case: dict[str, Any]) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, str]:
+def _inputs(case: dict[str, Any]) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, Any]:
     times = np.array(case["frames"], dtype=float) / FPS
     values = np.array(case["values"], dtype=float)
     given_handles = None
@@ -46,9 +46,10 @@ def _inputs(case: dict[str, Any]) -> tuple[np.ndarray, np.ndarray, np.ndarray | 
             if row is not None:
                 given_handles[k] = np.reshape(row, (2, 2)) / [FPS, 1.0]
     cycles = {"REPEAT": "loop", "REPEAT_OFFSET": "cycle_offset"}
-    extrapolation = cycles.get(case["cycles"]) or {"CONSTANT": "clamp", "LINEAR": "linear"}[
-        case["extrapolation"]
-    ]
+    extrapolation = (
+        cycles.get(case["cycles"])
+        or {"CONSTANT": "clamp", "LINEAR": "linear"}[case["extrapolation"]]
+    )
     return times, values, given_handles, extrapolation
 
 
@@ -79,7 +80,7 @@ def test_fixture_is_current(blender: dict[str, Any]) -> None:
 def test_matches_blender(name: str, blender: dict[str, Any]) -> None:
     case, result = CASES[name], blender["results"][name]
     times, values, given_handles, extrapolation = _inputs(case)
-    modes = [MODES[m] for m in case["types"]]
+    modes: list[Any] = [MODES[m] for m in case["types"]]
     ours = auto_handles(times, values, modes, handles=given_handles, extrapolation=extrapolation)
     theirs = _handles(result)
     scale = _scale(values, theirs)
@@ -133,7 +134,7 @@ def keys(draw: st.DrawFn, element: tuple[int, ...] = ()) -> tuple[np.ndarray, np
 
 @settings(max_examples=60, deadline=None)
 @given(keys(element=(2,)), st.sampled_from(["auto", "auto_clamped", "vector"]))
-def test_passes_through_keys(data: tuple[np.ndarray, np.ndarray], mode: str) -> None:
+def test_passes_through_keys(data: tuple[np.ndarray, np.ndarray], mode: Any) -> None:
     times, values = data
     handles = auto_handles(times, values, mode)
     np.testing.assert_array_equal(evaluate_bezier(times, values, handles, times), values)
@@ -141,9 +142,9 @@ def test_passes_through_keys(data: tuple[np.ndarray, np.ndarray], mode: str) -> 
 
 @settings(max_examples=60, deadline=None)
 @given(keys(), st.sampled_from(["clamp", "linear", "loop"]))
-def test_auto_clamped_never_overshoots(data: tuple[np.ndarray, np.ndarray], ext: str) -> None:
+def test_auto_clamped_never_overshoots(data: tuple[np.ndarray, np.ndarray], ext: Any) -> None:
     times, values = data
-    handles = auto_handles(times, values, "auto_clamped", extrapolation=ext)  # type: ignore[arg-type]
+    handles = auto_handles(times, values, "auto_clamped", extrapolation=ext)
     for a, b, lo, hi in zip(times[:-1], times[1:], values[:-1], values[1:], strict=True):
         y = evaluate_bezier(times, values, handles, np.linspace(a, b, 64))
         assert np.all(y >= min(lo, hi) - 1e-9) and np.all(y <= max(lo, hi) + 1e-9)
@@ -151,7 +152,7 @@ def test_auto_clamped_never_overshoots(data: tuple[np.ndarray, np.ndarray], ext:
 
 @settings(max_examples=60, deadline=None)
 @given(keys(), st.sampled_from(["auto", "auto_clamped"]))
-def test_auto_handles_are_c1_at_keys(data: tuple[np.ndarray, np.ndarray], mode: str) -> None:
+def test_auto_handles_are_c1_at_keys(data: tuple[np.ndarray, np.ndarray], mode: Any) -> None:
     times, values = data
     handles = auto_handles(times, values, mode)
     left = (values - handles[:, 0, 1]) / (times - handles[:, 0, 0])
@@ -167,7 +168,9 @@ def test_auto_handles_are_c1_at_keys(data: tuple[np.ndarray, np.ndarray], mode: 
 
 @settings(max_examples=60, deadline=None)
 @given(keys(), st.data())
-def test_time_solve_matches_polynomial_roots(data: tuple[np.ndarray, np.ndarray], draw: Any) -> None:
+def test_time_solve_matches_polynomial_roots(
+    data: tuple[np.ndarray, np.ndarray], draw: Any
+) -> None:
     """Free handles inside each segment: (t, y) lies on the parametric Bezier (numpy.roots)."""
     times, values = data
     unit = st.floats(0.0, 1.0)

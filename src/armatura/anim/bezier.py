@@ -36,12 +36,13 @@ modes ``auto``, ``auto_clamped`` (Blender's default for new keys) and ``vector``
 - ``vector``: each handle points a third of the way to its neighbouring key.
 - ``aligned`` and ``free``: the user places the handles (pass them as ``handles=``);
   Blender re-aligns ``aligned`` handles when editing, this module keeps them as given.
-- End keys: the missing neighbour is mirrored through the key. With ``clamp`` (Blender's
-  constant) extrapolation, auto and auto-clamped end keys get flat handles; with ``linear`` they
-  keep the end slope; with ``loop`` / ``cycle_offset`` (a Cycles modifier) and auto ends, the
-  curve is smoothed through the cycle: the neighbour across the seam is the key one period
-  away, offset by the value change over the cycle, and if auto-clamping flattened either end,
-  both ends are flat.
+- End keys: the missing neighbour is mirrored through the key, and auto / auto-clamped end
+  keys get flat handles unless ``extrapolation`` is ``linear``. ``loop`` and ``cycle_offset``
+  stand for a Cycles modifier (on a curve with constant extend, Blender's default): when both
+  end keys are auto, the curve is smoothed through the cycle instead, the neighbour across the
+  seam being the key one period away, offset by the value change over the cycle; if
+  auto-clamping flattened either end, both ends are flat. ``pingpong`` (Cycles' mirror mode)
+  and ``clamp`` are Blender's constant extrapolation.
 
 Blender's default "auto handle smoothing" for new F-curves since 2.80 is *Continuous
 Acceleration*, a global solve over runs of auto keys; this module computes the classic
@@ -146,8 +147,6 @@ def _solve_parameter(a: Float, b: Float, s: Float) -> Float:
     todo = np.arange(s.size)
     u, lo, hi, last = s.copy(), np.zeros(s.size), np.ones(s.size), np.ones(s.size)
     for _ in range(_MAX_ITERATIONS):
-        if todo.size == 0:
-            break
         w = 1 - u
         f = 3 * u * w * (a * w + b * u) + u**3 - s
         lo = np.where(f < 0, u, lo)
@@ -158,13 +157,17 @@ def _solve_parameter(a: Float, b: Float, s: Float) -> Float:
         guess = u - newton
         tiny = (f == 0) | (np.abs(newton) <= _TOLERANCE)
         bisect = ~tiny & (~((guess >= lo) & (guess <= hi)) | (np.abs(2 * newton) > last))
-        new = np.where(f == 0, u, np.where(bisect, 0.5 * (lo + hi), guess))
+        new = np.where(tiny, u, np.where(bisect, 0.5 * (lo + hi), guess))
         last = np.abs(new - u)
         u = new
         done = tiny | (last <= _TOLERANCE)
-        out[todo[done]] = u[done]
-        keep = ~done
-        todo, a, b, s, u, lo, hi, last = (x[keep] for x in (todo, a, b, s, u, lo, hi, last))
+        count = int(done.sum())
+        if count == done.size:
+            break
+        if count > done.size // 8:  # shrink the working set (converged entries stay put)
+            out[todo[done]] = u[done]
+            keep = ~done
+            todo, a, b, s, u, lo, hi, last = (x[keep] for x in (todo, a, b, s, u, lo, hi, last))
     out[todo] = u
     return out.reshape(shape)
 
@@ -300,7 +303,7 @@ def auto_handles(
     if cycle:
         locked = flat[0] | flat[-1]  # Blender keeps the two ends of a cycle symmetric
         ends = ends & locked[None]
-    if cycle or extrapolation in ("clamp", "pingpong"):
+    if cycle or extrapolation != "linear":
         left_v = np.where(ends, values, left_v)
         right_v = np.where(ends, values, right_v)
     auto = np.stack([np.stack([left_t, left_v], 1), np.stack([right_t, right_v], 1)], 1)

@@ -148,7 +148,7 @@ def _elastic(
     change = np.where(change == 0, 1.0, change)  # a fraction of nothing: use a unit change
     magnitude = np.abs(change)
     small = (amplitude == 0) | (amplitude < magnitude)
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         phase = np.where(
             small,
             period / 4,
@@ -165,7 +165,9 @@ def _elastic(
         tau = np.where(tau < 0, tau, -tau)
     elif mode == "in":
         weight = -weight
-    wave = swing * 2.0 ** (10 * tau) * np.sin((tau * duration - phase) * (2 * np.pi) / period)
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):  # extreme parameters
+        angle = (tau * duration - phase) * (2 * np.pi) / period
+        wave = swing * 2.0 ** (10 * tau) * np.sin(angle)
     rises = (mode == "out") | ((mode == "in_out") & (2 * a - 1 >= 0))
     out = weight * wave / change + rises
     return np.where(a == 0, 0.0, np.where(a == 1, 1.0, out))
@@ -234,13 +236,16 @@ def ease(
     if np.any(params["duration"] <= 0):
         raise ValidationError(f"duration: expected > 0, got {params['duration']}")
     a = np.clip(a, 0.0, 1.0)
-    if key in _FIXED:
-        return np.asarray(_FIXED[key](a), dtype=np.float64)
     family, mode = key.split("_", 1)
-    if family == "back":
-        return np.asarray(_back(a, key, params.pop("back")), dtype=np.float64)
-    del params["back"]
-    return np.asarray(_elastic(a, mode, **params), dtype=np.float64)
+    if key in _FIXED:
+        out = _FIXED[key](a)
+    elif family == "back":
+        out = _back(a, key, params["back"])
+    else:
+        del params["back"]
+        out = _elastic(a, mode, **params)
+    # exact ends, as Blender's evaluation returns the keys themselves there
+    return np.asarray(np.where(a == 0, 0.0, np.where(a == 1, 1.0, out)), dtype=np.float64)
 
 
 def blender_easing(family: str, easing_mode: str = "AUTO") -> str:

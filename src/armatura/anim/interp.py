@@ -102,12 +102,12 @@ def _interpolate(
             alpha = _ease(track, k, alpha)
         if rotation:
             return quat.slerp(v[k], v[k + 1], alpha)
-        flat = v.reshape(track.key_count, -1)
-        return _polynomial(track, linear_coefficients(track.times, flat), k, alpha)
+        coefficients = linear_coefficients(track.times, v.reshape(track.key_count, -1))
+        return _polynomial(track, coefficients, k, alpha)
     if mode == "cubicspline":
         # glTF cubic Hermite spline: tangents are time derivatives, scaled by the key interval
-        flat = v.reshape(track.key_count, 3, -1)
-        out = _polynomial(track, cubic_coefficients(track.times, flat), k, alpha)
+        coefficients = cubic_coefficients(track.times, v.reshape(track.key_count, 3, -1))
+        out = _polynomial(track, coefficients, k, alpha)
         return quat.normalize(out) if rotation else out
     if mode == "bezier":
         from armatura.anim.bezier import evaluate_bezier

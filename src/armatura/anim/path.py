@@ -28,7 +28,6 @@ from armatura.anim.path_arclength import (
     ArcLengthTable,
     arc_length_table,
     at_distance,
-    batch_shape,
     check_path,
     distance,
     length,
@@ -38,6 +37,7 @@ from armatura.anim.path_curve import (
     KINDS,
     Kind,
     Path,
+    batch_broadcast,
     evaluate,
     parameter,
     position,
@@ -133,7 +133,7 @@ def orientation(
     if method not in ("parallel", "look_ahead"):
         raise ValidationError(f"method: expected 'parallel' or 'look_ahead', got {method!r}")
     u = parameter(path, u)
-    shape = batch_shape(path, u, "u")
+    shape = batch_broadcast(path, u.shape, "u")
     u = np.broadcast_to(u, shape)
     flat = u if shape else u.reshape(1)  # a single sample is a sequence of one
     if method == "parallel":

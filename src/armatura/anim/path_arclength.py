@@ -15,9 +15,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from armatura.anim.path_curve import Path, evaluate, parameter
+from armatura.anim.path_curve import Path, batch_broadcast, evaluate, parameter
 from armatura.errors import ValidationError
-from armatura.math._checks import Float, as_float, broadcast
+from armatura.math._checks import Float, as_float
 
 __all__ = [
     "ArcLengthTable",
@@ -158,13 +158,7 @@ def _pick(rows: Float, index: np.ndarray) -> Float:
 
 
 def _shape(table: ArcLengthTable, x: Float, name: str) -> tuple[int, ...]:
-    try:
-        return tuple(np.broadcast_shapes(table.path.batch_shape, x.shape))
-    except ValueError:
-        raise ValidationError(
-            f"{name}: shape {x.shape} does not broadcast with the path batch shape "
-            f"{table.path.batch_shape}"
-        ) from None
+    return batch_broadcast(table.path, x.shape, name)
 
 
 def length(path: Path | ArcLengthTable) -> Float:
@@ -245,8 +239,3 @@ def check_path(path: object) -> Path:
     if not isinstance(path, Path):
         raise ValidationError(f"path: expected a Path, got {type(path).__name__}")
     return path
-
-
-def batch_shape(path: Path, x: Float, name: str) -> tuple[int, ...]:
-    """Broadcast of the path's batch shape with ``x.shape``, or ValidationError."""
-    return broadcast(name, np.empty(path.batch_shape), x)

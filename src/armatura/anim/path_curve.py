@@ -8,14 +8,14 @@ respect to ``u``. See ``docs/paths.md`` and ``docs/conventions.md``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import KW_ONLY, dataclass, field
 from typing import Literal, get_args
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from armatura.errors import ValidationError
-from armatura.math._checks import Float, as_float, broadcast
+from armatura.math._checks import Float, as_float
 
 __all__ = ["KINDS", "Kind", "Path", "position", "second_derivative", "tangent"]
 
@@ -46,6 +46,7 @@ class Path:
 
     kind: Kind
     points: Float
+    _: KW_ONLY
     alpha: float = 0.5
     closed: bool = False
     clamped: bool = False
@@ -63,7 +64,10 @@ class Path:
                 f"points: expected finite numbers, got {points[tuple(bad)]} at index "
                 f"{tuple(int(i) for i in bad)}"
             )
-        alpha = float(self.alpha)
+        try:
+            alpha = float(self.alpha)
+        except (TypeError, ValueError):
+            alpha = np.nan
         if not (0.0 <= alpha <= 1.0):
             raise ValidationError(f"alpha: expected a number in [0, 1], got {self.alpha!r}")
         if self.closed and self.clamped:
@@ -200,13 +204,24 @@ def parameter(path: Path, u: ArrayLike) -> Float:
     return np.clip(u, 0.0, s)
 
 
+def batch_broadcast(path: Path, shape: tuple[int, ...], name: str) -> tuple[int, ...]:
+    """The path batch shape broadcast with ``shape`` (numpy rules), or ValidationError."""
+    try:
+        return tuple(np.broadcast_shapes(path.batch_shape, shape))
+    except ValueError:
+        raise ValidationError(
+            f"{name}: expected a shape that broadcasts with the path batch shape "
+            f"{path.batch_shape}, got {shape}"
+        ) from None
+
+
 def segment_coefficients(path: Path, u: Float) -> tuple[Float, Float]:
     """Coefficients ``(*R, 4, 3)`` of the segment holding each ``u`` and the local ``t (*R,)``.
 
     ``R`` is the broadcast of the path's batch shape with ``u.shape`` (numpy rules). ``u`` must
     already be in ``[0, S]``.
     """
-    shape = broadcast("path", np.empty(path.batch_shape), u)
+    shape = batch_broadcast(path, u.shape, "u")
     index = np.minimum(np.floor(u), path.segments - 1).astype(np.intp)
     t = u - index
     coeff = path.coefficients

@@ -16,11 +16,10 @@ from numpy.typing import ArrayLike
 
 from armatura.anim.path_arclength import (
     arc_length_table,
-    batch_shape,
     check_path,
     parameter_at_distance,
 )
-from armatura.anim.path_curve import Path, evaluate
+from armatura.anim.path_curve import Path, batch_broadcast, evaluate
 from armatura.errors import ValidationError
 from armatura.math._checks import Float, as_float
 
@@ -184,7 +183,7 @@ def sample_motion(
             "speed, duration: expected exactly one of them, got "
             + ("neither" if speed is None else "both")
         )
-    shape = batch_shape(path, np.empty(np.broadcast_shapes(times.shape, np.shape(span))), "times")
+    shape = batch_broadcast(path, np.broadcast_shapes(times.shape, np.shape(span)), "times")
     times_b = np.broadcast_to(times, shape)
     tau, rate = _wrap(times_b / span, extrapolation)
     sigma, dsigma = profile_distance(profile, tau)

@@ -22,6 +22,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from armatura.anim.clip import Channel, Clip
+from armatura.anim.interp import evaluate
 from armatura.anim.sample import sample
 from armatura.anim.track import Track
 from armatura.errors import ValidationError
@@ -67,42 +68,24 @@ class _Curve:
     slopes: Float | None
     rotation: bool
 
-    def errors(self, kept: Index) -> tuple[Float, Index]:
-        """Error of every key when only ``kept`` remain, and the segment each key falls in.
-        Same arithmetic as :func:`armatura.anim.interp.evaluate`."""
-        t, v = self.times, self.values
-        seg = np.minimum(np.searchsorted(kept, np.arange(t.size), side="right") - 1, kept.size - 2)
-        a, b = kept[seg], kept[seg + 1]
-        alpha = (t - t[a]) / (t[b] - t[a])
-        if self.slopes is None and self.rotation:
-            approx = quat.slerp(v[a], v[b], alpha)
-        elif self.slopes is None:
-            approx = v[a] + alpha[:, None] * (v[b] - v[a])
-        else:
-            x, dt = alpha[:, None], (t[b] - t[a])[:, None]
-            x2 = x * x
-            x3 = x2 * x
-            approx = (
-                (2 * x3 - 3 * x2 + 1) * v[a]
-                + (x3 - 2 * x2 + x) * (self.slopes[a] * dt)
-                + (-2 * x3 + 3 * x2) * v[b]
-                + (x3 - x2) * (self.slopes[b] * dt)
-            )
-            approx = quat.normalize(approx) if self.rotation else approx
+    def errors(self, kept: Index) -> Float:
+        """Error at every key when only the keys ``kept`` remain (evaluated as sampling does)."""
+        approx = evaluate(self.track(kept), self.times, rotation=self.rotation)
         if self.rotation:
-            err = quat.angle_between(approx, v)
+            err = quat.angle_between(approx, self.values)
         else:
-            err = np.linalg.norm(approx - v, axis=-1)
+            err = np.linalg.norm(approx - self.values, axis=-1)
         err[kept] = 0.0
-        return err, seg
+        return err
 
     def refine(self, kept: Index, tolerance: Float) -> Index:
         """``kept`` plus keys until every key is within its ``tolerance (K,)``: each round
         splits every failing segment at its worst key (Ramer-Douglas-Peucker, all segments at
         once); segments that pass are left alone. At most ``K`` rounds."""
+        keys = np.arange(self.times.size)
         while True:
-            err, seg = self.errors(kept)
-            excess = err - tolerance
+            seg = np.minimum(np.searchsorted(kept, keys, side="right") - 1, kept.size - 2)
+            excess = self.errors(kept) - tolerance
             worst = np.maximum.reduceat(excess, kept[:-1])[seg]
             hit = (excess == worst) & (worst > 0)
             if not hit.any():

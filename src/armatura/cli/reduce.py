@@ -35,17 +35,18 @@ class Fit(StrEnum):
 
 
 class _LateProgress:
-    """A rich progress bar on stderr that shows only once the work has taken a moment."""
+    """A rich progress bar on stderr (a terminal only) that shows once the work takes a moment."""
 
-    def __init__(self) -> None:
+    def __init__(self, console: Console | None = None) -> None:
         self.start = time.perf_counter()
+        self.console = Console(stderr=True) if console is None else console
         self.bar: tuple[Progress, TaskID] | None = None
 
     def __call__(self, stage: str, done: int, total: int) -> None:
         if self.bar is None:
-            if time.perf_counter() - self.start < _QUIET_S:
+            if time.perf_counter() - self.start < _QUIET_S or not self.console.is_terminal:
                 return
-            bar = Progress(console=Console(stderr=True), transient=True)
+            bar = Progress(console=self.console, transient=True)
             bar.start()
             self.bar = (bar, bar.add_task(stage, total=total))
         self.bar[0].update(self.bar[1], description=stage, completed=done, total=total)

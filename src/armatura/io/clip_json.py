@@ -1,28 +1,28 @@
-"""``armatura-clip`` JSON: clips with arbitrary key times (and optionally their skeleton).
+"""``armatura-clip`` JSON: clips with arbitrary key times, optionally with their skeleton.
 
-BVH can only store uniformly sampled frames; this small interchange format keeps every track's
-own key times, as :func:`armatura.anim.reduce.reduce_clip` leaves them. One document::
+BVH stores only uniformly sampled frames; this format keeps every track's own key times (as
+:func:`armatura.anim.reduce.reduce_clip` leaves them). One document, units and axes armatura's
+(docs/conventions.md), written as the clip holds them::
 
     {"format": "armatura-clip", "version": 1, "name": "walk",
-     "skeleton": {"names": [...], "parents": [-1, 0, ...],
-                  "rest": {"translation": [[x, y, z], ...], "rotation": [[x, y, z, w], ...],
-                           "scale": [[x, y, z], ...]}},          (or null)
+     "skeleton": {"names": [...], "parents": [-1, 0, ...], "rest": {"translation": [[x, y, z],
+                  ...], "rotation": [[x, y, z, w], ...], "scale": [[x, y, z], ...]}} or null,
      "channels": [{"target": "Hips", "path": "rotation", "interpolation": "linear",
                    "times": [t0, t1, ...], "values": [[x, y, z, w], ...]}, ...]}
 
-- ``path`` is ``translation`` (3 numbers per key), ``rotation`` (4, quaternions x, y, z, w),
-  ``scale`` (3) or ``weights`` (W, the same for every key); ``interpolation`` is ``step``,
-  ``linear`` or ``cubicspline``, whose keys are ``[in-tangent, value, out-tangent]`` triplets
-  as in glTF. ``times`` are seconds, strictly increasing, one per key.
-- Units and axes are armatura's (docs/conventions.md): what the clip holds is written as is.
-- Numbers are written with ``repr`` precision, so ``read(write(x)) == x`` exactly. Object
-  fields other than the ones above are ignored (room for later versions).
+``path``: ``translation`` / ``scale`` (3 numbers a key), ``rotation`` (4: x, y, z, w) or
+``weights`` (W, the same for every key). ``interpolation``: ``step``, ``linear``,
+``cubicspline`` (keys ``[in-tangent, value, out-tangent]`` as in glTF), ``bezier`` (with
+``"handles"``, ``(K, 2, 2, d)``) or ``rotation_spline``; a linear track may carry ``"easing"``
+(one name or null per segment). ``times``: seconds, strictly increasing, one per key. Numbers
+are written with ``repr`` precision, so a round trip is exact; other fields are ignored.
 
-:func:`read` validates everything and raises :class:`~armatura.errors.ParseError` naming the
-file and a JSON pointer (``walk.json:/channels/3/times/5: key 5 at 0.2 s is not after key 4 at
-0.3 s``), or line and column for malformed JSON; a rotation far from unit length is renormalized
-with an :class:`~armatura.errors.ArmaturaWarning`. :func:`write` writes a temporary file in the
-same directory and renames it over the target.
+:func:`read` validates everything and raises only ArmaturaError subclasses:
+:class:`~armatura.errors.ParseError` with the file and a JSON pointer (``walk.json:/channels/3/
+times/5: key 5 at 0.2 s is not after key 4 at 0.3 s``), or line and column for malformed JSON;
+UnsupportedError for another version. A rotation off unit length is renormalized with an
+:class:`~armatura.errors.ArmaturaWarning`. :func:`write` writes a temporary file in the same
+directory and renames it over the target.
 """
 
 from __future__ import annotations
@@ -68,16 +68,20 @@ def write(path: str | os.PathLike[str], clip: Clip, skeleton: Skeleton | None = 
         rest = {k: getattr(skeleton.rest, k).tolist() for k in ("translation", "rotation", "scale")}
         body = {"names": list(skeleton.names), "parents": skeleton.parents.tolist(), "rest": rest}
     doc = {"format": FORMAT, "version": VERSION, "name": clip.name, "skeleton": body}
-    rows = [
-        {
+    rows = []
+    for c in clip.channels:
+        track = c.track
+        row: dict[str, Any] = {
             "target": c.target,
             "path": c.path,
-            "interpolation": c.track.interpolation,
-            "times": c.track.times.tolist(),
-            "values": c.track.values.tolist(),
+            "interpolation": track.interpolation,
         }
-        for c in clip.channels
-    ]
+        row |= {"times": track.times.tolist(), "values": track.values.tolist()}
+        if track.handles is not None:
+            row["handles"] = track.handles.tolist()
+        if track.easing is not None:
+            row["easing"] = list(track.easing)
+        rows.append(row)
     channels = "".join(("\n" if k == 0 else ",\n") + _dumps(r) for k, r in enumerate(rows))
     text = _dumps(doc)[:-1] + ',\n"channels":[' + channels + ("\n" if rows else "") + "]}\n"
     target = os.fspath(path)
@@ -201,10 +205,9 @@ class _Reader:
                 f"{at}/parents", f"expected {count} entries (one per name), got {len(parents)}"
             )
         for j, p in enumerate(parents):
-            if isinstance(p, bool) or not isinstance(p, int) or not -1 <= p < count:
-                raise self.fail(
-                    f"{at}/parents/{j}", f"expected -1 or a joint index < {count}, got {p!r}"
-                )
+            if isinstance(p, bool) or not isinstance(p, int) or not -1 <= p < j:
+                want = f"-1 or an index < {j} (parents come first)"
+                raise self.fail(f"{at}/parents/{j}", f"expected {want}, got {p!r}")
         rest = self.field(node, at, "rest", dict, "an object")
         trs = {}
         for key, width in (("translation", 3), ("rotation", 4), ("scale", 3)):
@@ -256,9 +259,21 @@ class _Reader:
             raise self.fail(f"{at}/values/0", "expected at least one weight per key")
         if path == "rotation":
             values = self.unit(values, f"{at}/values", cubic)
+        handles = easing = None
+        if interpolation == "bezier":
+            raw = self.field(node, at, "handles", list, "an array")
+            handles = self.numbers(raw, f"{at}/handles", (times.size, 2, 2, *values.shape[1:]))
+        if node.get("easing") is not None:
+            easing = self.field(node, at, "easing", list, "an array of easing names or null")
+            for k, name in enumerate(easing):
+                if name is not None and not isinstance(name, str):
+                    raise self.fail(
+                        f"{at}/easing/{k}", f"expected a name or null, got {_kind(name)}"
+                    )
         try:
-            return Channel(target, path, Track(times, values, interpolation))
-        except ValidationError as exc:  # pragma: no cover - checked above
+            track = Track(times, values, interpolation, handles, easing)
+            return Channel(target, path, track)
+        except ValidationError as exc:  # easing names and counts, rotation_spline paths
             raise self.fail(at, str(exc)) from None
 
 
