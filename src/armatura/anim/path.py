@@ -203,4 +203,5 @@ def path_clip(
 def _orient(
     path: Path, u: Float, method: Method, up: ArrayLike, ahead: float | None, forward: Forward
 ) -> Float:
+    """:func:`orientation`, reachable from :func:`path_clip`, whose argument shadows the name."""
     return orientation(path, u, method=method, up=up, ahead=ahead, forward=forward)
