@@ -163,6 +163,9 @@ def _blame(
     time. A channel's share of the error at a point is its local error times its lever arm (1
     for translations); at every excess the main contributor, and any with a fifth of the total,
     are tightened in proportion to the excess."""
+    size = error.shape[0]
+    rows = np.flatnonzero((error > tolerance).any(axis=(1, 2)))  # only the times of an excess
+    error, ref, pose, ref_pose = error[rows], ref[rows], pose[rows], ref_pose[rows]
     over = error > tolerance
     local = {
         "translation": np.linalg.norm(pose.translation - ref_pose.translation, axis=-1),
@@ -188,7 +191,8 @@ def _blame(
         if hit.any():
             worst = np.where(hit, error[:, span], 0.0).max(axis=(1, 2))
             ratio = np.clip(0.9 * tolerance / np.maximum(worst, 1e-300), 0.25, 0.8)
-            blame[i] = np.where(worst > 0, ratio, 1.0)
+            blame[i] = np.ones(size)
+            blame[i][rows] = np.where(worst > 0, ratio, 1.0)
     return blame
 
 
