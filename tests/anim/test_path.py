@@ -119,7 +119,8 @@ def unit(v: np.ndarray) -> np.ndarray:
 
 
 def angles(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return np.arccos(np.clip(np.sum(a * b, axis=-1), -1.0, 1.0))
+    """Angle between unit vectors, accurate for tiny angles (atan2 of |cross| and dot)."""
+    return np.arctan2(np.linalg.norm(np.cross(a, b), axis=-1), np.sum(a * b, axis=-1))
 
 
 def assert_orthonormal(q: np.ndarray) -> None:

@@ -34,6 +34,8 @@ def reference_track(track: Track, t: np.ndarray, rotation: bool) -> np.ndarray:
     times, values = track.times, track.values
     if track.key_count == 1:
         return np.repeat(track.key_values[:1], t.size, axis=0)
+    if track.interpolation == "step":
+        return values[np.searchsorted(times, t, side="right") - 1]
     if track.interpolation == "linear":
         if rotation:
             return Slerp(times, Rotation.from_quat(values))(t).as_quat()
@@ -248,6 +250,20 @@ def test_check_times_between_keys() -> None:
     dense = np.linspace(0, 2, 401)
     result = reduce_clip(clip, skeleton, tolerance=1e-4, times=dense)
     assert world_error(skeleton, clip, result.clip, dense) <= 1e-4 + 1e-12
+
+
+def test_unreachable_channel_keeps_its_original_track() -> None:
+    # a step track checked between its keys: no linear fit of its keys can follow it there
+    t = np.arange(6.0)
+    jumps = Track(t, np.stack([t % 2, 0 * t, 0 * t], -1), "step")
+    slide = Track(t, np.stack([0.1 * t, 0 * t, 0 * t], -1))
+    clip = Clip("s", (Channel("j0", "translation", jumps), Channel("j1", "translation", slide)))
+    skeleton = chain([0.0, 1.0])
+    dense = np.linspace(0, 5, 51)
+    result = reduce_clip(clip, skeleton, tolerance=1e-3, times=dense)
+    assert result.clip.channels[0] is clip.channels[0]
+    assert result.per_channel["j1", "translation"] == (6, 2)
+    assert world_error(skeleton, clip, result.clip, dense) <= 1e-3
 
 
 def test_weights_channels_pass_through() -> None:

@@ -68,30 +68,33 @@ class _Curve:
     slopes: Float | None
     rotation: bool
 
-    def errors(self, kept: Index) -> Float:
-        """Error at every key when only the keys ``kept`` remain (evaluated as sampling does)."""
-        approx = evaluate(self.track(kept), self.times, rotation=self.rotation)
+    def errors(self, kept: Index, at: Index) -> Float:
+        """Error at keys ``at`` when only the keys ``kept`` remain (evaluated as sampling
+        does); zero at the kept keys."""
+        approx = evaluate(self.track(kept), self.times[at], rotation=self.rotation)
         if self.rotation:
-            err = quat.angle_between(approx, self.values)
+            err = quat.angle_between(approx, self.values[at])
         else:
-            err = np.linalg.norm(approx - self.values, axis=-1)
-        err[kept] = 0.0
-        return err
+            err = np.linalg.norm(approx - self.values[at], axis=-1)
+        return np.where(np.isin(at, kept), 0.0, err)
 
     def refine(self, kept: Index, tolerance: Float) -> Index:
         """``kept`` plus keys until every key is within its ``tolerance (K,)``: each round
         splits every failing segment at its worst key (Ramer-Douglas-Peucker, all segments at
-        once); segments that pass are left alone. At most ``K`` rounds."""
+        once) and re-evaluates only the split ones. At most ``K`` rounds."""
         keys = np.arange(self.times.size)
+        err = self.errors(kept, keys)
         while True:
             seg = np.minimum(np.searchsorted(kept, keys, side="right") - 1, kept.size - 2)
-            excess = self.errors(kept) - tolerance
+            excess = err - tolerance
             worst = np.maximum.reduceat(excess, kept[:-1])[seg]
             hit = (excess == worst) & (worst > 0)
             if not hit.any():
                 return kept
-            _, first = np.unique(seg[hit], return_index=True)
+            split, first = np.unique(seg[hit], return_index=True)
             kept = np.union1d(kept, np.flatnonzero(hit)[first])
+            redo = np.flatnonzero(np.isin(seg, split))
+            err[redo] = self.errors(kept, redo)
 
     def track(self, kept: Index) -> Track:
         if self.slopes is None:
@@ -150,6 +153,15 @@ def _measure_points(skeleton: Skeleton, ends: Index) -> tuple[Float, Float]:
     return extra, np.maximum(np.asarray(reach), eps)
 
 
+def _local_errors(pose: Pose, ref_pose: Pose) -> dict[str, Float]:
+    """Per path, each joint's local error ``(N, J)``: distance, or angle for rotations."""
+    return {
+        "translation": np.linalg.norm(pose.translation - ref_pose.translation, axis=-1),
+        "rotation": quat.angle_between(pose.rotation, ref_pose.rotation),
+        "scale": np.linalg.norm(pose.scale - ref_pose.scale, axis=-1),
+    }
+
+
 def _blame(
     channels: dict[int, tuple[int, str]],
     error: Float,
@@ -160,18 +172,13 @@ def _blame(
     ends: Index,
 ) -> dict[int, Float]:
     """Per channel ``i: (joint, path)``, factors ``(N,)`` for its local tolerance at each check
-    time. A channel's share of the error at a point is its local error times its lever arm (1
-    for translations); at every excess the main contributor, and any with a fifth of the total,
-    are tightened in proportion to the excess."""
+    time: at every excess, the main contributor and any with a fifth of the total (local error
+    times lever arm; 1 for translations) are tightened in proportion to the excess."""
     size = error.shape[0]
     rows = np.flatnonzero((error > tolerance).any(axis=(1, 2)))  # only the times of an excess
     error, ref, pose, ref_pose = error[rows], ref[rows], pose[rows], ref_pose[rows]
     over = error > tolerance
-    local = {
-        "translation": np.linalg.norm(pose.translation - ref_pose.translation, axis=-1),
-        "rotation": quat.angle_between(pose.rotation, ref_pose.rotation),
-        "scale": np.linalg.norm(pose.scale - ref_pose.scale, axis=-1),
-    }
+    local = _local_errors(pose, ref_pose)
     share: dict[int, Float] = {}
     total, top = np.zeros(error.shape), np.zeros(error.shape)
     for i, (a, path) in channels.items():
@@ -241,7 +248,7 @@ def reduce_clip(
         raise ValidationError(f"tolerance: expected a finite number >= 0, got {tol}")
     if interpolation not in ("linear", "cubicspline"):
         raise ValidationError(
-            f"interpolation: expected 'linear' or 'cubicspline', got {interpolation!r}"
+            f"interpolation: expected linear or cubicspline, got {interpolation!r}"
         )
     if not isinstance(clip, Clip) or not isinstance(skeleton, Skeleton):
         raise ValidationError("reduce_clip: expected a Clip and a Skeleton")
@@ -249,9 +256,7 @@ def reduce_clip(
     channels: dict[int, tuple[int, str]] = {}
     for i, c in enumerate(clip.channels):
         if c.path != "weights" and c.target not in lookup:
-            raise ValidationError(
-                f"clip {clip.name!r}: {c.target!r} is not a joint of the skeleton"
-            )
+            raise ValidationError(f"clip {clip.name!r}: target {c.target!r} is not a joint")
         if c.path != "weights" and c.track.key_count > 1:
             channels[i] = (lookup[c.target], c.path)
     check = _check_times(clip, times)
@@ -262,10 +267,8 @@ def reduce_clip(
     curves = {
         i: _curve(clip.channels[i].track, p == "rotation", cubic) for i, (_, p) in channels.items()
     }
-    local = {
-        i: np.full(curves[i].times.size, tol if p == "translation" else tol / reach[a])
-        for i, (a, p) in channels.items()
-    }
+    lever = {i: 1.0 if p == "translation" else reach[a] for i, (a, p) in channels.items()}
+    local = {i: np.full(curves[i].times.size, tol / lever[i]) for i in curves}
     kept: dict[int, Index] = {}
     for n, i in enumerate(curves):
         kept[i] = curves[i].refine(np.array([0, curves[i].times.size - 1]), local[i])
@@ -294,16 +297,19 @@ def reduce_clip(
         blame: dict[int, Float] = {}
         if round_ < _ROUNDS:
             blame = _blame(candidates, error, tol, ref, pose, ref_pose, ends)
-        if not blame:
-            above = {
-                i: (error[:, a : ends[a]] > tol).any(axis=(1, 2))
-                for i, (a, _) in candidates.items()
-            }
-            above = {i: hit for i, hit in above.items() if hit.any()}
+        if not blame:  # every channel above an excess; those that differ there, if any
+            local_error = _local_errors(pose, ref_pose)
+            above, differ = {}, {}
+            for i, (a, path) in candidates.items():
+                hit = (error[:, a : ends[a]] > tol).any(axis=(1, 2))
+                if hit.any():
+                    above[i] = hit
+                    if (local_error[path][hit, a] * lever[i] > 1e-3 * tol).any():
+                        differ[i] = hit
             if round_ < _ROUNDS + _ZERO:  # zero tolerance at the times of an excess
-                blame = {i: np.where(hit, 0.0, 1.0) for i, hit in above.items()}
+                blame = {i: np.where(hit, 0.0, 1.0) for i, hit in (differ or above).items()}
             else:  # what still fails keeps its original track
-                exact |= set(above)
+                exact |= set(differ or above)
         for i, factor in blame.items():
             local[i] = local[i] * _spread(curves[i].times, check, factor)
             kept[i] = curves[i].refine(kept[i], local[i])
