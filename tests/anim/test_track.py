@@ -7,7 +7,7 @@ import pytest
 from scipy.interpolate import CubicHermiteSpline
 from scipy.spatial.transform import Rotation, Slerp
 
-from armatura.anim import Channel, Clip, Track, evaluate, locate, sample, wrap_time
+from armatura.anim import Channel, Clip, Track, evaluate, locate, sample, sample_weights, wrap_time
 from armatura.errors import ValidationError
 from armatura.skeleton import Skeleton
 
@@ -129,3 +129,19 @@ def test_clip_duplicate_channel_and_shape() -> None:
         Clip("x", (Channel("a", "translation", tr), Channel("a", "translation", tr)))
     with pytest.raises(ValidationError, match=r"expected values of shape \(4,\)"):
         Channel("a", "rotation", tr)
+
+
+def test_sample_weights_of_morph_channels() -> None:
+    weights = Track(np.array([0.0, 1.0, 2.0]), np.array([[0.0, 1.0], [1.0, 0.0], [0.5, 0.5]]))
+    clip = Clip(
+        "face",
+        (
+            Channel("face", "weights", weights),
+            Channel("jaw", "translation", Track(np.array([0.0]), np.zeros((1, 3)))),
+        ),
+    )
+    got = sample_weights(clip, [0.5, 1.5, 9.0])
+    assert set(got) == {"face"}
+    np.testing.assert_allclose(got["face"], [[0.5, 0.5], [0.75, 0.25], [0.5, 0.5]])
+    looped = sample_weights(clip, [2.5], extrapolation="loop")["face"]
+    np.testing.assert_allclose(looped, [[0.5, 0.5]])

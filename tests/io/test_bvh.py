@@ -1001,7 +1001,7 @@ def test_write_failure_keeps_the_old_file(tmp_path: Path, monkeypatch: pytest.Mo
         raise OSError("disk full")
 
     monkeypatch.setattr(os, "replace", broken_replace)
-    with pytest.raises(OSError, match="disk full"):
+    with pytest.raises(ArmaturaError, match=r"keep\.bvh: cannot write the file \(disk full\)"):
         bvh.write(path, simple_skeleton(), simple_clip())
     assert path.read_text() == "old contents"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["keep.bvh"]

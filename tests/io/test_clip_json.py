@@ -135,7 +135,7 @@ def test_write_is_atomic(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Non
         raise OSError("disk full")
 
     monkeypatch.setattr(os, "replace", broken)
-    with pytest.raises(OSError, match="disk full"):
+    with pytest.raises(ArmaturaError, match=r"c\.json: cannot write the file \(disk full\)"):
         clip_json.write(path, Clip("c", ()))
     assert path.read_text() == "good"
     assert os.listdir(tmp_path) == ["c.json"]

@@ -12,7 +12,7 @@ import imageio.v3 as iio
 import numpy as np
 import pytest
 
-from armatura.errors import ArmaturaWarning, ValidationError
+from armatura.errors import ArmaturaError, ArmaturaWarning, ValidationError
 from armatura.render import preview
 from armatura.render.preview import (
     BACKGROUND,
@@ -216,7 +216,7 @@ def test_failed_encoder_leaves_no_file(
         raise OSError("encoder died")
 
     monkeypatch.setitem(preview._ENCODERS, suffix, broken)
-    with pytest.raises(OSError, match="encoder died"):
+    with pytest.raises(ArmaturaError, match=r"cannot write the file \(encoder died\)"):
         write_preview(tmp_path / f"a{suffix}", swinging_chain(), PARENTS, size=SIZE)
     assert list(tmp_path.iterdir()) == []
 

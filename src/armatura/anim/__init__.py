@@ -2,7 +2,7 @@
 
 from armatura.anim.clip import Channel, Clip, Path
 from armatura.anim.interp import EXTRAPOLATIONS, Extrapolation, evaluate, wrap_time
-from armatura.anim.sample import sample
+from armatura.anim.sample import sample, sample_weights
 from armatura.anim.track import Interpolation, Track, locate
 
 __all__ = [
@@ -16,5 +16,6 @@ __all__ = [
     "evaluate",
     "locate",
     "sample",
+    "sample_weights",
     "wrap_time",
 ]

@@ -13,7 +13,7 @@ from armatura.math._checks import as_float
 from armatura.skeleton.pose import Pose
 from armatura.skeleton.skeleton import Skeleton
 
-__all__ = ["sample"]
+__all__ = ["sample", "sample_weights"]
 
 
 def sample(
@@ -63,3 +63,19 @@ def sample(
             located=searches[key],
         )
     return Pose(arrays["translation"], arrays["rotation"], arrays["scale"])
+
+
+def sample_weights(
+    clip: Clip, times: ArrayLike, *, extrapolation: Extrapolation = "clamp"
+) -> dict[str, np.ndarray]:
+    """Morph-target weights ``{target: (*times.shape, W)}`` of every ``weights`` channel.
+
+    Times extrapolate like :func:`sample` (every track cycling with the clip's period).
+    """
+    t = as_float(times, "times")
+    span = (clip.start, clip.end)
+    return {
+        c.target: evaluate(c.track, t, extrapolation=extrapolation, span=span)
+        for c in clip.channels
+        if c.path == "weights"
+    }

@@ -57,11 +57,12 @@ from numpy.typing import NDArray
 
 from armatura.anim.clip import Channel, Clip
 from armatura.anim.track import Track
-from armatura.errors import ParseError, ValidationError
+from armatura.errors import ValidationError
 from armatura.io.bvh_hierarchy import Header, parse_header
 from armatura.io.bvh_motion import parse_motion
 from armatura.io.bvh_write import euler_order
 from armatura.io.bvh_write import write as _write
+from armatura.io.files import read_bytes
 from armatura.math.euler import from_euler
 from armatura.skeleton.pose import Pose
 from armatura.skeleton.skeleton import Skeleton
@@ -119,20 +120,6 @@ def _check_scale(scale: object) -> float:
     return value
 
 
-def _read_bytes(path: str | os.PathLike[str]) -> bytes:
-    try:
-        with open(path, "rb") as f:
-            return f.read()
-    except FileNotFoundError:
-        raise ParseError(path, "no such file") from None
-    except IsADirectoryError:
-        raise ParseError(path, "is a directory, expected a BVH file") from None
-    except PermissionError:
-        raise ParseError(path, "permission denied") from None
-    except OSError as exc:
-        raise ParseError(path, f"cannot read the file ({exc.strerror or exc})") from None
-
-
 def _channels(header: Header, values: NDArray[np.float64], scale: float) -> tuple[Channel, ...]:
     frames = values.shape[0]
     if frames == 0:
@@ -186,7 +173,7 @@ def read(path: str | os.PathLike[str], *, scale: float = 1.0) -> Bvh:
     :class:`~armatura.errors.ArmaturaWarning`. The module docstring states the full semantics.
     """
     factor = _check_scale(scale)
-    data = _read_bytes(path)
+    data = read_bytes(path, "a BVH file")
     where = os.fspath(path)
     header = parse_header(data, where)
     channel_count = sum(len(c) for c in header.channels)

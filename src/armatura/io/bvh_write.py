@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 import os
-import tempfile
 from collections.abc import Sequence
 
 import numpy as np
@@ -14,6 +13,7 @@ from armatura.anim.clip import Clip
 from armatura.anim.sample import sample
 from armatura.errors import ValidationError
 from armatura.io.bvh_tokens import canonical_channel
+from armatura.io.files import write_bytes
 from armatura.math import quat
 from armatura.math.euler import as_euler, from_euler
 from armatura.skeleton.skeleton import Skeleton
@@ -243,18 +243,4 @@ def write(
         text += ("\n".join([row] * count) % tuple(values.ravel().tolist())) + "\n"
     payload = text.encode("utf-8")
 
-    target = os.fspath(path)
-    directory = os.path.dirname(os.path.abspath(target))
-    fd, tmp = tempfile.mkstemp(
-        dir=directory, prefix="." + os.path.basename(target) + ".", suffix=".tmp"
-    )
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(payload)
-        mode = os.stat(target).st_mode & 0o7777 if os.path.exists(target) else 0o644
-        os.chmod(tmp, mode)
-        os.replace(tmp, target)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    write_bytes(path, payload)

@@ -30,7 +30,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
 import warnings
 from itertools import chain
 from typing import Any
@@ -40,6 +39,7 @@ import numpy as np
 from armatura.anim.clip import PATHS, Channel, Clip
 from armatura.anim.track import INTERPOLATIONS, Track
 from armatura.errors import ArmaturaWarning, ParseError, UnsupportedError, ValidationError
+from armatura.io.files import read_bytes, write_bytes
 from armatura.math._checks import Float
 from armatura.skeleton.pose import Pose
 from armatura.skeleton.skeleton import Skeleton
@@ -84,19 +84,7 @@ def write(path: str | os.PathLike[str], clip: Clip, skeleton: Skeleton | None = 
         rows.append(row)
     channels = "".join(("\n" if k == 0 else ",\n") + _dumps(r) for k, r in enumerate(rows))
     text = _dumps(doc)[:-1] + ',\n"channels":[' + channels + ("\n" if rows else "") + "]}\n"
-    target = os.fspath(path)
-    directory = os.path.dirname(os.path.abspath(target))
-    name = "." + os.path.basename(target) + "."
-    fd, tmp = tempfile.mkstemp(dir=directory, prefix=name, suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(text.encode("utf-8"))
-        os.chmod(tmp, os.stat(target).st_mode & 0o7777 if os.path.exists(target) else 0o644)
-        os.replace(tmp, target)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    write_bytes(path, text.encode("utf-8"))
 
 
 def _kind(value: Any) -> str:
@@ -277,18 +265,6 @@ class _Reader:
             raise self.fail(at, str(exc)) from None
 
 
-def _read_bytes(path: str) -> bytes:
-    try:
-        with open(path, "rb") as f:
-            return f.read()
-    except FileNotFoundError:
-        raise ParseError(path, "no such file") from None
-    except IsADirectoryError:
-        raise ParseError(path, "is a directory, expected an armatura-clip JSON file") from None
-    except OSError as exc:
-        raise ParseError(path, f"cannot read the file ({exc.strerror or exc})") from None
-
-
 def read(path: str | os.PathLike[str]) -> tuple[Skeleton | None, Clip]:
     """Load an ``armatura-clip`` JSON file: ``(skeleton or None, clip)``.
 
@@ -296,7 +272,7 @@ def read(path: str | os.PathLike[str]) -> tuple[Skeleton | None, Clip]:
     malformed (with line:col or a JSON pointer), UnsupportedError for a later version.
     """
     where = os.fspath(path)
-    data = _read_bytes(where)
+    data = read_bytes(where, "an armatura-clip JSON file")
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as exc:

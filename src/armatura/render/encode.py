@@ -11,8 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import os
-import uuid
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 
 import imageio.v2 as imageio
@@ -20,23 +19,11 @@ import numpy as np
 from numpy.typing import NDArray
 from PIL import Image, ImageColor
 
+from armatura.io.files import replacing
+
 __all__ = ["replacing", "write_gif", "write_mp4", "write_png"]
 
 Frame = NDArray[np.uint8]
-
-
-@contextlib.contextmanager
-def replacing(target: str | os.PathLike[str]) -> Iterator[Path]:
-    """A temporary path beside ``target`` (same suffix, lower case, so encoders pick the same
-    format), renamed over ``target`` when the block completes and removed whatever happens."""
-    target = Path(target)
-    suffix = target.suffix.lower()
-    temporary = target.with_name(f".{target.name}.{uuid.uuid4().hex[:8]}.tmp{suffix}")
-    try:
-        yield temporary
-        os.replace(temporary, target)
-    finally:
-        temporary.unlink(missing_ok=True)
 
 
 def write_png(path: str | os.PathLike[str], image: Frame) -> Path:
