@@ -13,9 +13,11 @@ ALLOWED: dict[str, set[str]] = {
     "math": {"errors"},
     "skeleton": {"errors", "math"},
     "anim": {"errors", "math", "skeleton"},
-    "io": {"errors", "math", "skeleton", "anim"},
-    "render": {"errors", "math", "skeleton", "anim", "io"},
-    "cli": {"errors", "math", "skeleton", "anim", "io", "render"},
+    "skin": {"errors", "math", "skeleton"},
+    "morph": {"errors", "math", "skeleton"},
+    "io": {"errors", "math", "skeleton", "anim", "skin", "morph"},
+    "render": {"errors", "math", "skeleton", "anim", "io", "skin", "morph"},
+    "cli": {"errors", "math", "skeleton", "anim", "io", "render", "skin", "morph"},
     "data": set(),
 }
 # each heavy optional dependency lives in exactly one module

@@ -130,6 +130,11 @@ def rotate(q: ArrayLike, v: ArrayLike) -> Float:
     return out
 
 
+def _norm(v: Float) -> Float:
+    """Euclidean norm over the last axis (faster than ``np.linalg.norm(v, axis=-1)``)."""
+    return np.sqrt(np.einsum("...i,...i->...", v, v))
+
+
 def _sinc(x: Float) -> Float:
     """sin(x) / x, exact at 0."""
     return np.sinc(x / np.pi)
@@ -138,7 +143,7 @@ def _sinc(x: Float) -> Float:
 def exp(v: ArrayLike) -> Float:
     """Exponential of the pure quaternion ``(v, 0)``: ``(sin|v| v/|v|, cos|v|)``."""
     v = as_vec3(v, "v")
-    theta = np.linalg.norm(v, axis=-1)
+    theta = _norm(v)
     out = np.empty((*v.shape[:-1], 4))
     out[..., :3] = v * _sinc(theta)[..., None]
     out[..., 3] = np.cos(theta)
@@ -148,7 +153,7 @@ def exp(v: ArrayLike) -> Float:
 def log(q: ArrayLike) -> Float:
     """Logarithm of unit quaternions as 3-vectors ``axis * theta / 2`` (``theta`` in [0, 2 pi])."""
     q = as_quat(q)
-    s = np.linalg.norm(q[..., :3], axis=-1)
+    s = _norm(q[..., :3])
     half = np.arctan2(s, q[..., 3])
     # v * half / |v|; dividing by sin(half) instead loses all precision as half -> pi
     out = q[..., :3] * (half / np.where(s > 0.0, s, 1.0))[..., None]
@@ -171,7 +176,7 @@ def from_axis_angle(axis: ArrayLike, angle: ArrayLike) -> Float:
     """Rotation of ``angle`` radians about ``axis (..., 3)`` (normalized here; zero is an error)."""
     axis = as_vec3(axis, "axis")
     angle = as_float(angle, "angle")
-    n = np.linalg.norm(axis, axis=-1)
+    n = _norm(axis)
     if np.any(n == 0.0):
         raise ValidationError("axis: expected non-zero axis vectors, got a zero vector")
     shape = broadcast("from_axis_angle", axis[..., 0], angle)
@@ -185,7 +190,7 @@ def from_axis_angle(axis: ArrayLike, angle: ArrayLike) -> Float:
 def as_axis_angle(q: ArrayLike) -> tuple[Float, Float]:
     """``(axis (..., 3), angle (...))`` with angle in [0, pi]; the axis of no rotation is +X."""
     rv = as_rotvec(q)
-    angle = np.minimum(np.linalg.norm(rv, axis=-1), np.pi)  # a half turn can round to pi + ulp
+    angle = np.minimum(_norm(rv), np.pi)  # a half turn can round to pi + ulp
     safe = np.where(angle > 0, angle, 1.0)
     axis = np.where((angle > 0)[..., None], rv / safe[..., None], np.array([1.0, 0.0, 0.0]))
     return axis, angle
@@ -198,7 +203,7 @@ def angle_between(a: ArrayLike, b: ArrayLike) -> Float:
     broadcast("angle_between", a[..., 0], b[..., 0])
     sign = np.where(np.einsum("...i,...i->...", a, b) < 0, -1.0, 1.0)[..., None]
     b = b * sign
-    return 4.0 * np.arctan2(np.linalg.norm(a - b, axis=-1), np.linalg.norm(a + b, axis=-1))
+    return 4.0 * np.arctan2(_norm(a - b), _norm(a + b))
 
 
 def nlerp(a: ArrayLike, b: ArrayLike, t: ArrayLike) -> Float:
@@ -223,7 +228,7 @@ def slerp(a: ArrayLike, b: ArrayLike, t: ArrayLike) -> Float:
     broadcast("slerp", a[..., 0], b[..., 0], t)
     sign = np.where(np.einsum("...i,...i->...", a, b) < 0, -1.0, 1.0)[..., None]
     b = b * sign
-    phi = 2.0 * np.arctan2(np.linalg.norm(a - b, axis=-1), np.linalg.norm(a + b, axis=-1))
+    phi = 2.0 * np.arctan2(_norm(a - b), _norm(a + b))
     s = _sinc(phi)
     wa = (1.0 - t) * _sinc((1.0 - t) * phi) / s
     wb = t * _sinc(t * phi) / s
@@ -286,7 +291,7 @@ def from_matrix(m: ArrayLike) -> Float:
             q[:, k] = (s[:, k, i] + s[:, i, k]) / r
             q[:, 3] = (s[:, k, j] - s[:, j, k]) / r
         out[sel] = q
-    out = out / np.linalg.norm(out, axis=-1, keepdims=True)
+    out = out / _norm(out)[..., None]
     return canonical(out)
 
 
@@ -298,8 +303,8 @@ def from_two_vectors(u: ArrayLike, v: ArrayLike) -> Float:
     u = as_vec3(u, "u")
     v = as_vec3(v, "v")
     broadcast("from_two_vectors", u[..., 0], v[..., 0])
-    nu = np.linalg.norm(u, axis=-1)
-    nv = np.linalg.norm(v, axis=-1)
+    nu = _norm(u)
+    nv = _norm(v)
     if np.any(nu == 0.0) or np.any(nv == 0.0):
         raise ValidationError("from_two_vectors: expected non-zero vectors, got a zero vector")
     u = u / nu[..., None]
@@ -317,11 +322,11 @@ def from_two_vectors(u: ArrayLike, v: ArrayLike) -> Float:
         # any axis perpendicular to u: cross with the coordinate axis least aligned with u
         pick = np.eye(3)[np.argmin(np.abs(u), axis=-1)]
         perp = np.cross(u, pick)
-        perp = perp / np.linalg.norm(perp, axis=-1, keepdims=True)
+        perp = perp / _norm(perp)[..., None]
         xyz = np.where(opposite[..., None], perp, xyz)
         w = np.where(opposite, 0.0, w)
     q = np.concatenate([xyz, w[..., None]], axis=-1)
-    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+    return q / _norm(q)[..., None]
 
 
 def swing_twist(q: ArrayLike, axis: ArrayLike) -> tuple[Float, Float]:
@@ -333,7 +338,7 @@ def swing_twist(q: ArrayLike, axis: ArrayLike) -> tuple[Float, Float]:
     """
     q = as_quat(q)
     axis = as_vec3(axis, "axis")
-    n = np.linalg.norm(axis, axis=-1)
+    n = _norm(axis)
     if np.any(n == 0.0):
         raise ValidationError("axis: expected non-zero axis vectors, got a zero vector")
     unit = axis / n[..., None]
@@ -342,7 +347,7 @@ def swing_twist(q: ArrayLike, axis: ArrayLike) -> tuple[Float, Float]:
     twist = np.empty((*shape, 4))
     twist[..., :3] = proj[..., None] * unit
     twist[..., 3] = q[..., 3]
-    tn = np.linalg.norm(twist, axis=-1)
+    tn = _norm(twist)
     degenerate = tn < 1e-12
     twist = np.where(
         degenerate[..., None], identity(), twist / np.where(degenerate, 1.0, tn)[..., None]

@@ -1,0 +1,201 @@
+"""Skinning matrices and linear blend skinning (glTF's skinning), vectorized over frames.
+
+The blended matrix of a vertex is ``sum_i w_i * palette[joints_i]``; its point is
+``blended @ (p, 1)``. Both are linear, so for one rest mesh and many frames the whole job is
+one sparse-times-dense product: ``K (V, 4J) @ palette (4J, 3F)`` with
+``K[v, 4 j + b] = sum of w_vi * (p_v, 1)_b over the slots i naming joint j``, about 16
+multiply-adds per vertex and frame whatever the joint count. Conventions: docs/conventions.md.
+"""
+
+from __future__ import annotations
+
+from typing import overload
+
+import numpy as np
+import scipy.sparse
+from numpy.typing import ArrayLike
+
+from armatura.errors import ValidationError
+from armatura.math._checks import Float, broadcast
+from armatura.skin._checks import (
+    batch_major,
+    blend,
+    flat_batch,
+    matrices,
+    normalized,
+    skin_inputs,
+    vertex_major,
+    weight_matrix,
+)
+
+__all__ = ["palette", "skin_lbs"]
+
+
+def palette(joint_world: ArrayLike, inverse_bind: ArrayLike) -> Float:
+    """Skinning matrices ``joint_world @ inverse_bind``: ``(..., J, 4, 4)``.
+
+    ``joint_world (..., J, 4, 4)`` are the joints' world (or model) matrices, e.g. from
+    :func:`armatura.skeleton.local_to_model`, one set per frame; ``inverse_bind (J, 4, 4)``
+    the inverse bind matrices (glTF ``skin.inverseBindMatrices``; identity when absent).
+    As glTF specifies, the skinned mesh node's own transform is *not* applied: the joints
+    alone place a skinned mesh.
+    """
+    world = matrices(joint_world, "joint_world")
+    ibm = matrices(inverse_bind, "inverse_bind")
+    if world.shape[-3] != ibm.shape[-3]:
+        raise ValidationError(
+            f"inverse_bind: expected {world.shape[-3]} matrices (one per joint of joint_world), "
+            f"got {ibm.shape}"
+        )
+    broadcast("palette", world[..., 0, 0, 0], ibm[..., 0, 0, 0])
+    return np.matmul(world, ibm)
+
+
+@overload
+def skin_lbs(
+    positions: ArrayLike,
+    joints: ArrayLike,
+    weights: ArrayLike,
+    palette: ArrayLike,
+    *,
+    normals: None = None,
+) -> Float: ...
+
+
+@overload
+def skin_lbs(
+    positions: ArrayLike,
+    joints: ArrayLike,
+    weights: ArrayLike,
+    palette: ArrayLike,
+    *,
+    normals: ArrayLike,
+) -> tuple[Float, Float]: ...
+
+
+def skin_lbs(
+    positions: ArrayLike,
+    joints: ArrayLike,
+    weights: ArrayLike,
+    palette: ArrayLike,
+    *,
+    normals: ArrayLike | None = None,
+) -> Float | tuple[Float, Float]:
+    """Linear blend skinning of ``positions`` by ``palette``.
+
+    ``positions`` is ``(V, 3)`` (a rest mesh) or ``(..., V, 3)`` (e.g. morphed positions per
+    frame); ``joints (V, I)`` integer indices into the palette's joints and ``weights (V, I)``
+    the non-negative weights of each vertex's ``I`` influences (glTF ``JOINTS_n`` /
+    ``WEIGHTS_n``); ``palette (..., J, 4, 4)`` the skinning matrices of each frame (see
+    :func:`palette`). Batch axes of positions and palette broadcast. Returns positions
+    ``(..., V, 3)``, or ``(positions, normals)`` when ``normals (..., V, 3)`` are given: those
+    go through the inverse transpose of each blended matrix and are renormalized (a blend
+    that collapses a normal to zero length gives a zero normal).
+
+    Weight rows that do not sum to 1 within glTF's tolerance are used as given (as a glTF
+    renderer would) with an :class:`~armatura.errors.ArmaturaWarning`; see
+    :func:`armatura.skin.normalize_weights`.
+    """
+    inp = skin_inputs(positions, joints, weights, palette, normals)
+    pal = flat_batch(inp.palette, inp.batch, 3)  # (nb, J, 4, 4)
+    pos = flat_batch(inp.positions, inp.batch, 2)  # (nq, V, 3)
+    count = pos.shape[1]
+    blended = None
+    if pos.shape[0] == 1:
+        homogeneous = np.concatenate([pos[0], np.ones((count, 1))], axis=1)
+        out = batch_major(_sparse_apply(homogeneous, inp.joints, inp.weights, pal))
+    else:
+        blended = _blended(inp.joints, inp.weights, pal, rows=3, cols=4)  # (V, 12, nb)
+        p = vertex_major(pos)  # (V, 3, nq)
+        comps = [
+            blended[:, 4 * r] * p[:, 0]
+            + blended[:, 4 * r + 1] * p[:, 1]
+            + blended[:, 4 * r + 2] * p[:, 2]
+            + blended[:, 4 * r + 3]
+            for r in range(3)
+        ]
+        out = batch_major(np.stack(comps, axis=-1))
+    out = out.reshape(*inp.batch, count, 3)
+    if inp.normals is None:
+        return out
+    nrm = flat_batch(inp.normals, inp.batch, 2)  # (nn, V, 3)
+    if nrm.shape[0] == 1:
+        normal = _normals_by_tangents(nrm[0], inp.joints, inp.weights, pal)
+    else:
+        if blended is None:
+            blended = _blended(inp.joints, inp.weights, pal, rows=3, cols=4)
+        a = [blended[:, 4 * r + c] for r in range(3) for c in range(3)]
+        n = vertex_major(nrm)  # (V, 3, nn)
+        nx, ny, nz = normalized(*cofactor_apply(a, n[:, 0], n[:, 1], n[:, 2]))
+        normal = batch_major(np.stack(np.broadcast_arrays(nx, ny, nz), axis=-1))
+    return out, normal.reshape(*inp.batch, count, 3)
+
+
+def _sparse_apply(vectors: Float, joints: np.ndarray, weights: Float, pal: Float) -> Float:
+    """``sum_i w_i pal[:, joint_i, :3, :k] @ vectors[v]`` for ``vectors (V, k)`` (``k = 4``:
+    homogeneous points, ``k = 3``: directions) and palettes ``(n, J, 4, 4)``: ``(V, n, 3)``.
+
+    One sparse product ``K (V, kJ) @ dense (kJ, 3n)``, ``K[v, k j + b] = w_vi vectors[v, b]``.
+    """
+    count, k = vectors.shape
+    slots = joints.shape[1]
+    n, joint_count = pal.shape[:2]
+    data = (weights[:, :, None] * vectors[:, None, :]).ravel()
+    indices = (joints[:, :, None] * k + np.arange(k, dtype=np.int32)).ravel()
+    indptr = np.arange(0, count * slots * k + 1, slots * k, dtype=np.int64)
+    sparse = scipy.sparse.csr_array((data, indices, indptr), shape=(count, k * joint_count))
+    # (n, J, 3, k) -> (J, k, n, 3) -> (kJ, 3n): row k j + b, column 3 f + a is pal[f, j, a, b]
+    dense = np.ascontiguousarray(pal[:, :, :3, :k].transpose(1, 3, 0, 2))
+    return np.asarray(sparse @ dense.reshape(k * joint_count, -1)).reshape(count, n, 3)
+
+
+def _normals_by_tangents(normals: Float, joints: np.ndarray, weights: Float, pal: Float) -> Float:
+    """Skinned normals of one rest set ``(V, 3)``: ``(n, V, 3)``, unit length.
+
+    With ``(t1, t2, n)`` a right-handed orthonormal frame, ``cof(A) n = A t1 x A t2`` and
+    ``sign(det A) = sign((A t1 x A t2) . A n)``: three linear blends (one sparse product)
+    give the inverse transpose without forming any blended matrix.
+    """
+    count = normals.shape[0]
+    unit = np.stack(normalized(normals[:, 0], normals[:, 1], normals[:, 2]), axis=-1)
+    helper = np.where((np.abs(unit[:, 0]) < 0.9)[:, None], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
+    t1 = np.cross(helper, unit)
+    t1 = np.stack(normalized(t1[:, 0], t1[:, 1], t1[:, 2]), axis=-1)
+    t2 = np.cross(unit, t1)
+    stacked = np.concatenate([t1, t2, unit])  # (3V, 3)
+    tiled_j = np.concatenate([joints] * 3)
+    tiled_w = np.concatenate([weights] * 3)
+    moved = _sparse_apply(stacked, tiled_j, tiled_w, pal).reshape(3, count, -1, 3)
+    a, b, c = moved[0], moved[1], moved[2]  # (V, n, 3) each
+    x = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
+    y = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
+    z = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    sign = np.where(x * c[..., 0] + y * c[..., 1] + z * c[..., 2] < 0.0, -1.0, 1.0)
+    zero = (unit == 0.0).all(axis=1)[:, None]  # a zero input normal stays zero
+    x, y, z = normalized(*(np.where(zero, 0.0, sign * comp) for comp in (x, y, z)))
+    return batch_major(np.stack([x, y, z], axis=-1))
+
+
+def _blended(joints: np.ndarray, weights: Float, pal: Float, *, rows: int, cols: int) -> Float:
+    """Blended ``pal[..., :rows, :cols]`` per vertex, vertex-major ``(V, rows * cols, n)``."""
+    n, joint_count = pal.shape[:2]
+    part = pal[:, :, :rows, :cols].reshape(n, joint_count, rows * cols)
+    return blend(weight_matrix(joints, weights, joint_count), np.moveaxis(part, 0, -1))
+
+
+def cofactor_apply(
+    a: list[Float], x: Float, y: Float, z: Float
+) -> tuple[Float, Float, Float]:
+    """``sign(det A) * cof(A) @ (x, y, z)``: the inverse transpose of ``A`` (row-major list of
+    9 component arrays) up to the positive factor ``1 / |det A|``, defined even when ``A`` is
+    singular. The rows of ``cof(A)`` are ``a1 x a2, a2 x a0, a0 x a1``."""
+    a00, a01, a02, a10, a11, a12, a20, a21, a22 = a
+    c00, c01, c02 = a11 * a22 - a12 * a21, a12 * a20 - a10 * a22, a10 * a21 - a11 * a20
+    c10, c11, c12 = a21 * a02 - a22 * a01, a22 * a00 - a20 * a02, a20 * a01 - a21 * a00
+    c20, c21, c22 = a01 * a12 - a02 * a11, a02 * a10 - a00 * a12, a00 * a11 - a01 * a10
+    sign = np.where(a00 * c00 + a01 * c01 + a02 * c02 < 0.0, -1.0, 1.0)
+    return (
+        sign * (c00 * x + c01 * y + c02 * z),
+        sign * (c10 * x + c11 * y + c12 * z),
+        sign * (c20 * x + c21 * y + c22 * z),
+    )
