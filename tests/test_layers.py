@@ -25,6 +25,7 @@ ADAPTERS = {
     "matplotlib": "render/_mpl.py",
     "imageio": "render/encode.py",
     "PIL": "render/encode.py",
+    "pygltflib": "io/_pygltf.py",
 }
 
 

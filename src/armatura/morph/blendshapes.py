@@ -6,6 +6,7 @@ glTF morph targets are per-vertex displacements (``POSITION``, ``NORMAL``, ``TAN
 
 from __future__ import annotations
 
+import math
 import warnings
 
 import numpy as np
@@ -66,8 +67,9 @@ def apply_morph(
         )
     if clamp:
         w = np.clip(w, 0.0, 1.0)
-    flat = w.reshape(-1, d.shape[0]) @ d.reshape(d.shape[0], -1)  # (B, V * C)
-    out = (flat.reshape(*w.shape[:-1], *b.shape) if w.ndim > 1 else flat.reshape(b.shape)) + b
+    sets = math.prod(w.shape[:-1])
+    flat = w.reshape(sets, d.shape[0]) @ d.reshape(d.shape[0], b.size)  # (B, V * C): one product
+    out = flat.reshape(*w.shape[:-1], *b.shape) + b
     if not renormalize:
         return out
     length = np.linalg.norm(out, axis=-1, keepdims=True)

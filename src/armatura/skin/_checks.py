@@ -18,7 +18,7 @@ import scipy.sparse
 from numpy.typing import ArrayLike, NDArray
 
 from armatura.errors import ArmaturaWarning, ValidationError
-from armatura.math._checks import Float, as_float, broadcast
+from armatura.math._checks import Float, as_float
 
 #: glTF 2.0, "Skinned Mesh Attributes": the validator's threshold on ``|sum - 1|`` is 2e-7
 #: times the number of non-zero weights of the vertex
@@ -80,7 +80,9 @@ def influences(
     if j.shape[1] < 1:
         raise ValidationError(f"joints: expected at least one influence per vertex, got {j.shape}")
     if vertex_count is not None and j.shape[0] != vertex_count:
-        raise ValidationError(f"joints: expected {vertex_count} rows (one per vertex), got {j.shape}")
+        raise ValidationError(
+            f"joints: expected {vertex_count} rows (one per vertex), got {j.shape}"
+        )
     w = as_float(weights, "weights")
     if w.shape != j.shape:
         raise ValidationError(f"weights: expected shape {j.shape} (as joints), got {w.shape}")
@@ -126,8 +128,13 @@ def skin_inputs(
     weights: ArrayLike,
     palette: ArrayLike,
     normals: ArrayLike | None,
+    *,
+    need_weight: bool = False,
 ) -> SkinInputs:
-    """Check the arguments of a skinning function; warn on weight rows not summing to 1."""
+    """Check the arguments of a skinning function; warn on weight rows not summing to 1.
+
+    ``need_weight``: a vertex without any non-zero weight is an error (else it is part of
+    the warning)."""
     pal = matrices(palette, "palette")
     pos = vertex_array(positions, "positions")
     j, w = influences(joints, weights, pos.shape[-2])
@@ -139,17 +146,32 @@ def skin_inputs(
             f"at vertex {v}, slot {i}"
         )
     nrm = None
-    shapes = [pos[..., 0, 0], pal[..., 0, 0, 0]]
+    shapes = [pos.shape[:-2], pal.shape[:-3]]
     if normals is not None:
         nrm = vertex_array(normals, "normals")
         if nrm.shape[-2] != pos.shape[-2]:
             raise ValidationError(
                 f"normals: expected {pos.shape[-2]} vertices (as positions), got {nrm.shape}"
             )
-        shapes.append(nrm[..., 0, 0])
-    batch = broadcast("skin", *shapes)
+        shapes.append(nrm.shape[:-2])
+    batch = batch_shape("skin", *shapes)
+    empty = ~np.any(w > 0, axis=1)
+    if need_weight and np.any(empty):
+        raise ValidationError(
+            f"weights: vertex {int(np.argmax(empty))} has no non-zero weight "
+            f"({int(empty.sum())} such vertices); expected at least one influence per vertex"
+        )
     warn_sums(w, tolerance=GLTF_WEIGHT_TOLERANCE, action="used as given (see normalize_weights)")
     return SkinInputs(pos, j, w, pal, nrm, batch)
+
+
+def batch_shape(name: str, *shapes: tuple[int, ...]) -> tuple[int, ...]:
+    """The broadcast of batch ``shapes``; ValidationError when they do not broadcast."""
+    try:
+        return tuple(np.broadcast_shapes(*shapes))
+    except ValueError as exc:
+        listed = ", ".join(str(s) for s in shapes)
+        raise ValidationError(f"{name}: batch shapes do not broadcast: {listed}") from exc
 
 
 def flat_batch(arr: Float, batch: tuple[int, ...], element: int) -> Float:
@@ -168,16 +190,18 @@ def vertex_major(arr: Float) -> Float:
     return np.ascontiguousarray(np.moveaxis(arr, 0, -1))
 
 
-def weight_matrix(joints: NDArray[np.int32], weights: Float, joint_count: int) -> Float:
+def weight_matrix(
+    joints: NDArray[np.int32], weights: Float, joint_count: int
+) -> scipy.sparse.csr_array:
     """Sparse ``W (V, J)`` with ``W[v, joints[v, i]] += weights[v, i]`` (CSR)."""
     count, slots = joints.shape
     indptr = np.arange(0, count * slots + 1, slots, dtype=np.int64)
-    return scipy.sparse.csr_array(  # type: ignore[no-any-return]
+    return scipy.sparse.csr_array(
         (weights.ravel(), joints.ravel(), indptr), shape=(count, joint_count)
     )
 
 
-def blend(w: Float, per_joint: Float) -> Float:
+def blend(w: scipy.sparse.csr_array, per_joint: Float) -> Float:
     """``sum_j W[v, j] * per_joint[j, ...]``: ``W (V, J)`` sparse, ``per_joint (J, *rest)``."""
     rest = per_joint.shape[1:]
     out = w @ np.ascontiguousarray(per_joint).reshape(per_joint.shape[0], -1)

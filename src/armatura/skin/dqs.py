@@ -11,6 +11,7 @@ applies the rigid transform. Unlike linear blending, a twist keeps the mesh's cr
 
 from __future__ import annotations
 
+import math
 from typing import Literal, overload
 
 import numpy as np
@@ -84,51 +85,79 @@ def skin_dqs(
     """
     if scale not in ("error", "split"):
         raise ValidationError(f"scale: expected 'error' or 'split', got {scale!r}")
-    inp = skin_inputs(positions, joints, weights, palette, normals)
-    j, w = inp.joints, inp.weights
-    empty = ~np.any(w > 0, axis=1)
-    if np.any(empty):
+    if not (np.isfinite(rigid_tolerance) and rigid_tolerance >= 0):
         raise ValidationError(
-            f"weights: vertex {int(np.argmax(empty))} has no non-zero weight "
-            f"({int(empty.sum())} such vertices); dual-quaternion skinning needs an influence"
+            f"rigid_tolerance: expected a finite number >= 0, got {rigid_tolerance}"
         )
+    inp = skin_inputs(positions, joints, weights, palette, normals, need_weight=True)
+    j, w = inp.joints, inp.weights
     pal = flat_batch(inp.palette, inp.batch, 3)  # (nb, J, 4, 4)
     rotation, pre = _rigid_parts(pal, scale, rigid_tolerance, inp.palette.shape[:-3])
     dual = _dual_quaternions(rotation, pal[:, :, :3, 3])  # (J, 8, nb)
     wmat = weight_matrix(j, w, pal.shape[1])
     b = blend(wmat, dual)  # (V, 8, nb)
     _fix_antipodes(b, dual, j, w)
+    pos = vertex_major(flat_batch(inp.positions, inp.batch, 2))  # (V, 3, nq)
+    nrm = None if inp.normals is None else vertex_major(flat_batch(inp.normals, inp.batch, 2))
+    stretch = None
+    if pre is not None:
+        stretch = blend(wmat, np.moveaxis(pre.reshape(*pre.shape[:2], 9), 0, -1))  # (V, 9, nb)
+    count = pos.shape[0]
+    n = math.prod(inp.batch)
+    out = np.empty((count, n, 3))
+    out_normals = None if nrm is None else np.empty((count, n, 3))
+    for start in range(0, count, BLOCK):  # blocks of vertices: the working set stays in cache
+        rows = slice(start, start + BLOCK)
+        _apply(
+            b[rows],
+            pos[rows],
+            None if stretch is None else stretch[rows],
+            None if nrm is None else nrm[rows],
+            out[rows],
+            None if out_normals is None else out_normals[rows],
+        )
+    skinned = batch_major(out).reshape(*inp.batch, count, 3)
+    if out_normals is None:
+        return skinned
+    return skinned, batch_major(out_normals).reshape(*inp.batch, count, 3)
+
+
+#: vertices per block of the final per-vertex arithmetic (about 20 arrays of BLOCK x frames)
+BLOCK = 256
+
+
+def _apply(
+    b: Float,
+    pos: Float,
+    stretch: Float | None,
+    nrm: Float | None,
+    out: Float,
+    out_normals: Float | None,
+) -> None:
+    """Normalize blended dual quaternions ``b (v, 8, n)`` and apply them to ``pos (v, 3, nq)``
+    (after the blended ``stretch (v, 9, n)``), into ``out (v, n, 3)``; likewise normals."""
     length = np.sqrt(np.sum(b[:, :4] ** 2, axis=1))  # > 0: the pivot's weight is positive
     c = b / length[:, None, :]
     x, y, z, s = c[:, 0], c[:, 1], c[:, 2], c[:, 3]
     ex, ey, ez, es = c[:, 4], c[:, 5], c[:, 6], c[:, 7]
-
-    pos = vertex_major(flat_batch(inp.positions, inp.batch, 2))  # (V, 3, nq)
     px, py, pz = pos[:, 0], pos[:, 1], pos[:, 2]
-    stretch = None
-    if pre is not None:
-        stretch = blend(wmat, np.moveaxis(pre.reshape(*pre.shape[:2], 9), 0, -1))  # (V, 9, nb)
+    if stretch is not None:
         px, py, pz = (
             stretch[:, 3 * r] * px + stretch[:, 3 * r + 1] * py + stretch[:, 3 * r + 2] * pz
             for r in range(3)
         )
     rx, ry, rz = _rotate(x, y, z, s, px, py, pz)
     # translation 2 (s e_v - e_s c_v + c_v x e_v), Kavan et al. eq. (4)
-    tx = 2.0 * (s * ex - es * x + y * ez - z * ey)
-    ty = 2.0 * (s * ey - es * y + z * ex - x * ez)
-    tz = 2.0 * (s * ez - es * z + x * ey - y * ex)
-    out = batch_major(np.stack(np.broadcast_arrays(rx + tx, ry + ty, rz + tz), axis=-1))
-    count = inp.positions.shape[-2]
-    out = out.reshape(*inp.batch, count, 3)
-    if inp.normals is None:
-        return out
-    nrm = vertex_major(flat_batch(inp.normals, inp.batch, 2))
+    out[..., 0] = rx + 2.0 * (s * ex - es * x + y * ez - z * ey)
+    out[..., 1] = ry + 2.0 * (s * ey - es * y + z * ex - x * ez)
+    out[..., 2] = rz + 2.0 * (s * ez - es * z + x * ey - y * ex)
+    if nrm is None or out_normals is None:
+        return
     nx, ny, nz = nrm[:, 0], nrm[:, 1], nrm[:, 2]
     if stretch is not None:
         nx, ny, nz = cofactor_apply([stretch[:, k] for k in range(9)], nx, ny, nz)
     nx, ny, nz = normalized(*_rotate(x, y, z, s, nx, ny, nz))
-    normal = batch_major(np.stack(np.broadcast_arrays(nx, ny, nz), axis=-1))
-    return out, normal.reshape(*inp.batch, count, 3)
+    out_normals[..., 0], out_normals[..., 1], out_normals[..., 2] = nx, ny, nz
 
 
 def _rotate(
@@ -155,7 +184,7 @@ def _rigid_parts(
 
     def where(flat: int) -> str:
         f, joint = divmod(flat, pal.shape[1])
-        at = f" at batch index {np.unravel_index(f, batch)}" if batch else ""
+        at = f" at batch index {tuple(int(k) for k in np.unravel_index(f, batch))}" if batch else ""
         return f"joint {joint}{at}"
 
     if np.any(det <= 0.0):

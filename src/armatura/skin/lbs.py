@@ -9,6 +9,7 @@ multiply-adds per vertex and frame whatever the joint count. Conventions: docs/c
 
 from __future__ import annotations
 
+import math
 from typing import overload
 
 import numpy as np
@@ -16,9 +17,10 @@ import scipy.sparse
 from numpy.typing import ArrayLike
 
 from armatura.errors import ValidationError
-from armatura.math._checks import Float, broadcast
+from armatura.math._checks import Float
 from armatura.skin._checks import (
     batch_major,
+    batch_shape,
     blend,
     flat_batch,
     matrices,
@@ -47,7 +49,7 @@ def palette(joint_world: ArrayLike, inverse_bind: ArrayLike) -> Float:
             f"inverse_bind: expected {world.shape[-3]} matrices (one per joint of joint_world), "
             f"got {ibm.shape}"
         )
-    broadcast("palette", world[..., 0, 0, 0], ibm[..., 0, 0, 0])
+    batch_shape("palette", world.shape[:-3], ibm.shape[:-3])
     return np.matmul(world, ibm)
 
 
@@ -115,7 +117,7 @@ def skin_lbs(
             for r in range(3)
         ]
         out = batch_major(np.stack(comps, axis=-1))
-    out = out.reshape(*inp.batch, count, 3)
+    out = _spread(out, inp.batch)
     if inp.normals is None:
         return out
     nrm = flat_batch(inp.normals, inp.batch, 2)  # (nn, V, 3)
@@ -128,7 +130,14 @@ def skin_lbs(
         n = vertex_major(nrm)  # (V, 3, nn)
         nx, ny, nz = normalized(*cofactor_apply(a, n[:, 0], n[:, 1], n[:, 2]))
         normal = batch_major(np.stack(np.broadcast_arrays(nx, ny, nz), axis=-1))
-    return out, normal.reshape(*inp.batch, count, 3)
+    return out, _spread(normal, inp.batch)
+
+
+def _spread(x: Float, batch: tuple[int, ...]) -> Float:
+    """``(k, V, 3)`` with ``k`` 1 or the size of ``batch`` as ``(*batch, V, 3)``."""
+    if x.shape[0] != math.prod(batch):
+        x = np.broadcast_to(x, (math.prod(batch), *x.shape[1:])).copy()
+    return x.reshape(*batch, *x.shape[1:])
 
 
 def _sparse_apply(vectors: Float, joints: np.ndarray, weights: Float, pal: Float) -> Float:
@@ -171,8 +180,7 @@ def _normals_by_tangents(normals: Float, joints: np.ndarray, weights: Float, pal
     y = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
     z = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
     sign = np.where(x * c[..., 0] + y * c[..., 1] + z * c[..., 2] < 0.0, -1.0, 1.0)
-    zero = (unit == 0.0).all(axis=1)[:, None]  # a zero input normal stays zero
-    x, y, z = normalized(*(np.where(zero, 0.0, sign * comp) for comp in (x, y, z)))
+    x, y, z = normalized(sign * x, sign * y, sign * z)  # a zero input normal stays zero
     return batch_major(np.stack([x, y, z], axis=-1))
 
 
@@ -183,9 +191,7 @@ def _blended(joints: np.ndarray, weights: Float, pal: Float, *, rows: int, cols:
     return blend(weight_matrix(joints, weights, joint_count), np.moveaxis(part, 0, -1))
 
 
-def cofactor_apply(
-    a: list[Float], x: Float, y: Float, z: Float
-) -> tuple[Float, Float, Float]:
+def cofactor_apply(a: list[Float], x: Float, y: Float, z: Float) -> tuple[Float, Float, Float]:
     """``sign(det A) * cof(A) @ (x, y, z)``: the inverse transpose of ``A`` (row-major list of
     9 component arrays) up to the positive factor ``1 / |det A|``, defined even when ``A`` is
     singular. The rows of ``cof(A)`` are ``a1 x a2, a2 x a0, a0 x a1``."""

@@ -43,7 +43,9 @@ def normalize_weights(weights: ArrayLike, *, tolerance: float = GLTF_WEIGHT_TOLE
     finite(w, "weights")
     if np.any(w < 0):
         idx = tuple(int(k) for k in np.argwhere(w < 0)[0])
-        raise ValidationError(f"weights: expected non-negative weights (glTF), got {w[idx]} at {idx}")
+        raise ValidationError(
+            f"weights: expected non-negative weights (glTF), got {w[idx]} at {idx}"
+        )
     if not (np.isfinite(tolerance) and tolerance >= 0):
         raise ValidationError(f"tolerance: expected a finite number >= 0, got {tolerance}")
     sums = w.sum(axis=-1, keepdims=True)

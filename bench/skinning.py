@@ -1,0 +1,155 @@
+"""Skinning throughput: ``armatura.skin.skin_lbs`` / ``skin_dqs`` against plain numpy.
+
+No installed library skins a mesh to compare with (trimesh, pytransform3d, bvhio and
+spatial-transform have no skinning; pygltflib only holds the accessors), so the peers are
+the numpy a user would write: the blended ``(F, V, 4, 4)`` matrices by ``einsum`` over the
+gathered palette, a per-influence matmul loop, ``np.linalg.inv`` for the normal matrices and a
+per-influence dual-quaternion blend. The rig is a random 31-joint skeleton with ``V`` vertices
+scattered around its bones, weighted by ``automatic_weights`` (4 influences), posed over ``F``
+frames of moderate random joint rotations (10,000 x 100 full, 2,000 x 20 quick).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from _timing import Case, Config, Peer, Row, compare
+from armatura.math import quat, transform
+from armatura.skeleton import Pose, Skeleton, local_to_model
+from armatura.skin import automatic_weights, palette, skin_dqs, skin_lbs
+
+__all__ = ["cases"]
+
+GROUP = "skinning"
+JOINTS = 31
+Float = NDArray[np.float64]
+NOTE = "no skinning peer installed; plain numpy"
+
+
+def _rig(config: Config) -> tuple[Float, NDArray[np.int32], Float, Float, Float]:
+    """``(positions, joints, weights, palette (F, J, 4, 4), normals)``."""
+    rng = config.rng()
+    vertices, frames = (2_000, 20) if config.quick else (10_000, 100)
+    parents = [-1]
+    for j in range(1, JOINTS):  # the previous joint or, now and then, one of its ancestors
+        chain = [j - 1]
+        while parents[chain[-1]] >= 0:
+            chain.append(parents[chain[-1]])
+        parents.append(j - 1 if rng.uniform() < 0.8 else int(rng.choice(chain)))
+    offsets = rng.normal(scale=0.2, size=(JOINTS, 3))
+    skeleton = Skeleton.from_offsets([f"j{j}" for j in range(JOINTS)], parents, offsets)
+    rest = local_to_model(skeleton)
+    joint_positions = rest[:, :3, 3]
+    bone = rng.integers(1, JOINTS, vertices)
+    t = rng.uniform(size=(vertices, 1))
+    a, b = joint_positions[skeleton.parents[bone]], joint_positions[bone]
+    positions = a + t * (b - a) + rng.normal(scale=0.04, size=(vertices, 3))
+    joints, weights = automatic_weights(positions, joint_positions, skeleton.parents)
+    rotation = quat.from_rotvec(rng.normal(scale=0.4, size=(frames, JOINTS, 3)))
+    translation = np.broadcast_to(skeleton.rest.translation, (frames, JOINTS, 3))
+    world = local_to_model(skeleton, Pose.from_arrays(translation, rotation))
+    normals = rng.normal(size=(vertices, 3))
+    return positions, joints, weights, palette(world, transform.inverse(rest)), normals
+
+
+def numpy_einsum_lbs(p: Float, joints: NDArray[np.int32], w: Float, pal: Float) -> Float:
+    """Blended matrices ``(F, V, 4, 4)`` from the gathered palette ``(F, V, I, 4, 4)``."""
+    blended = np.einsum("vi,fvipq->fvpq", w, pal[:, joints])
+    return np.einsum("fvab,vb->fva", blended[..., :3, :3], p) + blended[..., :3, 3]
+
+
+def numpy_slot_lbs(p: Float, joints: NDArray[np.int32], w: Float, pal: Float) -> Float:
+    """One matmul per influence slot, weighted and summed."""
+    out = np.zeros((pal.shape[0], p.shape[0], 3))
+    for i in range(joints.shape[1]):
+        m = pal[:, joints[:, i]]  # (F, V, 4, 4)
+        moved = (m[..., :3, :3] @ p[:, :, None])[..., 0] + m[..., :3, 3]
+        out += w[:, i, None] * moved
+    return out
+
+
+def numpy_lbs_normals(
+    p: Float, n: Float, joints: NDArray[np.int32], w: Float, pal: Float
+) -> tuple[Float, Float]:
+    """Blended matrices, then ``inv(A).T @ n`` per vertex and frame, renormalized."""
+    blended = np.einsum("vi,fvipq->fvpq", w, pal[:, joints])
+    out = np.einsum("fvab,vb->fva", blended[..., :3, :3], p) + blended[..., :3, 3]
+    normal = np.einsum("fvba,vb->fva", np.linalg.inv(blended[..., :3, :3]), n)
+    return out, normal / np.linalg.norm(normal, axis=-1, keepdims=True)
+
+
+def numpy_dqs(p: Float, joints: NDArray[np.int32], w: Float, pal: Float) -> Float:
+    """Per-influence dual quaternions, flipped into the heaviest influence's hemisphere."""
+    real = quat.from_matrix(pal[..., :3, :3])  # (F, J, 4)
+    pure = np.concatenate([pal[..., :3, 3], np.zeros((*pal.shape[:2], 1))], axis=-1)
+    dual = 0.5 * quat.multiply(pure, real)
+    pivot = real[:, joints[np.arange(len(joints)), np.argmax(w, axis=1)]]  # (F, V, 4)
+    b_real = np.zeros((pal.shape[0], len(p), 4))
+    b_dual = np.zeros_like(b_real)
+    for i in range(joints.shape[1]):
+        r, d = real[:, joints[:, i]], dual[:, joints[:, i]]
+        s = np.where(np.sum(r * pivot, axis=-1, keepdims=True) < 0, -1.0, 1.0) * w[:, i, None]
+        b_real += s * r
+        b_dual += s * d
+    length = np.linalg.norm(b_real, axis=-1, keepdims=True)
+    b_real, b_dual = b_real / length, b_dual / length
+    conj = b_real * [-1.0, -1.0, -1.0, 1.0]
+    translation = 2.0 * quat.multiply(b_dual, conj)[..., :3]
+    return quat.rotate(b_real, p) + translation
+
+
+def _lbs(config: Config) -> list[Row]:
+    p, j, w, pal, _ = _rig(config)
+    name = f"skin_lbs {len(p)} v x {len(pal)} f x {j.shape[1]} infl"
+    return compare(
+        GROUP,
+        name,
+        config,
+        lambda: skin_lbs(p, j, w, pal),
+        [
+            Peer(
+                "numpy einsum, blended (F,V,4,4)", lambda: numpy_einsum_lbs(p, j, w, pal), note=NOTE
+            ),
+            Peer("numpy matmul per influence", lambda: numpy_slot_lbs(p, j, w, pal), note=NOTE),
+        ],
+    )
+
+
+def _lbs_normals(config: Config) -> list[Row]:
+    p, j, w, pal, n = _rig(config)
+    name = f"skin_lbs + normals {len(p)} v x {len(pal)} f"
+    return compare(
+        GROUP,
+        name,
+        config,
+        lambda: skin_lbs(p, j, w, pal, normals=n),
+        [
+            Peer(
+                "numpy einsum + linalg.inv",
+                lambda: numpy_lbs_normals(p, n, j, w, pal),
+                note="normals compared; " + NOTE,
+            )
+        ],
+        diff=lambda ours, theirs: float(np.max(np.abs(ours[1] - theirs[1]))),
+    )
+
+
+def _dqs(config: Config) -> list[Row]:
+    p, j, w, pal, _ = _rig(config)
+    name = f"skin_dqs {len(p)} v x {len(pal)} f x {j.shape[1]} infl"
+    return compare(
+        GROUP,
+        name,
+        config,
+        lambda: skin_dqs(p, j, w, pal),
+        [Peer("numpy dual quaternions per influence", lambda: numpy_dqs(p, j, w, pal), note=NOTE)],
+    )
+
+
+def cases(config: Config) -> list[Case]:
+    return [
+        Case(GROUP, "skin_lbs", _lbs),
+        Case(GROUP, "skin_lbs_normals", _lbs_normals),
+        Case(GROUP, "skin_dqs", _dqs),
+    ]
