@@ -160,7 +160,11 @@ def test_auto_handles_are_c1_at_keys(data: tuple[np.ndarray, np.ndarray], mode: 
     np.testing.assert_allclose(left, right, rtol=1e-9, atol=1e-9)
     # the evaluated curve has that slope on both sides of every interior key
     step = 1e-7 * np.diff(times).min()
+    # Blender evaluates segments flat to float32 precision as constants: no slope to compare
+    flat = np.abs(np.diff(values)) < 1e-6 * (1.0 + np.abs(values).max())
     for k in range(1, times.size - 1):
+        if flat[k - 1] or flat[k]:
+            continue
         at = evaluate_bezier(times, values, handles, [times[k] - step, times[k], times[k] + step])
         slopes = np.diff(at) / step
         np.testing.assert_allclose(slopes, right[k], rtol=1e-4, atol=1e-3)

@@ -1,20 +1,20 @@
-"""``armatura info FILE``: the joint tree, frames, frame rate, duration and units."""
+"""``armatura info FILE``: BVH: the joint tree, frames, frame rate, duration and units; glTF:
+the node tree, meshes, skins and clips."""
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.tree import Tree
 
 from armatura.io.report import describe
 
 
-def info(file: Annotated[Path, typer.Argument(help="A .bvh motion file.")]) -> None:
-    d = describe(file)
-    console = Console()
+def _bvh(d: dict[str, Any], console: Console) -> None:
     nodes: list[Tree] = []
     root = Tree(f"[bold]{d['asset']}[/bold]")
     for joint in d["joints"]:
@@ -26,3 +26,55 @@ def info(file: Annotated[Path, typer.Argument(help="A .bvh motion file.")]) -> N
     console.print(root)
     for key in ("format", "joints_count", "end_sites", "frames", "frame_rate", "duration", "units"):
         console.print(f"{key.replace('_count', '')}: {d[key]}")
+
+
+def _gltf(d: dict[str, Any], console: Console) -> None:
+    root = Tree(f"[bold]{escape(d['asset'])}[/bold]")
+    branches: dict[int, Tree] = {}
+    pending = list(d["nodes"])
+    while pending:  # parents may come after their children in glTF order
+        rest = []
+        for node in pending:
+            parent = node["parent"]
+            if parent >= 0 and parent not in branches:
+                rest.append(node)
+                continue
+            label = f"{node['index']} {escape(node['name']) or '[dim](unnamed)[/dim]'}"
+            if node["mesh"] is not None:
+                label += f" [dim]mesh {node['mesh']}[/dim]"
+            if node["skin"] is not None:
+                label += f" [dim]skin {node['skin']}[/dim]"
+            branches[node["index"]] = (root if parent < 0 else branches[parent]).add(label)
+        if len(rest) == len(pending):  # cannot happen for a file the reader accepted
+            break
+        pending = rest
+    console.print(root)
+    console.print(f"format: {d['format']}")
+    console.print(f"nodes: {len(d['nodes'])}")
+    for mesh in d["meshes"]:
+        vertices = ", ".join(str(p["vertices"]) for p in mesh["primitives"])
+        line = f"mesh {mesh['index']} {escape(mesh['name'])!r}: {len(mesh['primitives'])} "
+        line += f"primitive(s), vertices {vertices}, morph targets {mesh['targets']}"
+        console.print(line)
+    for skin in d["skins"]:
+        console.print(
+            f"skin {skin['index']} {escape(skin['name'])!r}: {len(skin['joints'])} joints, "
+            f"skeleton {skin['skeleton']}"
+        )
+    for clip in d["clips"]:
+        console.print(
+            f"clip {clip['index']} {escape(clip['name'])!r}: {clip['duration']:.6g} s, "
+            f"{clip['channels']} channels"
+        )
+    if not d["clips"]:
+        console.print("clips: none (sample shows the rest pose)")
+    console.print(f"units: {d['units']}")
+
+
+def info(file: Annotated[Path, typer.Argument(help="A .bvh, .gltf or .glb file.")]) -> None:
+    d = describe(file)
+    console = Console()
+    if d["format"] == "BVH":
+        _bvh(d, console)
+    else:
+        _gltf(d, console)

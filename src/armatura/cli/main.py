@@ -7,6 +7,7 @@ import sys
 import typer
 
 from armatura.cli import demo, info, reduce, sample
+from armatura.cli.convert import convert
 from armatura.cli.curves import curves
 from armatura.errors import ArmaturaError
 
@@ -17,10 +18,10 @@ app = typer.Typer(
     add_completion=False,
     pretty_exceptions_enable=False,
 )
-app.command("info", help="Show a motion file's joint tree, frames, frame rate, duration, units.")(
+app.command("info", help="Show a BVH or glTF file's node tree, clips, frames, duration, units.")(
     info.info
 )
-app.command("sample", help="Sample a clip at given times; print joint transforms as JSON.")(
+app.command("sample", help="Sample a clip at given times; print node transforms (and vertices) as JSON.")(
     sample.sample
 )
 app.command("reduce", help="Drop keys within a world-space tolerance; write .json or .bvh.")(
@@ -30,6 +31,7 @@ app.command("demo", help="Run the main job on bundled data: write a GIF and an M
     demo.demo
 )
 app.command("curves", help="Plot one joint's animation curves over time to a PNG.")(curves)
+app.command("convert", help="Convert BVH <-> glTF/GLB; print units, joints, clips, drops.")(convert)
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -106,7 +106,7 @@ def body_mesh(
     joint_positions = rest[:, :3, 3]
     low, high = _default_radii(joint_positions)
     low = low if min_radius is None else float(min_radius)
-    high = high if max_radius is None else float(max_radius)
+    high = max(high, low) if max_radius is None else float(max_radius)
     if not (np.isfinite(radius) and radius > 0 and 0 < low <= high and np.isfinite(high)):
         raise ValidationError(
             f"radius: expected radius > 0 and 0 < min_radius <= max_radius, got {radius}, "
@@ -118,9 +118,9 @@ def body_mesh(
     bones = np.flatnonzero((parents >= 0) & (lengths > 1e-9 * extent))
     pieces: list[tuple[Float, Float, NDArray[np.int32]]] = []
     if bones.size == 0:  # nothing to span: a ball at every joint
-        for j in range(len(skeleton)):
+        for point in joint_positions:
             pos, nrm, idx = capsule(0.0, low, segments=segments, rings=rings)
-            pieces.append((pos + joint_positions[j], nrm, idx))
+            pieces.append((pos + point, nrm, idx))
     for j in bones:  # a loop over bones; each capsule is one array operation
         start, end = joint_positions[parents[j]], joint_positions[j]
         length = float(lengths[j])

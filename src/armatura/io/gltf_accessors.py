@@ -145,7 +145,7 @@ class Accessors:
         return (), (), size
 
     def _elements(
-        self, ref: Ref, info: AccessorInfo, view_index: int, offset: int, count: int, where: str
+        self, ref: Ref, info: AccessorInfo, view_index: int, offset: int, count: int
     ) -> np.ndarray:
         """``count`` elements from buffer view ``view_index`` at ``offset``, bounds-checked."""
         view = self.views[view_index]
@@ -159,7 +159,7 @@ class Accessors:
         needed = offset + stride * (count - 1) + element
         if needed > len(view.data):
             raise ref.error(
-                f"{where}{count} elements of {element} bytes (stride {stride}) at byteOffset "
+                f"{count} elements of {element} bytes (stride {stride}) at byteOffset "
                 f"{offset} need {needed} bytes, bufferView {view_index} has {len(view.data)}"
             )
         arr = np.ndarray(
@@ -185,7 +185,7 @@ class Accessors:
         else:
             offset = ref.integer("byteOffset", default=0)
             assert offset is not None
-            raw = self._elements(ref, info, view, offset, info.count, "")
+            raw = self._elements(ref, info, view, offset, info.count)
         if info.component == 5126:
             _check_finite(ref, raw)
         if ref.has("sparse"):
@@ -221,7 +221,7 @@ class Accessors:
             if self.views[view].stride is not None:
                 raise sub.error(f"bufferView {view} of sparse data must not have a byteStride")
         positions = self._elements(
-            ind, index_info, ind_view, ind.integer("byteOffset", default=0) or 0, count, ""
+            ind, index_info, ind_view, ind.integer("byteOffset", default=0) or 0, count
         ).astype(np.int64)
         step = np.diff(positions)
         if np.any(step <= 0):
@@ -236,7 +236,7 @@ class Accessors:
                 f"count {info.count}"
             )
         values = self._elements(
-            val, info, val_view, val.integer("byteOffset", default=0) or 0, count, ""
+            val, info, val_view, val.integer("byteOffset", default=0) or 0, count
         )
         if info.component == 5126:
             _check_finite(val, values)

@@ -112,9 +112,7 @@ def _values(
     return values
 
 
-def _clip(
-    acc: Accessors, animation: Ref, joint_names: list[str], target_counts: list[int]
-) -> Clip:
+def _clip(acc: Accessors, animation: Ref, joint_names: list[str], target_counts: list[int]) -> Clip:
     samplers = animation.objects("samplers", required=True)
     checked = [(_times(acc, s), _interpolation(s)) for s in samplers]
     channels: list[Channel] = []
@@ -135,9 +133,7 @@ def _clip(
             )
             continue
         if (node, path) in seen:
-            raise ref.error(
-                f"node {node} {path} is already animated by channel {seen[node, path]}"
-            )
+            raise ref.error(f"node {node} {path} is already animated by channel {seen[node, path]}")
         seen[node, path] = c
         if path == "weights" and target_counts[node] == 0:
             raise target.error(

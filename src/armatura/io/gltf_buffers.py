@@ -95,8 +95,7 @@ def load_views(doc: Ref, buffers: list[bytes]) -> list[BufferView]:
         size = len(buffers[b])
         if offset + length > size:
             raise ref.error(
-                f"bytes {offset}..{offset + length} run past the end of buffer {b} "
-                f"({size} bytes)"
+                f"bytes {offset}..{offset + length} run past the end of buffer {b} ({size} bytes)"
             )
         out.append(BufferView(memoryview(buffers[b])[offset : offset + length], stride))
     return out

@@ -53,12 +53,16 @@ class Ref:
 
     # ----------------------------------------------------------------------------- errors
 
-    def error(self, message: str, key: str | int | None = None) -> ParseError:
-        """A ParseError at this value (or at its member ``key``)."""
-        pointer = self.pointer if key is None else pointer_join(self.pointer, key)
+    def error(
+        self, message: str, key: str | int | tuple[str | int, ...] | None = None
+    ) -> ParseError:
+        """A ParseError at this value (or at its member ``key``; a tuple of keys goes deeper)."""
+        pointer = self.pointer
+        for token in () if key is None else key if isinstance(key, tuple) else (key,):
+            pointer = pointer_join(pointer, token)
         return ParseError(self.file, message, pointer=pointer or "/")
 
-    def _expect(self, key: str | int, value: object, what: str) -> ParseError:
+    def _expect(self, key: str | int | None, value: object, what: str) -> ParseError:
         return self.error(f"expected {what}, got {json_type(value)}", key)
 
     # ----------------------------------------------------------------------------- members
@@ -142,7 +146,8 @@ class Ref:
             return None
         if value >= count:
             raise self.error(
-                f"{what} index {value} is out of range ({_count(count, what, owner)})", key
+                f"{_singular(what)} index {value} is out of range ({_count(count, what, owner)})",
+                key,
             )
         return value
 
@@ -153,9 +158,11 @@ class Ref:
         for ref in self.items(key, required=required):
             i = _item_integer(ref)
             if i >= count:
-                raise ref.error(f"{what} index {i} is out of range ({_count(count, what)})")
+                raise ref.error(
+                    f"{_singular(what)} index {i} is out of range ({_count(count, what)})"
+                )
             if i in seen:
-                raise ref.error(f"{what} index {i} appears twice")
+                raise ref.error(f"{_singular(what)} index {i} appears twice")
             seen.add(i)
             out.append(i)
         return out
@@ -201,6 +208,10 @@ class Ref:
         if not isinstance(value, bool):
             raise self._expect(key, value, "true or false")
         return value
+
+
+def _singular(what: str) -> str:
+    return "mesh" if what == "meshes" else what.removesuffix("s")
 
 
 def _count(count: int, what: str, owner: str = "the file") -> str:

@@ -65,6 +65,13 @@ def _skin_sets(acc: Accessors, attrs: Ref) -> tuple[np.ndarray | None, np.ndarra
         _attribute(acc, attrs, f"WEIGHTS_{n}", ("VEC4",), FLOAT_OR_NORMALIZED_UNSIGNED)
         for n in sets
     ]
+    for n, w in zip(sets, weights, strict=True):
+        if np.any(w < 0.0):
+            v = int(np.flatnonzero((w < 0.0).any(axis=1))[0])
+            raise attrs.error(
+                f"vertex {v} has the negative weight {float(w[v].min())!r} (weights must be >= 0)",
+                f"WEIGHTS_{n}",
+            )
     return np.concatenate(joints, axis=1), np.concatenate(weights, axis=1)
 
 
@@ -100,7 +107,9 @@ def _primitive(acc: Accessors, ref: Ref) -> Primitive:
             if target.has("POSITION")
             else np.zeros((v, 3))
         )
-        t_nrm = _attribute(acc, target, "NORMAL", ("VEC3",), FLOAT) if target.has("NORMAL") else None
+        t_nrm = (
+            _attribute(acc, target, "NORMAL", ("VEC3",), FLOAT) if target.has("NORMAL") else None
+        )
         targets.append(MorphTarget(t_pos, t_nrm))
     return Primitive(
         positions=positions,
@@ -169,6 +178,14 @@ def read_skins(doc: Ref, acc: Accessors, node_count: int) -> list[Skin]:
                     "inverseBindMatrices",
                 )
             inverse_bind = ibm[: len(joints)]
+            off = np.abs(inverse_bind[:, 3] - [0.0, 0.0, 0.0, 1.0]).max(axis=1)
+            if np.any(off > 1e-6):
+                k = int(np.flatnonzero(off > 1e-6)[0])
+                raise ref.error(
+                    f"matrix {k} of accessor {index} is not affine (last row "
+                    f"{inverse_bind[k, 3].tolist()})",
+                    "inverseBindMatrices",
+                )
         skins.append(
             Skin(
                 name=ref.string("name") or "",

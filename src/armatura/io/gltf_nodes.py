@@ -92,7 +92,7 @@ def read_nodes(doc: Ref, mesh_count: int, skin_count: int) -> Nodes:
         for k, child in enumerate(ref.indices("children", n, "nodes")):
             where = f"{ref.pointer}/children/{k}"
             if child == i:
-                raise ref.error(f"node {i} lists itself as a child", f"children/{k}")
+                raise ref.error(f"node {i} lists itself as a child", ("children", k))
             if parents[child] >= 0:
                 raise ParseError(
                     doc.file,
@@ -153,7 +153,7 @@ def read_scenes(doc: Ref, parents: list[int]) -> tuple[tuple[tuple[int, ...], ..
             if parents[node] >= 0:
                 raise ref.error(
                     f"node {node} is a child of node {parents[node]}; scene nodes must be roots",
-                    f"nodes/{k}",
+                    ("nodes", k),
                 )
         scenes.append(tuple(roots))
     scene = doc.index("scene", len(scenes), "scenes")

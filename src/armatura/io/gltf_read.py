@@ -106,12 +106,13 @@ def _read(p: Path) -> Asset:
     if container.failure is not None:
         raise ParseError(file, f"pygltflib cannot read the document ({container.failure})")
     node_of_name = {name: i for i, name in enumerate(names)}
-    animated = {node_of_name[t] for clip in clips for t in clip.targets()}
+    animated = {
+        node_of_name[c.target] for clip in clips for c in clip.channels if c.path != "weights"
+    }
     for i in sorted(animated):
         if nodes.matrix[i]:
             warnings.warn(
-                f"{file}:/nodes/{i}: an animated node has a matrix; its decomposed TRS is "
-                "animated",
+                f"{file}:/nodes/{i}: an animated node has a matrix; its decomposed TRS is animated",
                 ArmaturaWarning,
                 stacklevel=2,
             )

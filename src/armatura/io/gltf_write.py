@@ -7,7 +7,8 @@ with spaces) and one BIN chunk (4-byte aligned); ``.gltf`` is JSON with the buff
 - **Nodes** in the asset's glTF order, named by the skeleton's (unique) joint names, with their
   rest TRS (defaults left out, rotations normalized). A node with a skin is moved to the scene
   root, as glTF recommends (its transform and parents do not affect a skinned mesh); one that
-  has children keeps them and hands its mesh to a new root node ``<name>.skinned``.
+  has children or a transform (static or animated) keeps them and hands its mesh, skin and
+  morph weights to a new root node ``<name>.skinned``.
 - **Meshes**: float32 POSITION (with min / max), unit NORMAL, JOINTS_n as UNSIGNED_BYTE or
   UNSIGNED_SHORT, float32 WEIGHTS_n whose rows sum to 1 after float32 rounding, indices as
   UNSIGNED_SHORT or UNSIGNED_INT, morph targets (POSITION with min / max, NORMAL), default
@@ -166,18 +167,24 @@ def _nodes(
 
     scene_roots = [list(s) for s in asset.scenes] or [[i for i in range(count) if parent[i] < 0]]
     taken = set(names)
+    node_of = {n: int(asset.node_of_joint[j]) for j, n in enumerate(names)}
+    animated = {
+        node_of.get(c.target) for clip in asset.clips for c in clip.channels if c.path != "weights"
+    }
     mesh_node: dict[int, int] = {}
     for i in range(count):
-        if asset.node_skin[i] is None or parent[i] < 0:
+        if asset.node_skin[i] is None:
             continue
+        moves = any(k in nodes[i] for k in ("translation", "rotation", "scale")) or i in animated
+        if not (children[i] or moves or parent[i] >= 0):
+            continue  # a root without a transform: as glTF recommends
         top = root(i)
         moved = i
-        if children[i]:
+        if children[i] or moves:
             moved = len(nodes)
             name = _unique(f"{names[joint_of_node[i]]}.skinned", taken)
-            carried: dict[str, Any] = {
-                k: nodes[i].pop(k) for k in ("mesh", "skin", "weights") if k in nodes[i]
-            }
+            keys = [k for k in ("mesh", "skin", "weights") if k in nodes[i]]
+            carried: dict[str, Any] = {k: nodes[i].pop(k) for k in keys}
             nodes.append({"name": name, **carried})
             mesh_node[i] = moved
             what = f"its skinned mesh moved to a new root node {name!r}"
@@ -185,16 +192,16 @@ def _nodes(
             children[parent[i]].remove(i)
             what = "moved to the scene root"
         for roots in scene_roots:
-            if top in roots:
+            if top in roots and moved not in roots:
                 roots.append(moved)
         notes.append(
-            f"node {names[joint_of_node[i]]!r}: {what} (glTF ignores the transforms above a "
-            "skinned mesh)"
+            f"node {names[joint_of_node[i]]!r}: {what} (glTF ignores the transforms of and "
+            "above a skinned mesh)"
         )
     for i, kids in enumerate(children):
         if kids:
             nodes[i]["children"] = kids
-    scenes: list[dict[str, Any]] = [{"nodes": roots} for roots in scene_roots if roots]
+    scenes: list[dict[str, Any]] = [{"nodes": roots} if roots else {} for roots in scene_roots]
     if not asset.scenes and scenes and asset.name:
         scenes[0]["name"] = asset.name
     return nodes, scenes, mesh_node

@@ -40,6 +40,7 @@ _COMPONENT = {
     np.dtype(np.float32): 5126,
 }
 _TYPE = {1: "SCALAR", 2: "VEC2", 3: "VEC3", 4: "VEC4", 16: "MAT4"}
+_ULPS = 4e-7  # a float32 quaternion this close to unit length is written as it is
 
 
 def _pad(data: bytes, fill: bytes) -> bytes:
@@ -118,11 +119,15 @@ def float32(values: NDArray[np.float64], name: str) -> NDArray[np.float32]:
 
 
 def normalized_quats(q: NDArray[np.float64], name: str) -> NDArray[np.float32]:
-    """Unit quaternions in float32 (normalized in float64, then rounded)."""
+    """Unit quaternions in float32: normalized in float64, then rounded, except those whose
+    float32 rounding is already unit to a few float32 ulps (kept as they are, so float32 data
+    read from a glTF file go back unchanged)."""
     norm = np.linalg.norm(q, axis=-1, keepdims=True)
     if np.any(norm < 1e-12):
         raise ValidationError(f"{name}: a rotation quaternion has zero length")
-    return (q / norm).astype(np.float32)
+    raw = q.astype(np.float32)
+    unit = np.abs(np.linalg.norm(raw.astype(np.float64), axis=-1, keepdims=True) - 1.0) < _ULPS
+    return np.where(unit, raw, (q / norm).astype(np.float32))
 
 
 def unit_vectors(v: NDArray[np.float64]) -> tuple[NDArray[np.float32], int]:

@@ -4,6 +4,9 @@ The ``sample`` contract: ``{"asset", "clip": {"index", "name", "duration"}, "sam
 "nodes": [{"index", "name", "parent", "translation", "rotation", "scale", "world_matrix"}]}]}``
 with world matrices as 16 numbers in column-major order (glTF's layout). For BVH the nodes are
 the joints in file order, followed by the End Sites (``"end_site": true``), in the file's units.
+For glTF (``.gltf``, ``.glb``) the nodes are the glTF nodes in index order, and each sample adds
+``morph_weights`` and, when vertices are asked for, ``skinned_vertices``: see
+:mod:`armatura.io.gltf_report`.
 """
 
 from __future__ import annotations
@@ -17,11 +20,12 @@ import numpy as np
 from armatura.anim.sample import sample
 from armatura.errors import ParseError, ValidationError
 from armatura.io import bvh
+from armatura.io.gltf_report import Vertices, describe_gltf, sample_gltf
 from armatura.skeleton.fk import local_to_model
 
 __all__ = ["describe", "sample_report"]
 
-_FORMATS = {".bvh": "bvh"}
+_FORMATS = {".bvh": "bvh", ".gltf": "gltf", ".glb": "gltf"}
 
 
 def _format(path: Path) -> str:
@@ -59,9 +63,11 @@ def units_guess(height: float) -> str:
 
 
 def describe(path: str | os.PathLike[str]) -> dict[str, Any]:
-    """What ``armatura info`` shows: joint tree, frames, frame rate, duration, units."""
+    """What ``armatura info`` shows: joint tree, frames, frame rate, duration, units (glTF:
+    nodes, meshes, skins, clips)."""
     p = Path(path)
-    _format(p)
+    if _format(p) == "gltf":
+        return describe_gltf(p)
     data = bvh.read(p)
     skeleton = data.skeleton
     positions = local_to_model(skeleton, skeleton.rest)[:, :3, 3]
@@ -93,13 +99,25 @@ def _column_major(m: np.ndarray) -> list[float]:
 
 
 def sample_report(
-    path: str | os.PathLike[str], *, times: list[float], clip: str | int | None = None
+    path: str | os.PathLike[str],
+    *,
+    times: list[float],
+    clip: str | int | None = None,
+    vertices: Vertices = None,
 ) -> dict[str, Any]:
-    """The ``armatura sample`` JSON object for ``path`` at ``times`` (seconds)."""
+    """The ``armatura sample`` JSON object for ``path`` at ``times`` (seconds).
+
+    ``vertices`` (glTF only): ``"all"`` or vertex indices, reported per skinned or morphed
+    primitive.
+    """
     p = Path(path)
-    _format(p)
+    fmt = _format(p)
     if not times:
         raise ValidationError("--at: expected at least one time")
+    if fmt == "gltf":
+        return sample_gltf(p, times=times, clip=clip, vertices=vertices)
+    if vertices is not None:
+        raise ValidationError("--vertices: BVH files have no meshes; it applies to glTF files")
     data = bvh.read(p)
     _select_clip(clip, data.clip.name)
     skeleton = data.skeleton

@@ -1,0 +1,55 @@
+"""``armatura convert IN OUT``: BVH -> glTF / GLB, glTF / GLB -> BVH, glTF <-> GLB.
+
+Prints what it did: the unit scale applied (and why), joints, the generated body, clips, and
+every feature that could not be carried or was changed (baked tracks, dropped scale keys).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from armatura.io.convert import convert as run_convert
+
+
+def convert(
+    source: Annotated[Path, typer.Argument(help="Input: .bvh, .glb or .gltf.")],
+    target: Annotated[Path, typer.Argument(help="Output: .glb, .gltf or .bvh.")],
+    scale: Annotated[
+        float | None,
+        typer.Option(
+            "--scale",
+            help="Length scale: BVH -> glTF multiplies the BVH units (default: a guess from "
+            "the rest height, printed); glTF -> BVH multiplies meters (default 1).",
+        ),
+    ] = None,
+    clip: Annotated[
+        str | None, typer.Option("--clip", help="Clip name or index (default: the first / all).")
+    ] = None,
+    joints_from: Annotated[
+        str | None,
+        typer.Option(
+            "--from",
+            help="glTF -> BVH joints: 'skin' (the skin's joints and the nodes between them; "
+            "default when there is a skin) or 'nodes' (the whole node tree).",
+        ),
+    ] = None,
+    fps: Annotated[
+        float | None,
+        typer.Option(
+            "--fps",
+            help="BVH output frame rate (default: the key spacing, else 30); glTF output: "
+            "rate for baking tracks glTF cannot hold (default 30).",
+        ),
+    ] = None,
+    body: Annotated[
+        bool, typer.Option("--body/--no-body", help="BVH -> glTF: add the generated body.")
+    ] = True,
+) -> None:
+    result = run_convert(
+        source, target, scale=scale, clip=clip, joints_from=joints_from, fps=fps, body=body
+    )
+    for line in result.summary():
+        typer.echo(line)
