@@ -21,7 +21,7 @@ app = typer.Typer(
 app.command("info", help="Show a BVH or glTF file's node tree, clips, frames, duration, units.")(
     info.info
 )
-app.command("sample", help="Sample a clip at given times; print node transforms (and vertices) as JSON.")(
+app.command("sample", help="Sample a clip at given times; print node transforms as JSON.")(
     sample.sample
 )
 app.command("reduce", help="Drop keys within a world-space tolerance; write .json or .bvh.")(
