@@ -15,9 +15,10 @@ ALLOWED: dict[str, set[str]] = {
     "anim": {"errors", "math", "skeleton"},
     "skin": {"errors", "math", "skeleton"},
     "morph": {"errors", "math", "skeleton"},
+    "ik": {"errors", "math", "skeleton", "anim"},
     "io": {"errors", "math", "skeleton", "anim", "skin", "morph"},
-    "render": {"errors", "math", "skeleton", "anim", "io", "skin", "morph"},
-    "cli": {"errors", "math", "skeleton", "anim", "io", "render", "skin", "morph"},
+    "render": {"errors", "math", "skeleton", "anim", "io", "skin", "morph", "ik"},
+    "cli": {"errors", "math", "skeleton", "anim", "io", "render", "skin", "morph", "ik"},
     "data": set(),
 }
 # each heavy optional dependency lives in exactly one module
