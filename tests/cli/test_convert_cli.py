@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -13,6 +10,7 @@ import pytest
 from armatura.cli.main import main
 from armatura.io import bvh
 from armatura.io.gltf_read import read
+from cli_run import run_cli
 
 ROOT = Path(__file__).resolve().parents[2]
 SHARED = ROOT.parent / "shared" / "data"
@@ -101,15 +99,6 @@ def test_bad_input_is_one_line_and_exit_1(
 
 
 def test_runs_as_a_command(tmp_path: Path) -> None:
-    env = dict(os.environ)
-    env["PYTHONPATH"] = str(ROOT / "src") + os.pathsep + env.get("PYTHONPATH", "")
-    done = subprocess.run(
-        [sys.executable, "-m", "armatura", "convert", str(WALK), str(tmp_path / "w.glb")],
-        capture_output=True,
-        text=True,
-        env=env,
-        timeout=300,
-        check=False,
-    )
+    done = run_cli("convert", str(WALK), str(tmp_path / "w.glb"))
     assert done.returncode == 0, done.stderr
     assert "scale 0.0564444" in done.stdout and (tmp_path / "w.glb").exists()

@@ -3,9 +3,6 @@
 from __future__ import annotations
 
 import io
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -17,22 +14,11 @@ from armatura.cli import reduce as reduce_command
 from armatura.cli.main import main
 from armatura.io import bvh, clip_json
 from armatura.skeleton import local_to_model
+from cli_run import run_cli as run
 
 ROOT = Path(__file__).resolve().parents[2]
 WALK = ROOT.parent / "shared" / "data" / "bvh" / "cmu_131_01_start_walk_stop.bvh"
 SCALE = "0.056444"
-
-
-def run(*args: str) -> subprocess.CompletedProcess[str]:
-    env = dict(os.environ)
-    env["PYTHONPATH"] = str(ROOT / "src") + os.pathsep + env.get("PYTHONPATH", "")
-    return subprocess.run(
-        [sys.executable, "-m", "armatura", *args],
-        capture_output=True,
-        text=True,
-        env=env,
-        timeout=300,
-    )
 
 
 def joint_positions(path: Path, clip: object | None = None, scale: float = 1.0) -> np.ndarray:

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
-import subprocess
 import sys
 from pathlib import Path
 
@@ -18,18 +16,7 @@ sys.path.insert(0, str(ROOT / "tests" / "io"))
 from gltf_fixtures.reference import Raw, Scene  # noqa: E402
 
 from armatura.cli.main import main  # noqa: E402
-
-
-def run(*args: str) -> subprocess.CompletedProcess[str]:
-    env = dict(os.environ)
-    env["PYTHONPATH"] = str(ROOT / "src") + os.pathsep + env.get("PYTHONPATH", "")
-    return subprocess.run(
-        [sys.executable, "-m", "armatura", *args],
-        capture_output=True,
-        text=True,
-        env=env,
-        timeout=300,
-    )
+from cli_run import run_cli as run  # noqa: E402
 
 
 def in_process(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]:
