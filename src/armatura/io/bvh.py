@@ -48,7 +48,7 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -60,8 +60,7 @@ from armatura.anim.track import Track
 from armatura.errors import ValidationError
 from armatura.io.bvh_hierarchy import Header, parse_header
 from armatura.io.bvh_motion import parse_motion
-from armatura.io.bvh_write import euler_order
-from armatura.io.bvh_write import write as _write
+from armatura.io.bvh_write import euler_order, write
 from armatura.io.files import read_bytes
 from armatura.math.euler import from_euler
 from armatura.skeleton.pose import Pose
@@ -197,34 +196,3 @@ def read(path: str | os.PathLike[str], *, scale: float = 1.0) -> Bvh:
         end_site=header.end_site,
         frame_count=int(values.shape[0]),
     )
-
-
-def write(
-    path: str | os.PathLike[str],
-    skeleton: Skeleton,
-    clip: Clip,
-    *,
-    channels: Sequence[Sequence[str]] | None = None,
-    frame_time: float | None = None,
-    precision: int = 6,
-) -> None:
-    """Write ``clip`` on ``skeleton`` as a BVH file, sampled every ``frame_time`` seconds.
-
-    Frames run from ``clip.start`` to ``clip.end`` (frame ``k`` at ``clip.start + k *
-    frame_time``; reading the file back puts frame ``k`` at ``k * frame_time``).
-    ``frame_time`` defaults to the key spacing of the clip's first track with two or more keys,
-    or 1/30 s. ``channels=None`` gives root joints ``Xposition Yposition Zposition Zrotation
-    Yrotation Xrotation``, other joints ``Zrotation Yrotation Xrotation``, and makes leaf
-    joints the clip does not animate End Sites. Given ``channels`` (one sequence of names per
-    joint, e.g. ``Bvh.channels``) reproduce that layout exactly; a non-root leaf with no
-    channels is written as an End Site (its name is then not stored in the file).
-
-    OFFSET is the rest translation (written exactly); position values are ``translation -
-    OFFSET``; rotation values are the intrinsic Euler angles in the joint's channel order, in
-    degrees, with ``precision`` decimals. A motion the layout cannot hold (translation along an
-    axis without a position channel, rotation about axes without rotation channels, any
-    scale; End Sites are exempt from rotation and scale) is a ValidationError, raised before
-    anything is written. The file is written to a temporary file in the same directory and
-    renamed over ``path``, so a failure never leaves half a file.
-    """
-    _write(path, skeleton, clip, channels=channels, frame_time=frame_time, precision=precision)

@@ -211,7 +211,25 @@ def write(
     frame_time: float | None = None,
     precision: int = 6,
 ) -> None:
-    """See :func:`armatura.io.bvh.write`."""
+    """Write ``clip`` on ``skeleton`` as a BVH file, sampled every ``frame_time`` seconds.
+
+    Frames run from ``clip.start`` to ``clip.end`` (frame ``k`` at ``clip.start + k *
+    frame_time``; reading the file back puts frame ``k`` at ``k * frame_time``).
+    ``frame_time`` defaults to the key spacing of the clip's first track with two or more keys,
+    or 1/30 s. ``channels=None`` gives root joints ``Xposition Yposition Zposition Zrotation
+    Yrotation Xrotation``, other joints ``Zrotation Yrotation Xrotation``, and makes leaf
+    joints the clip does not animate End Sites. Given ``channels`` (one sequence of names per
+    joint, e.g. ``Bvh.channels``) reproduce that layout exactly; a non-root leaf with no
+    channels is written as an End Site (its name is then not stored in the file).
+
+    OFFSET is the rest translation (written exactly); position values are ``translation -
+    OFFSET``; rotation values are the intrinsic Euler angles in the joint's channel order, in
+    degrees, with ``precision`` decimals. A motion the layout cannot hold (translation along an
+    axis without a position channel, rotation about axes without rotation channels, any
+    scale; End Sites are exempt from rotation and scale) is a ValidationError, raised before
+    anything is written. The file is written to a temporary file in the same directory and
+    renamed over ``path``, so a failure never leaves half a file.
+    """
     if not isinstance(skeleton, Skeleton):
         raise ValidationError(f"skeleton: expected a Skeleton, got {type(skeleton).__name__}")
     if not isinstance(clip, Clip):
