@@ -185,6 +185,8 @@ def test_demo_writes_moving_gif_and_mp4(tmp_path: Path) -> None:
     assert proc.returncode == 0, proc.stderr
     gif, mp4 = tmp_path / "out" / "walk.gif", tmp_path / "out" / "walk.mp4"
     assert f"wrote {gif}" in proc.stdout and f"wrote {mp4}" in proc.stdout
+    glb = tmp_path / "out" / "walk.glb"
+    assert f"wrote {glb}" in proc.stdout and glb.read_bytes()[:4] == b"glTF"
     for path in (gif, mp4):
         frames = iio.imread(path, index=None)
         assert frames.shape[0] >= 40  # 8.3 s at 6 fps

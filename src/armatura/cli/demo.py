@@ -8,7 +8,7 @@ from typing import Annotated
 import typer
 from rich.progress import Progress, TaskID
 
-from armatura.render.demo import run_demo
+from armatura.render.demo import CMU_TO_METERS, run_demo
 
 
 def demo(
@@ -27,3 +27,4 @@ def demo(
     typer.echo(f"motion: {result.source} ({result.frames} frames at {result.fps:g} fps)")
     typer.echo(f"wrote {result.gif}")
     typer.echo(f"wrote {result.mp4}")
+    typer.echo(f"wrote {result.glb} (scale {CMU_TO_METERS:.6g}: CMU units to meters)")

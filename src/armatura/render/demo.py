@@ -11,7 +11,8 @@ from pathlib import Path
 import numpy as np
 
 from armatura.anim.sample import sample
-from armatura.io import bvh
+from armatura.io import bvh, gltf_write
+from armatura.io.convert import bvh_to_asset
 from armatura.render.preview import write_preview
 from armatura.skeleton.fk import local_to_model
 
@@ -27,6 +28,7 @@ Progress = Callable[[str, int, int], None]
 class DemoResult:
     gif: Path
     mp4: Path
+    glb: Path
     frames: int
     fps: float
     source: str
@@ -44,7 +46,9 @@ def run_demo(
     size: tuple[int, int] = (480, 480),
     progress: Progress | None = None,
 ) -> DemoResult:
-    """Load the bundled walk in meters, sample it at ``fps`` and write ``walk.gif``/``walk.mp4``."""
+    """Load the bundled walk in meters, sample it at ``fps`` and write ``walk.gif`` and
+    ``walk.mp4`` previews and ``walk.glb`` (the motion on a generated skinned body, for any
+    glTF viewer or Blender)."""
     source = bundled_motion()
     data = bvh.read(source, scale=CMU_TO_METERS)
     clip, skeleton = data.clip, data.skeleton
@@ -72,4 +76,5 @@ def run_demo(
                 progress=tick,
             )
         )
-    return DemoResult(paths[0], paths[1], len(times), fps, source.name)
+    glb = gltf_write.write(out / "walk.glb", bvh_to_asset(data), report=[])
+    return DemoResult(paths[0], paths[1], glb, len(times), fps, source.name)
