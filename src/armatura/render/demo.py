@@ -76,5 +76,6 @@ def run_demo(
                 progress=tick,
             )
         )
-    glb = gltf_write.write(out / "walk.glb", bvh_to_asset(data), report=[])
+    notes: list[str] = []  # what glTF cannot carry as is; the demo's motion bakes nothing
+    glb = gltf_write.write(out / "walk.glb", bvh_to_asset(data), report=notes.append)
     return DemoResult(paths[0], paths[1], glb, len(times), fps, source.name)
