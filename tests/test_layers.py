@@ -16,9 +16,10 @@ ALLOWED: dict[str, set[str]] = {
     "skin": {"errors", "math", "skeleton"},
     "morph": {"errors", "math", "skeleton"},
     "ik": {"errors", "math", "skeleton", "anim"},
+    "ikbench": {"errors", "math", "skeleton", "anim", "ik"},
     "io": {"errors", "math", "skeleton", "anim", "skin", "morph"},
     "render": {"errors", "math", "skeleton", "anim", "io", "skin", "morph", "ik"},
-    "cli": {"errors", "math", "skeleton", "anim", "io", "render", "skin", "morph", "ik"},
+    "cli": {"errors", "math", "skeleton", "anim", "io", "render", "skin", "morph", "ik", "ikbench"},
     "data": set(),
 }
 # each heavy optional dependency lives in exactly one module
@@ -27,6 +28,7 @@ ADAPTERS = {
     "imageio": "render/encode.py",
     "PIL": "render/encode.py",
     "pygltflib": "io/_pygltf.py",
+    "ikpy": "ikbench.py",
 }
 
 

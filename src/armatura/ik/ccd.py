@@ -1,0 +1,163 @@
+"""Cyclic coordinate descent (CCD): one joint at a time, from the effector's parent to the root.
+
+Each joint turns by the shortest arc that points the effector at the target as seen from the
+joint; its local rotation is then projected onto the joint's limit and the rest of the chain
+follows the rotation actually kept. Vectorized over the batch; elements stop when they reach
+the target (or stop improving). See ``docs/ik.md``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from armatura.ik.chain import (
+    Constraint,
+    Joint,
+    Linkage,
+    Problem,
+    forward,
+    goal_error,
+    prepare,
+    resolve_chain,
+    result,
+    rotation_between,
+    take,
+)
+from armatura.ik.result import IKResult
+from armatura.math import quat
+from armatura.math._checks import Float
+from armatura.skeleton import Pose, Skeleton
+
+if TYPE_CHECKING:
+    from armatura.ik.limits import Limits
+
+__all__ = ["ccd", "descend", "unfold"]
+
+
+def ccd(
+    skeleton: Skeleton,
+    pose: Pose,
+    chain: Sequence[Joint],
+    target: ArrayLike,
+    *,
+    limits: Limits | None = None,
+    tolerance: float | None = None,
+    max_iterations: int = 100,
+) -> IKResult:
+    """Solve ``chain`` (root to effector, n joints) so the effector reaches ``target (..., 3)``.
+
+    ``pose`` is the initial guess (any batch shape, broadcast against the targets). Returns
+    the n-1 local rotations of the chain's joints above the effector, the n model positions of
+    the chain, ``reached`` (error <= tolerance, default 1e-4 of the chain length), the error
+    and the iterations used per element. An element stops when it is reached or when an
+    iteration improves its error by less than 1e-6 of the tolerance (an unreachable target
+    ends with the chain stretched toward it). Solved frame by frame from the last frame's
+    pose, a target moving round a circle in 500 steps changes no joint by more than 10x the
+    target's angular step between frames (tested).
+    """
+    joints = resolve_chain(skeleton, chain)
+    problem = prepare(
+        skeleton,
+        pose,
+        list(joints),
+        list(joints[:-1]),
+        target,
+        None,
+        limits,
+        tolerance,
+        max_iterations,
+    )
+    link, cons = problem.link, problem.constraint
+    local = unfold(link, link.local.copy(), problem.target[:, 0], cons, problem.tolerance)
+    _, pos = forward(link, local)
+    error = goal_error(problem, pos, np.array([joints.size - 1]))
+    iterations = np.zeros(error.shape, dtype=np.int32)
+    descend(problem, local, pos, error, iterations, error > problem.tolerance, max_iterations)
+    return result(problem, local, pos, error, iterations)
+
+
+def descend(
+    problem: Problem,
+    local: Float,
+    pos: Float,
+    error: Float,
+    iterations: NDArray[np.int32],
+    active: NDArray[np.bool_],
+    max_iterations: int,
+) -> None:
+    """CCD sweeps on the ``active`` elements of a chain problem, updating ``local``, ``pos``,
+    ``error`` and ``iterations`` in place (arrays the solver owns). A hinge turns about its
+    axis only (the exact minimizer of the effector distance over that joint), other joints
+    by the shortest arc, then projected onto their limit."""
+    link, cons = problem.link, problem.constraint
+    m = local.shape[1] - 1
+    effector = np.array([m])
+    done = ~active
+    rot, _ = forward(link, local)
+    for _ in range(max_iterations):
+        rows = np.flatnonzero(~done)
+        if rows.size == 0:
+            break
+        sub = take(link, rows)
+        q, r, p = local[rows], rot[rows], pos[rows]
+        goal = problem.target[rows, 0]
+        for k in range(m - 1, -1, -1):
+            parent = sub.anchor_rotation[:, 0] if k == 0 else r[:, k - 1]
+            arm, want = p[:, m] - p[:, k], goal - p[:, k]
+            hinge = cons.hinge_axis(k)
+            if hinge is not None:  # turn about the hinge only: the exact 1-dof minimizer
+                axis = quat.rotate(parent, hinge)
+                arm = arm - np.einsum("ni,ni->n", arm, axis)[:, None] * axis
+                want = want - np.einsum("ni,ni->n", want, axis)[:, None] * axis
+            turn = rotation_between(arm, want)
+            wanted = quat.multiply(quat.conjugate(parent), quat.multiply(turn, r[:, k]))
+            new_local = cons.one(k, wanted)
+            new_model = quat.multiply(parent, new_local)
+            kept = quat.multiply(new_model, quat.conjugate(r[:, k]))
+            q[:, k] = new_local
+            r[:, k:] = quat.multiply(kept[:, None], r[:, k:])
+            rest = p[:, k + 1 :] - p[:, k, None]
+            p[:, k + 1 :] = p[:, k, None] + quat.rotate(kept[:, None], rest)
+        q[:, :m] = quat.normalize(q[:, :m])
+        r, p = forward(sub, q)  # exact bone lengths: no drift from the incremental updates
+        new_error = goal_error(problem, p, effector, rows)
+        stalled = np.abs(error[rows] - new_error) <= 1e-6 * problem.tolerance[rows]
+        local[rows], rot[rows], pos[rows] = q, r, p
+        error[rows] = new_error
+        iterations[rows] += 1
+        done[rows] = (new_error <= problem.tolerance[rows]) | stalled
+
+
+def unfold(link: Linkage, local: Float, goal: Float, constraint: Constraint, tol: Float) -> Float:
+    """Bend straight chains whose target lies on their line, within reach but not reached (a
+    stationary point of every solver: no rotation moves the effector along the line), by
+    0.1 rad per joint about one axis perpendicular to the line; others are left unchanged."""
+    rot, pos = forward(link, local)
+    line = pos[:, -1] - pos[:, 0]
+    size = np.linalg.norm(line, axis=-1)
+    m = local.shape[1] - 1
+    bones = pos[:, 1:] - pos[:, :-1]
+    across = np.linalg.norm(np.cross(bones, line[:, None]), axis=-1).max(axis=-1)
+    aim_off = np.linalg.norm(np.cross(goal - pos[:, 0], line), axis=-1)
+    scale = size * link.total_length()
+    reach = np.linalg.norm(goal - pos[:, 0], axis=-1) < link.total_length() - tol
+    missed = np.linalg.norm(goal - pos[:, -1], axis=-1) > tol
+    flat = (across <= 1e-9 * scale) & (aim_off <= 1e-9 * scale) & (size > 0)
+    stuck = flat & reach & missed
+    if not np.any(stuck):
+        return local
+    out = local.copy()
+    unit = line[stuck] / size[stuck, None]
+    pick = np.eye(3)[np.argmin(np.abs(unit), axis=-1)]
+    axis = np.cross(unit, pick)
+    for k in range(m):  # the axis in each joint's own frame: the same model axis for all
+        inv = quat.conjugate(rot[stuck, k])
+        turn = quat.from_axis_angle(quat.rotate(inv, axis), 0.1)
+        out[stuck, k] = quat.multiply(local[stuck, k], turn)
+    if constraint.active:
+        out[stuck, :m] = constraint.all(out[stuck, :m])
+    return out

@@ -1,0 +1,195 @@
+"""FABRIK (Aristidou & Lasenby 2011) with joint limits applied inside both reaching passes.
+
+The passes move positions as in the paper, but each bone is carried with its model rotation,
+so a joint limit (any kind of :mod:`armatura.ik.limits`) is enforced as an *orientational*
+constraint at the joint where the paper enforces its cone:
+
+- backward (effector to root): bone i is swung toward the new position of joint i + 1; the
+  local rotation of joint i + 1 relative to it is projected onto joint i + 1's limit and
+  bone i is re-derived from the (already placed) bone i + 1 and that allowed rotation;
+- forward (root to effector): joint i's local rotation is the swing of the backward pass's
+  bone i into the frame of its solved parent (:func:`~armatura.ik.chain.aim`), projected onto
+  joint i's limit, and joint i + 1 is placed by that rotation.
+
+The forward pass builds the returned rotations, so the result always satisfies the limits and
+keeps the bone lengths exactly; the root never moves. See ``docs/ik.md``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from armatura.errors import ValidationError
+from armatura.ik.ccd import descend, unfold
+from armatura.ik.chain import (
+    Joint,
+    Linkage,
+    Problem,
+    as_batch,
+    forward,
+    goal_error,
+    prepare,
+    resolve_chain,
+    result,
+    rotation_between,
+    take,
+)
+from armatura.ik.reconstruct import aim_chain
+from armatura.ik.result import IKResult
+from armatura.math import quat
+from armatura.math._checks import Float, as_float
+from armatura.skeleton import Pose, Skeleton
+
+if TYPE_CHECKING:
+    from armatura.ik.limits import Limits
+
+__all__ = ["fabrik"]
+
+#: over-relaxation factor of the accelerated step (see :func:`fabrik`)
+OMEGA = 2.0
+
+
+def _unit(v: Float) -> Float:
+    n = np.sqrt(np.einsum("...i,...i->...", v, v))
+    return v / np.where(n > 0, n, 1.0)[..., None]
+
+
+def _iterate(problem: Problem, sub: Linkage, q: Float, r: Float, p: Float, goal: Float) -> Float:
+    """One backward + forward pass on rows ``sub``; returns the new local rotations."""
+    cons = problem.constraint
+    m = q.shape[1] - 1
+    off = sub.offsets
+    new = p.copy()
+    model = r.copy()
+    new[:, m] = goal
+    for i in range(m - 1, -1, -1):  # backward: bone i hangs from the placed joint i + 1
+        bone = quat.rotate(model[:, i], off[:, i + 1])
+        swing = rotation_between(bone, new[:, i + 1] - p[:, i])
+        model[:, i] = quat.multiply(swing, model[:, i])
+        if i < m - 1 and cons.active:
+            child = quat.multiply(quat.conjugate(model[:, i]), model[:, i + 1])
+            allowed = cons.one(i + 1, child)
+            model[:, i] = quat.multiply(model[:, i + 1], quat.conjugate(allowed))
+        new[:, i] = new[:, i + 1] - quat.rotate(model[:, i], off[:, i + 1])
+    out = q.copy()
+    parent = sub.anchor_rotation[:, 0]
+    at = p[:, 0]
+    for i in range(m):  # forward: from the fixed root, each joint within its limit
+        base = quat.multiply(quat.conjugate(parent), model[:, i])
+        direction = quat.rotate(quat.conjugate(parent), new[:, i + 1] - at)
+        out[:, i] = cons.aim(i, base, off[:, i + 1], direction)
+        parent = quat.multiply(parent, out[:, i])
+        at = at + quat.rotate(parent, off[:, i + 1])
+    # the hemisphere of the previous iterate: no sign flips in the output
+    sign = np.where(np.einsum("nki,nki->nk", out[:, :m], q[:, :m]) < 0, -1.0, 1.0)
+    out[:, :m] *= sign[..., None]
+    return out
+
+
+def fabrik(
+    skeleton: Skeleton,
+    pose: Pose,
+    chain: Sequence[Joint],
+    target: ArrayLike,
+    *,
+    limits: Limits | None = None,
+    tolerance: float | None = None,
+    max_iterations: int = 100,
+    initial: ArrayLike | None = None,
+) -> IKResult:
+    """Solve ``chain`` (root to effector, n joints) for ``target (..., 3)`` by FABRIK.
+
+    ``pose`` is the initial guess and gives each joint's twist; ``initial (..., n, 3)`` (the
+    previous frame's solved positions) replaces its bone directions as the starting guess,
+    converted by :func:`~armatura.ik.reconstruct.positions_to_rotations` and projected onto
+    the limits. The result holds the n-1 local rotations above the effector and the n chain
+    positions. A target farther than the chain length from the root is unreachable: without
+    limits the chain is stretched straight toward it in one pass (``reached`` False); with
+    limits the passes run until the error stops improving. Elements stop when reached, or
+    when an iteration changes the error by less than 1e-6 of the tolerance. Each iteration
+    also tries an over-relaxed step (:data:`OMEGA`) and keeps it when better. With limits,
+    elements still unreached finish with up to ``max_iterations`` CCD sweeps
+    (:func:`~armatura.ik.ccd.descend`: a constrained FABRIK fixed point need not be the closest
+    feasible pose), counted in ``iterations``.
+
+    Smooth paths: solved frame by frame with ``initial`` = the last frame's positions and
+    ``pose`` = the last frame's pose, a target moving round a circle in 500 steps changes no
+    joint by more than 10x the target's angular step between frames (tested), with no sign
+    flips.
+    """
+    joints = resolve_chain(skeleton, chain)
+    problem = prepare(
+        skeleton,
+        pose,
+        list(joints),
+        list(joints[:-1]),
+        target,
+        None,
+        limits,
+        tolerance,
+        max_iterations,
+    )
+    link, cons = problem.link, problem.constraint
+    n = joints.size
+    local = link.local.copy()
+    if initial is not None:
+        start = as_float(initial, "initial", (3,))
+        if start.ndim < 2 or start.shape[-2] != n:
+            raise ValidationError(f"initial: expected shape (..., {n}, 3), got {start.shape}")
+        if not np.all(np.isfinite(start)):
+            raise ValidationError("initial: expected finite numbers, got NaN or inf")
+        flat = as_batch(start, "initial", link.batch, (n, 3))
+        local = aim_chain(link, local, flat, constraint=cons)
+    elif cons.active:
+        local[:, : n - 1] = cons.all(local[:, : n - 1])
+    local = unfold(link, local, problem.target[:, 0], cons, problem.tolerance)
+    rot, pos = forward(link, local)
+    effector = np.array([n - 1])
+    goal = problem.target[:, 0]
+    error = goal_error(problem, pos, effector)
+    done = error <= problem.tolerance
+    iterations = np.zeros(error.shape, dtype=np.int32)
+    far = np.linalg.norm(goal - pos[:, 0], axis=-1) > link.total_length()
+    if not cons.active and max_iterations > 0 and np.any(far & ~done):
+        rows = np.flatnonzero(far & ~done)  # stretch: every bone along root -> target
+        line = (
+            pos[rows, :1]
+            + _unit(goal[rows] - pos[rows, 0])[:, None]
+            * np.cumsum(
+                np.concatenate([np.zeros((rows.size, 1)), link.lengths[rows, 1:]], axis=1), axis=1
+            )[..., None]
+        )
+        local[rows] = aim_chain(take(link, rows), local[rows], line)
+        rot[rows], pos[rows] = forward(take(link, rows), local[rows])
+        error[rows] = goal_error(problem, pos[rows], effector, rows)
+        iterations[rows] = 1
+        done[rows] = True
+    for _ in range(max_iterations):
+        rows = np.flatnonzero(~done)
+        if rows.size == 0:
+            break
+        sub = take(link, rows)
+        q = _iterate(problem, sub, local[rows], rot[rows], pos[rows], goal[rows])
+        q[:, : n - 1] = quat.normalize(q[:, : n - 1])
+        r, p = forward(sub, q)
+        new_error = goal_error(problem, p, effector, rows)
+        # over-relaxation: the iterates converge linearly (slowly as the chain straightens);
+        # a step of OMEGA times the last displacement, re-fitted to the chain, wins often
+        bold = aim_chain(sub, q, pos[rows] + OMEGA * (p - pos[rows]), constraint=cons)
+        rb, pb = forward(sub, bold)
+        bold_error = goal_error(problem, pb, effector, rows)
+        better = bold_error < new_error
+        q[better], r[better], p[better] = bold[better], rb[better], pb[better]
+        new_error = np.minimum(new_error, bold_error)
+        stalled = np.abs(error[rows] - new_error) <= 1e-6 * problem.tolerance[rows]
+        local[rows], rot[rows], pos[rows] = q, r, p
+        error[rows] = new_error
+        iterations[rows] += 1
+        done[rows] = (new_error <= problem.tolerance[rows]) | stalled
+    if cons.active:  # limits: FABRIK's fixed points are not minima; finish by descent
+        descend(problem, local, pos, error, iterations, error > problem.tolerance, max_iterations)
+    return result(problem, local, pos, error, iterations)

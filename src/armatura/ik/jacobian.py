@@ -1,0 +1,230 @@
+"""Jacobian damped least squares (DLS) for one chain or several goals at once.
+
+Every solved joint has three rotation dofs, infinitesimal rotations about the model axes
+through the joint; a joint limited to one axis (``hinge``, ``pivot``) keeps only that axis
+(in model space, ``rotate(model_rotation, limit.axis)``) and a ``fixed`` joint none. The
+effector velocity of dof ``a`` of joint ``s`` is ``a x (p_effector - p_s)``. Each iteration
+solves ``(J J^T + lambda^2 I) y = e``, steps ``J^T y`` (joint steps clamped to
+:data:`MAX_STEP` radians, the goal error to :data:`MAX_ERROR` of the chain length), projects
+every solved joint onto its limit and halves the step of elements whose error grew. The
+systems are ``(N, 3G, 3G)`` for G goals, solved by ``np.linalg.solve`` over the whole batch.
+See ``docs/ik.md``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from armatura.errors import ValidationError
+from armatura.ik.ccd import descend, unfold
+from armatura.ik.chain import (
+    Joint,
+    Linkage,
+    Problem,
+    forward,
+    goal_error,
+    prepare,
+    resolve_chain,
+    result,
+    take,
+)
+from armatura.ik.result import IKResult
+from armatura.math import quat
+from armatura.math._checks import Float
+from armatura.skeleton import Pose, Skeleton
+
+if TYPE_CHECKING:
+    from armatura.ik.limits import Limits
+
+__all__ = ["MAX_ERROR", "MAX_STEP", "dls"]
+
+#: largest rotation (radians) of one joint in one step
+MAX_STEP = 0.5
+#: largest goal error fed to one step, as a fraction of the chain length
+MAX_ERROR = 0.25
+
+
+def _chains(
+    skeleton: Skeleton, spec: Sequence[Joint] | Sequence[Sequence[Joint]]
+) -> list[NDArray[np.intp]]:
+    if isinstance(spec, str) or not isinstance(spec, Sequence) or len(spec) == 0:
+        raise ValidationError(
+            "chain_or_effectors: expected a chain (joint indices or names) or a sequence of "
+            f"chains, got {spec!r}"
+        )
+    if all(isinstance(j, (int, str, np.integer)) for j in spec):
+        return [resolve_chain(skeleton, spec)]  # type: ignore[arg-type]
+    return [resolve_chain(skeleton, c) for c in spec]  # type: ignore[arg-type]
+
+
+def _dof_axes(problem: Problem, rot: Float) -> Float:
+    """``(N, S, 3, 3)`` projector onto each solved joint's allowed model-space rotation axes."""
+    link, cons = problem.link, problem.constraint
+    n, s_count = rot.shape[0], link.solved.size
+    out = np.broadcast_to(np.eye(3), (n, s_count, 3, 3)).copy()
+    for s, k in enumerate(link.solved):
+        kind = cons.kinds[s]
+        axis = cons.axes[s]
+        if kind == "fixed":
+            out[:, s] = 0.0
+        elif kind in ("hinge", "pivot") and axis is not None:
+            u = quat.rotate(rot[:, k], axis / np.linalg.norm(axis))
+            out[:, s] = u[:, :, None] * u[:, None, :]
+    return out
+
+
+def _jacobian(
+    link: Linkage, axes: Float, pos: Float, effectors: NDArray[np.intp], moves: NDArray[np.bool_]
+) -> Float:
+    """``(N, 3G, 3S)`` effector-position Jacobian of the allowed dofs."""
+    n = pos.shape[0]
+    g_count, s_count = effectors.size, link.solved.size
+    jac = np.zeros((n, 3 * g_count, 3 * s_count))
+    for s, k in enumerate(link.solved):
+        for g, e in enumerate(effectors):
+            if not moves[s, g]:
+                continue
+            r = pos[:, e] - pos[:, k]
+            skew = np.zeros((n, 3, 3))  # a x r == -[r]x a
+            skew[:, 0, 1], skew[:, 0, 2] = r[:, 2], -r[:, 1]
+            skew[:, 1, 0], skew[:, 1, 2] = -r[:, 2], r[:, 0]
+            skew[:, 2, 0], skew[:, 2, 1] = r[:, 1], -r[:, 0]
+            jac[:, 3 * g : 3 * g + 3, 3 * s : 3 * s + 3] = skew @ axes[:, s]
+    return jac
+
+
+def _step(
+    problem: Problem,
+    sub: Linkage,
+    q: Float,
+    r: Float,
+    p: Float,
+    rows: NDArray[np.intp],
+    effectors: NDArray[np.intp],
+    moves: NDArray[np.bool_],
+    lam: Float,
+    scale: Float,
+) -> Float:
+    """Local rotations after one damped least-squares step of size ``scale (n,)``."""
+    link = problem.link
+    jac = _jacobian(link, _dof_axes(problem, r), p, effectors, moves)
+    err = problem.target[rows] - p[:, effectors]  # (n, G, 3)
+    size = np.linalg.norm(err, axis=-1, keepdims=True)
+    cap = (MAX_ERROR * problem.link.total_length()[rows])[:, None, None]
+    err = err * np.minimum(1.0, cap / np.where(size > 0, size, 1.0))
+    g3 = jac.shape[1]
+    system = jac @ np.swapaxes(jac, 1, 2) + (lam**2)[:, None, None] * np.eye(g3)
+    y = np.linalg.solve(system, err.reshape(-1, g3, 1))
+    dtheta = (np.swapaxes(jac, 1, 2) @ y).reshape(-1, link.solved.size, 3)
+    angle = np.linalg.norm(dtheta, axis=-1, keepdims=True)
+    dtheta *= np.minimum(1.0, MAX_STEP / np.where(angle > 0, angle, 1.0)) * scale[:, None, None]
+    out = q.copy()
+    for s, k in enumerate(link.solved):
+        pk = link.parent[k]
+        parent = sub.anchor_rotation[:, k] if pk < 0 else r[:, pk]
+        turn = quat.from_rotvec(quat.rotate(quat.conjugate(parent), dtheta[:, s]))
+        out[:, k] = quat.multiply(turn, q[:, k])
+    out[:, link.solved] = problem.constraint.all(quat.normalize(out[:, link.solved]))
+    return out
+
+
+def dls(
+    skeleton: Skeleton,
+    pose: Pose,
+    chain_or_effectors: Sequence[Joint] | Sequence[Sequence[Joint]],
+    targets: ArrayLike,
+    *,
+    limits: Limits | None = None,
+    damping: float = 0.1,
+    tolerance: float | None = None,
+    max_iterations: int = 100,
+) -> IKResult:
+    """Damped least squares IK for one chain or several chains with one goal each.
+
+    ``chain_or_effectors`` is one chain (joint indices or names, root to effector) with
+    ``targets (..., 3)``, or a sequence of G chains with ``targets (..., G, 3)`` (their joints
+    may overlap, e.g. two arms from the same spine). The solved joints are every chain joint
+    but the effectors' own, in increasing skeleton order; ``rotations_local`` holds them and
+    ``positions`` every joint involved (the union of the chains, increasing order).
+    ``damping`` is lambda as a fraction of the chain length (the sum of the bone lengths
+    involved). ``error`` is the largest goal distance; ``reached`` needs all goals within
+    ``tolerance`` (default 1e-4 of the chain length). Limits are projected after every step;
+    single-chain elements left unreached with limits finish with up to ``max_iterations`` CCD
+    sweeps (:func:`~armatura.ik.ccd.descend`), counted in ``iterations``. Solved frame by frame
+    from the last frame's pose, a target moving round a circle in 500 steps changes no joint by
+    more than 10x the target's angular step between frames (tested).
+    """
+    chains = _chains(skeleton, chain_or_effectors)
+    joints = sorted({int(j) for c in chains for j in c})
+    solved = sorted({int(j) for c in chains for j in c[:-1]})
+    if not np.isfinite(damping) or damping < 0:
+        raise ValidationError(f"damping: expected a number >= 0, got {damping!r}")
+    goals = None if len(chains) == 1 and not _is_nested(chain_or_effectors) else len(chains)
+    problem = prepare(
+        skeleton, pose, joints, solved, targets, goals, limits, tolerance, max_iterations
+    )
+    link = problem.link
+    index = {int(j): k for k, j in enumerate(link.joints)}
+    effectors = np.array([index[int(c[-1])] for c in chains], dtype=np.intp)
+    moves = np.zeros((link.solved.size, effectors.size), dtype=bool)
+    for g, e in enumerate(effectors):  # which solved joints are above which effector
+        k = int(link.parent[e])
+        while k >= 0:
+            hit = np.flatnonzero(link.solved == k)
+            moves[hit, g] = True
+            k = int(link.parent[k])
+    local = link.local.copy()
+    if problem.constraint.active:
+        local[:, link.solved] = problem.constraint.all(local[:, link.solved])
+    if len(chains) == 1:
+        local = unfold(link, local, problem.target[:, 0], problem.constraint, problem.tolerance)
+    rot, pos = forward(link, local)
+    error = goal_error(problem, pos, effectors)
+    done = error <= problem.tolerance
+    iterations = np.zeros(error.shape, dtype=np.int32)
+    lam_all = damping * link.total_length()
+    scale_all = np.ones(error.shape)
+    for _ in range(max_iterations):
+        rows = np.flatnonzero(~done)
+        if rows.size == 0:
+            break
+        sub = take(link, rows)
+        q = _step(
+            problem,
+            sub,
+            local[rows],
+            rot[rows],
+            pos[rows],
+            rows,
+            effectors,
+            moves,
+            lam_all[rows],
+            scale_all[rows],
+        )
+        r, p = forward(sub, q)
+        new_error = goal_error(problem, p, effectors, rows)
+        worse = new_error > error[rows]
+        keep = ~worse
+        # accept improving steps; halve the step of the others and retry next iteration
+        scale_all[rows] = np.where(
+            worse, scale_all[rows] * 0.5, np.minimum(1.0, scale_all[rows] * 2.0)
+        )
+        stalled = keep & (error[rows] - new_error <= 1e-6 * problem.tolerance[rows])
+        upd = rows[keep]
+        local[upd], rot[upd], pos[upd] = q[keep], r[keep], p[keep]
+        error[upd] = new_error[keep]
+        iterations[rows] += 1
+        done[rows] = (error[rows] <= problem.tolerance[rows]) | (scale_all[rows] < 1e-6) | stalled
+    if problem.constraint.active and len(chains) == 1:  # stuck on a limit: finish by descent
+        descend(problem, local, pos, error, iterations, error > problem.tolerance, max_iterations)
+    return result(problem, local, pos, error, iterations)
+
+
+def _is_nested(spec: object) -> bool:
+    return isinstance(spec, Sequence) and not all(
+        isinstance(j, (int, str, np.integer)) for j in spec
+    )

@@ -1,0 +1,242 @@
+"""Analytic two-bone IK (arms, legs): law of cosines in a bend plane, vectorized over targets.
+
+See ``docs/ik.md`` ("Two-bone"). The chain is ``(upper, lower, end)``: ``lower`` a descendant of
+``upper`` and ``end`` of ``lower`` (joints in between keep their local rotations). Only the
+local rotations of ``upper`` and ``lower`` change.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from armatura.errors import ValidationError
+from armatura.ik.limits import Limits, project
+from armatura.ik.result import IKResult
+from armatura.math import quat
+from armatura.math._checks import Float, as_vec3, broadcast
+from armatura.skeleton import Pose, Skeleton, local_to_model
+
+__all__ = ["soft_distance", "two_bone"]
+
+_EPS = 1e-12
+
+
+def _norm(v: Float) -> Float:
+    return np.sqrt(np.einsum("...i,...i->...", v, v))
+
+
+def _dot(a: Float, b: Float) -> Float:
+    return np.einsum("...i,...i->...", a, b)
+
+
+def _unit_or(
+    v: Float, fallback: Float, scale: Float | float = 1.0
+) -> tuple[Float, NDArray[np.bool_]]:
+    """``v / |v|`` where ``|v| > 1e-9 * scale``, else ``fallback``; and the mask of fallbacks."""
+    n = _norm(v)
+    bad = n <= 1e-9 * np.asarray(scale)
+    safe = np.where(bad, 1.0, n)[..., None]
+    return np.where(bad[..., None], fallback, v / safe), bad
+
+
+def _perpendicular(u: Float) -> Float:
+    """A unit vector perpendicular to each unit ``u``: ``u x e``, ``e`` the least aligned axis."""
+    e = np.eye(3)[np.argmin(np.abs(u), axis=-1)]
+    p = np.cross(u, e)
+    return p / _norm(p)[..., None]
+
+
+def _reject(v: Float, u: Float) -> Float:
+    """The part of ``v`` perpendicular to unit ``u``."""
+    return v - _dot(v, u)[..., None] * u
+
+
+def _frame(x: Float, y: Float) -> Float:
+    """Rotation matrices with columns ``(x, y, x cross y)`` (``x``, ``y`` orthonormal)."""
+    return np.stack([x, y, np.cross(x, y)], axis=-1)
+
+
+def soft_distance(distance: ArrayLike, reach: ArrayLike, soft: float) -> Float:
+    """The soft-IK effective distance: ``d`` below ``h = reach - s``, ``s = soft * reach``, and
+    ``h + s (1 - exp(-(d - h) / s))`` above, so it approaches ``reach`` smoothly (C1 at ``h``)."""
+    d = np.asarray(distance, dtype=np.float64)
+    length = np.asarray(reach, dtype=np.float64)
+    if soft <= 0.0:
+        return np.minimum(d, length)
+    s = soft * length
+    h = length - s
+    return np.where(d > h, h + s * (1.0 - np.exp(-(d - h) / s)), d)
+
+
+def _finite(x: ArrayLike | None, name: str) -> Float | None:
+    if x is None:
+        return None
+    v = as_vec3(x, name)
+    if not np.all(np.isfinite(v)):
+        raise ValidationError(f"{name}: expected finite numbers, got NaN or inf")
+    return v
+
+
+def _model_rotation(skeleton: Skeleton, pose: Pose, joint: int) -> Float:
+    """Model-space rotation ``(..., 4)`` of ``joint`` (a product of local rotations)."""
+    q = pose.rotation[..., joint, :]
+    for a in skeleton.ancestors(joint):
+        q = quat.multiply(pose.rotation[..., a, :], q)
+    return q
+
+
+def two_bone(
+    skeleton: Skeleton,
+    pose: Pose,
+    chain: Sequence[int | str],
+    target: ArrayLike,
+    *,
+    pole: ArrayLike | None = None,
+    swivel: ArrayLike | None = None,
+    soft: float = 0.0,
+    limits: Limits | None = None,
+    tolerance: float | None = None,
+) -> IKResult:
+    """Solve ``chain = (upper, lower, end)`` so that ``end`` reaches ``target (..., 3)``.
+
+    ``pose`` (any batch shape) is the initial pose; ``target``, ``pole`` (model-space point the
+    middle joint bends towards) and ``swivel`` (radians about the root-target axis, added to the
+    chosen bend plane) broadcast against its batch. Without ``pole`` the current bend plane is
+    kept. ``soft`` in ``[0, 1)`` eases the reach near full extension (:func:`soft_distance`).
+    ``limits``: 2 entries (upper, lower) or one per skeleton joint, projected with the rest
+    rotations. ``tolerance`` defaults to ``1e-6 * (upper + lower length)``.
+    """
+    if not isinstance(pose, Pose):
+        raise ValidationError(f"pose: expected a Pose, got {type(pose).__name__}")
+    if len(chain) != 3:
+        raise ValidationError(f"chain: expected (upper, lower, end), got {len(chain)} joints")
+    ju, jl, je = (skeleton.resolve(j) for j in chain)
+    skeleton.chain(ju, jl)
+    skeleton.chain(jl, je)
+    if ju == jl or jl == je:
+        raise ValidationError(f"chain: expected three different joints, got {tuple(chain)}")
+    if not 0.0 <= soft < 1.0:
+        raise ValidationError(f"soft: expected a number in [0, 1), got {soft}")
+    t = _finite(target, "target")
+    if t is None:
+        raise ValidationError("target: expected a point (..., 3), got None")
+    p = _finite(pole, "pole")
+    sw = None if swivel is None else np.asarray(swivel, dtype=np.float64)
+    if sw is not None and not np.all(np.isfinite(sw)):
+        raise ValidationError("swivel: expected finite numbers, got NaN or inf")
+    batch = broadcast(
+        "two_bone", np.empty(pose.shape), t[..., 0], *(() if p is None else (p[..., 0],)),
+        *(() if sw is None else (sw,)),
+    )  # fmt: skip
+
+    model = local_to_model(skeleton, pose)[..., :3, 3]
+    a_pos, b_pos, c_pos = (np.broadcast_to(model[..., j, :], (*batch, 3)) for j in (ju, jl, je))
+    q_upper_model = np.broadcast_to(_model_rotation(skeleton, pose, ju), (*batch, 4))
+    parent_lower = np.broadcast_to(
+        _model_rotation(skeleton, pose, int(skeleton.parents[jl])), (*batch, 4)
+    )
+    q_lower = np.broadcast_to(pose.rotation[..., jl, :], (*batch, 4))
+    ab, bc = b_pos - a_pos, c_pos - b_pos
+    len_a, len_b = _norm(ab), _norm(bc)
+    if np.any(len_a <= _EPS) or np.any(len_b <= _EPS):
+        which = "upper-lower" if np.any(len_a <= _EPS) else "lower-end"
+        raise ValidationError(
+            f"two_bone: expected bones of non-zero length, got a zero-length {which} bone "
+            f"({skeleton.names[ju]!r}, {skeleton.names[jl]!r}, {skeleton.names[je]!r})"
+        )
+    reach = len_a + len_b
+    ab_u = ab / len_a[..., None]
+
+    # direction to the target, with fallbacks for a target at the root
+    to_target = t - a_pos
+    dist = _norm(to_target)
+    current_dir, _ = _unit_or(c_pos - a_pos, ab_u, reach)
+    u, _ = _unit_or(to_target, current_dir, reach)
+
+    # knee side of the current pose, carried by the shortest arc from (C - A) to the target
+    ref_side = _perpendicular(u)
+    knee_now, _ = _unit_or(_reject(ab, current_dir), ref_side, reach)
+    carried = quat.rotate(quat.from_two_vectors(current_dir, u), knee_now)
+    v, _ = _unit_or(_reject(carried, u), ref_side)
+    if p is not None:
+        v, _ = _unit_or(_reject(p - a_pos, u), v, reach)  # pole on the axis: keep the plane
+    if sw is not None:
+        v = quat.rotate(quat.from_axis_angle(u, sw), v)
+
+    # target triangle: the law of cosines at the root
+    d_eff = np.clip(soft_distance(dist, reach, soft), np.abs(len_a - len_b), reach)
+    # angles from 1 - cos written as products, stable near full extension and full fold
+    long_gap = len_a + len_b - d_eff
+    one_minus_cos_root = (len_b - len_a + d_eff) * long_gap / np.maximum(2.0 * len_a * d_eff, _EPS)
+    root_angle = 2.0 * np.arcsin(np.sqrt(np.clip(0.5 * one_minus_cos_root, 0.0, 1.0)))
+    root_angle = np.where(d_eff > _EPS, root_angle, 0.0)
+    cos_root, sin_root = np.cos(root_angle), np.sin(root_angle)
+    b_dir = cos_root[..., None] * u + sin_root[..., None] * v
+
+    # 1) bend the lower joint about the current bend normal to the target interior angle
+    normal_pref = np.cross(_reject(knee_now, ab_u), ab_u)  # for a straight chain: knee -> v side
+    if p is not None:
+        normal_pref = np.cross(_reject(p - a_pos, ab_u), ab_u)
+    normal_fallback, _ = _unit_or(normal_pref, _perpendicular(ab_u), reach)
+    normal, _ = _unit_or(np.cross(ab, bc), normal_fallback, len_a * len_b)
+    interior_now = np.arctan2(_norm(np.cross(-ab, bc)), _dot(-ab, bc))
+    one_plus_cos_int = long_gap * (len_a + len_b + d_eff) / (2.0 * len_a * len_b)
+    interior = np.pi - 2.0 * np.arcsin(np.sqrt(np.clip(0.5 * one_plus_cos_int, 0.0, 1.0)))
+    bend = quat.from_axis_angle(normal, interior_now - interior)
+    # 2) rotate the whole chain about the root: (AB, normal) -> (B' - A, v x u)
+    target_normal = np.cross(v, u)
+    rot = np.einsum("...ij,...kj->...ik", _frame(b_dir, target_normal), _frame(ab_u, normal))
+    swing = quat.from_matrix(rot)
+
+    new_upper_model = quat.multiply(swing, q_upper_model)
+    parent_upper = np.broadcast_to(
+        _model_rotation(skeleton, pose, int(skeleton.parents[ju])) if skeleton.parents[ju] >= 0
+        else quat.identity(pose.shape), (*batch, 4),
+    )  # fmt: skip
+    upper_local = quat.multiply(quat.conjugate(parent_upper), new_upper_model)
+    lower_local = quat.multiply(
+        quat.conjugate(parent_lower), quat.multiply(bend, quat.multiply(parent_lower, q_lower))
+    )
+    rotations = np.stack([upper_local, lower_local], axis=-2)
+    if limits is not None:
+        rotations = _apply_limits(skeleton, rotations, limits, (ju, jl))
+
+    # positions from the final local rotations (the limits may have changed them)
+    q_upper_new = quat.multiply(parent_upper, rotations[..., 0, :])
+    upper_to_lower_parent = quat.multiply(quat.conjugate(q_upper_model), parent_lower)
+    ab_local = quat.rotate(quat.conjugate(q_upper_model), ab)
+    lower_model_old = quat.multiply(parent_lower, q_lower)
+    bc_local = quat.rotate(quat.conjugate(lower_model_old), bc)
+    b_new = a_pos + quat.rotate(q_upper_new, ab_local)
+    lower_model_new = quat.multiply(
+        quat.multiply(q_upper_new, upper_to_lower_parent), rotations[..., 1, :]
+    )
+    c_new = b_new + quat.rotate(lower_model_new, bc_local)
+    error = _norm(c_new - t)
+    tol = 1e-6 * reach if tolerance is None else np.asarray(tolerance, dtype=np.float64)
+    return IKResult(
+        rotations_local=rotations,
+        positions=np.stack([np.array(a_pos), b_new, c_new], axis=-2),
+        reached=error <= tol,
+        error=error,
+        iterations=np.zeros(batch, dtype=np.int32),
+    )
+
+
+def _apply_limits(
+    skeleton: Skeleton, rotations: Float, limits: Limits, joints: tuple[int, int]
+) -> Float:
+    if not isinstance(limits, Limits):
+        raise ValidationError(f"limits: expected a Limits, got {type(limits).__name__}")
+    if len(limits) == len(skeleton) and len(skeleton) != 2:
+        limits = limits.select(joints)
+    if len(limits) != 2:
+        raise ValidationError(
+            f"limits: expected 2 entries (upper, lower) or {len(skeleton)} (one per joint), "
+            f"got {len(limits)}"
+        )
+    rest = skeleton.rest.rotation[list(joints)]
+    return project(rotations, limits, rest=rest)
