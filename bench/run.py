@@ -26,7 +26,7 @@ if TYPE_CHECKING:
     from _timing import Row
 
 HERE = Path(__file__).resolve().parent
-GROUPS = ("rotations", "fk", "bvh", "sampling", "reduce", "skinning")
+GROUPS = ("rotations", "fk", "bvh", "sampling", "reduce", "skinning", "ik")
 
 
 def _import_groups(names: tuple[str, ...]) -> list[ModuleType]:
@@ -127,7 +127,7 @@ def main(argv: list[str] | None = None) -> int:
     import scipy
 
     versions = f"numpy {numpy.__version__}, scipy {scipy.__version__}"
-    for dist in ("pytransform3d", "bvhio"):
+    for dist in ("pytransform3d", "bvhio", "ikpy"):
         try:
             from importlib.metadata import version
 

@@ -384,5 +384,7 @@ def test_write_read_is_identity_on_sampled_poses(
     a = sample(asset.clips[0], asset.skeleton, t)
     b = sample(again.clips[0], again.skeleton, t)
     order = [again.skeleton.index(n) for n in asset.skeleton.names]
+    # glTF stores float32 (about 7 significant digits): keys, tangents and renormalized
+    # quaternions each round once, and cubic segments with steep tangents amplify that
     for x, y in ((a.translation, b.translation), (a.rotation, b.rotation), (a.scale, b.scale)):
-        assert np.abs(x - y[..., order, :]).max() < 1e-6 * max(1.0, float(np.abs(x).max()))
+        assert np.abs(x - y[..., order, :]).max() < 1e-5 * max(1.0, float(np.abs(x).max()))

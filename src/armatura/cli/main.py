@@ -6,7 +6,7 @@ import sys
 
 import typer
 
-from armatura.cli import demo, info, reduce, sample
+from armatura.cli import demo, ik, info, reduce, sample
 from armatura.cli.convert import convert
 from armatura.cli.curves import curves
 from armatura.errors import ArmaturaError
@@ -32,6 +32,7 @@ app.command("demo", help="Run the main job on bundled data: write a GIF and an M
 )
 app.command("curves", help="Plot one joint's animation curves over time to a PNG.")(curves)
 app.command("convert", help="Convert BVH <-> glTF/GLB; print units, joints, clips, drops.")(convert)
+app.add_typer(ik.app, name="ik", help="Solve IK on a motion file; compare the IK solvers.")
 
 
 def main(argv: list[str] | None = None) -> None:
