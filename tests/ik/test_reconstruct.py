@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_fabrik import naive_fk, random_chain, random_pose
+from ik_helpers import naive_fk, random_chain, random_pose
 
 from armatura.errors import ValidationError
 from armatura.ik.reconstruct import positions_to_rotations

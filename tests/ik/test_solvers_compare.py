@@ -8,7 +8,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from test_fabrik import naive_fk, random_chain, random_pose
+from ik_helpers import naive_fk, random_chain, random_pose
 
 from armatura.ik.ccd import ccd
 from armatura.ik.fabrik import fabrik

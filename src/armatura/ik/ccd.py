@@ -21,7 +21,7 @@ from armatura.ik.chain import (
     Problem,
     forward,
     goal_error,
-    prepare,
+    prepare_chains,
     resolve_chain,
     result,
     rotation_between,
@@ -60,16 +60,8 @@ def ccd(
     target's angular step between frames (tested).
     """
     joints = resolve_chain(skeleton, chain)
-    problem = prepare(
-        skeleton,
-        pose,
-        list(joints),
-        list(joints[:-1]),
-        target,
-        None,
-        limits,
-        tolerance,
-        max_iterations,
+    problem = prepare_chains(
+        skeleton, pose, [joints], target, None, limits, tolerance, max_iterations
     )
     link, cons = problem.link, problem.constraint
     local = unfold(link, link.local.copy(), problem.target[:, 0], cons, problem.tolerance)

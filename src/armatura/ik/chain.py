@@ -296,6 +296,24 @@ def prepare(
     return Problem(link, flat_t, tol, Constraint(limits, skeleton, link.joints[link.solved], rest))
 
 
+def prepare_chains(
+    skeleton: Skeleton,
+    pose: Pose,
+    chains: Sequence[NDArray[np.intp]],
+    target: ArrayLike,
+    goals: int | None,
+    limits: Limits | None,
+    tolerance: float | None,
+    max_iterations: int,
+) -> Problem:
+    """:func:`prepare` for chains resolved by :func:`resolve_chain` (root to effector): every
+    chain joint is involved, every one but the chains' own effectors solved (increasing
+    skeleton order). ``goals`` as for :func:`prepare` (None: one chain, one target)."""
+    joints = sorted({int(j) for c in chains for j in c})
+    solved = sorted({int(j) for c in chains for j in c[:-1]})
+    return prepare(skeleton, pose, joints, solved, target, goals, limits, tolerance, max_iterations)
+
+
 class Constraint:
     """The joint limits of the solved joints (``None``: no limits), applied to local rotations.
 

@@ -32,7 +32,7 @@ from armatura.ik.chain import (
     as_batch,
     forward,
     goal_error,
-    prepare,
+    prepare_chains,
     resolve_chain,
     result,
     rotation_between,
@@ -122,16 +122,8 @@ def fabrik(
     flips.
     """
     joints = resolve_chain(skeleton, chain)
-    problem = prepare(
-        skeleton,
-        pose,
-        list(joints),
-        list(joints[:-1]),
-        target,
-        None,
-        limits,
-        tolerance,
-        max_iterations,
+    problem = prepare_chains(
+        skeleton, pose, [joints], target, None, limits, tolerance, max_iterations
     )
     link, cons = problem.link, problem.constraint
     n = joints.size

@@ -27,7 +27,7 @@ from armatura.ik.chain import (
     Problem,
     forward,
     goal_error,
-    prepare,
+    prepare_chains,
     resolve_chain,
     result,
     take,
@@ -159,13 +159,11 @@ def dls(
     more than 10x the target's angular step between frames (tested).
     """
     chains = _chains(skeleton, chain_or_effectors)
-    joints = sorted({int(j) for c in chains for j in c})
-    solved = sorted({int(j) for c in chains for j in c[:-1]})
     if not np.isfinite(damping) or damping < 0:
         raise ValidationError(f"damping: expected a number >= 0, got {damping!r}")
     goals = None if len(chains) == 1 and not _is_nested(chain_or_effectors) else len(chains)
-    problem = prepare(
-        skeleton, pose, joints, solved, targets, goals, limits, tolerance, max_iterations
+    problem = prepare_chains(
+        skeleton, pose, chains, targets, goals, limits, tolerance, max_iterations
     )
     link = problem.link
     index = {int(j): k for k, j in enumerate(link.joints)}
