@@ -1,5 +1,13 @@
-"""Keyframe animation: tracks, interpolation, clips and sampling."""
+"""Keyframe animation: tracks, interpolation, clips, sampling and blending."""
 
+from armatura.anim.blend import (
+    additive_delta,
+    apply_additive,
+    blend,
+    crossfade,
+    joint_mask,
+    mask_blend,
+)
 from armatura.anim.clip import Channel, Clip, Path
 from armatura.anim.interp import EXTRAPOLATIONS, Extrapolation, evaluate, wrap_time
 from armatura.anim.sample import sample, sample_weights
@@ -13,8 +21,14 @@ __all__ = [
     "Interpolation",
     "Path",
     "Track",
+    "additive_delta",
+    "apply_additive",
+    "blend",
+    "crossfade",
     "evaluate",
+    "joint_mask",
     "locate",
+    "mask_blend",
     "sample",
     "sample_weights",
     "wrap_time",
