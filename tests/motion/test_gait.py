@@ -1,0 +1,167 @@
+"""The walk / run generator, checked from FK positions of the sampled clip."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from armatura.anim import Clip, sample
+from armatura.errors import ValidationError
+from armatura.motion import GaitParams, generate_gait, humanoid_skeleton
+from armatura.skeleton import Skeleton, local_to_model, model_positions
+
+SPEEDS = [0.8, 1.4, 2.0, 3.5]
+DURATION = 2.5
+FPS = 60.0
+
+
+def positions(clip: Clip, skeleton: Skeleton, fps: float = FPS) -> tuple[np.ndarray, np.ndarray]:
+    """Times and model positions ``(T, J, 3)`` sampled at ``fps`` over the clip."""
+    t = np.arange(clip.start, clip.end + 1e-9, 1.0 / fps)
+    return t, local_to_model(skeleton, sample(clip, skeleton, t))[..., :3, 3]
+
+
+def contacts(p: np.ndarray, tolerance: float = 5e-4) -> list[np.ndarray]:
+    """Runs of frames where the joint track ``p (T, 3)`` is at its lowest height."""
+    idx = np.flatnonzero(p[:, 1] <= p[:, 1].min() + tolerance)
+    return [s for s in np.split(idx, np.flatnonzero(np.diff(idx) > 1) + 1) if s.size > 1]
+
+
+def sliding(p: np.ndarray) -> float:
+    """The largest distance a joint moves from where it landed, over its contact runs."""
+    return max(float(np.max(np.linalg.norm(p[s] - p[s[0]], axis=1))) for s in contacts(p))
+
+
+def cycle_duration(t: np.ndarray, p: np.ndarray) -> float:
+    """Mean time between successive landings of one foot (full runs only)."""
+    onsets = [t[s[0]] for s in contacts(p) if s[0] > 0]
+    return float(np.mean(np.diff(onsets)))
+
+
+@pytest.fixture(scope="module")
+def skeleton() -> Skeleton:
+    return humanoid_skeleton()
+
+
+@pytest.fixture(scope="module", params=SPEEDS)
+def walk(
+    request: pytest.FixtureRequest, skeleton: Skeleton
+) -> tuple[float, np.ndarray, np.ndarray]:
+    speed = float(request.param)
+    clip = generate_gait(skeleton, GaitParams(speed=speed), duration=DURATION)
+    t, p = positions(clip, skeleton)
+    return speed, t, p
+
+
+def test_humanoid_skeleton_shape() -> None:
+    sk = humanoid_skeleton(1.8)
+    p = positions_rest(sk)
+    assert len(sk) == 21
+    assert p[:, 1].min() == pytest.approx(0.0, abs=1e-12)
+    assert p[sk.index("Head"), 1] > 1.5
+    assert p[sk.index("LeftHand"), 0] > 0 > p[sk.index("RightHand"), 0]
+    with pytest.raises(ValidationError):
+        humanoid_skeleton(-1.0)
+
+
+def positions_rest(sk: Skeleton) -> np.ndarray:
+    return model_positions(sk)
+
+
+@pytest.mark.parametrize("joint", ["LeftFoot", "RightFoot", "LeftToes", "RightToes"])
+def test_planted_feet_do_not_slide(
+    walk: tuple[float, np.ndarray, np.ndarray], skeleton: Skeleton, joint: str
+) -> None:
+    speed, _, p = walk
+    foot = p[:, skeleton.index(joint)]
+    assert len(contacts(foot)) >= 2
+    assert sliding(foot) < 0.01, f"{joint} slides at {speed} m/s"
+
+
+def test_root_travels_speed_times_duration(
+    walk: tuple[float, np.ndarray, np.ndarray], skeleton: Skeleton
+) -> None:
+    speed, t, p = walk
+    hips = p[:, skeleton.index("Hips")]
+    assert hips[-1, 2] - hips[0, 2] == pytest.approx(speed * (t[-1] - t[0]), rel=0.01)
+
+
+def test_feet_stay_above_the_ground(walk: tuple[float, np.ndarray, np.ndarray]) -> None:
+    _, _, p = walk
+    assert p[..., 1].min() > -1e-3
+
+
+def test_knees_bend_forward(walk: tuple[float, np.ndarray, np.ndarray], skeleton: Skeleton) -> None:
+    _, _, p = walk
+    for side in ("Left", "Right"):
+        hip, knee, ankle = (
+            p[:, skeleton.index(side + n)] for n in ("UpperLeg", "LowerLeg", "Foot")
+        )
+        axis = (ankle - hip) / np.linalg.norm(ankle - hip, axis=1, keepdims=True)
+        off = (knee - hip) - np.sum((knee - hip) * axis, axis=1, keepdims=True) * axis
+        assert off[:, 2].min() > -1e-6
+        assert off[:, 2].max() > 0.01
+
+
+def test_duty_factor_walk_and_run(
+    walk: tuple[float, np.ndarray, np.ndarray], skeleton: Skeleton
+) -> None:
+    speed, _, p = walk
+    left = p[:, skeleton.index("LeftToes"), 1]
+    right = p[:, skeleton.index("RightToes"), 1]
+    down_l, down_r = left < 5e-4, right < 5e-4
+    if speed > 2.2:
+        assert down_l.mean() < 0.5 and np.any(~down_l & ~down_r)  # flight phases
+    else:
+        assert down_l.mean() > 0.5 and not np.any(~down_l & ~down_r)  # always supported
+
+
+def test_cadence_matches_params(skeleton: Skeleton) -> None:
+    params = GaitParams(speed=1.4, cadence=1.8)
+    t, p = positions(generate_gait(skeleton, params, duration=4.0), skeleton)
+    assert cycle_duration(t, p[:, skeleton.index("LeftToes")]) == pytest.approx(2 / 1.8, rel=0.03)
+
+
+def test_arms_swing_against_the_legs(skeleton: Skeleton) -> None:
+    _, p = positions(generate_gait(skeleton, GaitParams(speed=1.4), duration=3.0), skeleton)
+    hips = p[:, skeleton.index("Hips"), 2]
+    hand = p[:, skeleton.index("LeftHand"), 2] - hips
+    ankle = p[:, skeleton.index("LeftFoot"), 2] - hips
+    assert np.corrcoef(hand, ankle)[0, 1] < -0.5
+    assert np.ptp(hand) > 0.1
+
+
+def test_in_place_keeps_the_root_near_the_origin(skeleton: Skeleton) -> None:
+    clip = generate_gait(skeleton, GaitParams(speed=1.6, in_place=True), duration=2.0)
+    _, p = positions(clip, skeleton)
+    hips = p[:, skeleton.index("Hips")]
+    assert np.max(np.hypot(hips[:, 0], hips[:, 2])) < 0.05
+    assert p[..., 1].min() > -1e-3
+
+
+def test_other_naming_and_explicit_chains(skeleton: Skeleton) -> None:
+    rename = {"UpperLeg": "UpLeg", "LowerLeg": "Leg", "LowerArm": "ForeArm", "UpperArm": "Arm"}
+    names = list(skeleton.names)
+    for old, new in rename.items():
+        names = [n.replace(old, new) for n in names]
+    cmu = Skeleton(tuple(names), skeleton.parents, skeleton.rest)
+    clip = generate_gait(cmu, GaitParams(speed=1.2), duration=2.0)
+    _, p = positions(clip, cmu)
+    assert sliding(p[:, cmu.index("LeftFoot")]) < 0.01
+    chains = [("LeftUpLeg", "LeftLeg", "LeftFoot"), ("RightUpLeg", "RightLeg", "RightFoot")]
+    same = generate_gait(cmu, GaitParams(speed=1.2), duration=2.0, leg_chains=chains)
+    assert np.allclose(positions(same, cmu)[1], p)
+
+
+def test_scaled_skeleton_and_validation(skeleton: Skeleton) -> None:
+    small = humanoid_skeleton(1.2)
+    _, p = positions(generate_gait(small, GaitParams(speed=1.0), duration=2.0), small)
+    assert sliding(p[:, small.index("RightFoot")]) < 0.01
+    with pytest.raises(ValidationError):
+        GaitParams(speed=0.0)
+    with pytest.raises(ValidationError):
+        GaitParams(speed=1.4, stride_length=1.4, cadence=3.0)
+    with pytest.raises(ValidationError):
+        generate_gait(skeleton, GaitParams(), duration=0.0)
+    with pytest.raises(ValidationError):
+        generate_gait(skeleton, GaitParams(speed=1.4, stride_length=3.0), duration=1.0)
