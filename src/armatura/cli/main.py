@@ -6,7 +6,7 @@ import sys
 
 import typer
 
-from armatura.cli import demo, ik, info, reduce, sample
+from armatura.cli import blend, demo, gait, ik, info, reduce, sample
 from armatura.cli.convert import convert
 from armatura.cli.curves import curves
 from armatura.errors import ArmaturaError
@@ -30,6 +30,10 @@ app.command("reduce", help="Drop keys within a world-space tolerance; write .jso
 app.command("demo", help="Run the main job on bundled data: write a GIF and an MP4 preview.")(
     demo.demo
 )
+app.command("blend", help="Blend two BVH takes of one skeleton; write .glb, .gltf or .bvh.")(
+    blend.blend
+)
+app.command("gait", help="Generate a procedural walk or run (with emotion); write glTF.")(gait.gait)
 app.command("curves", help="Plot one joint's animation curves over time to a PNG.")(curves)
 app.command("convert", help="Convert BVH <-> glTF/GLB; print units, joints, clips, drops.")(convert)
 app.add_typer(ik.app, name="ik", help="Solve IK on a motion file; compare the IK solvers.")

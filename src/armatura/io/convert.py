@@ -111,7 +111,15 @@ def bvh_to_asset(data: bvh.Bvh, *, scale: float = 1.0, body: bool = True) -> Ass
     """
     if not isinstance(data, bvh.Bvh):
         raise ValidationError(f"data: expected a Bvh, got {type(data).__name__}")
-    skeleton, clip = _scaled(data.skeleton, data.clip, _check_scale(scale, "scale"))
+    return motion_to_asset(data.skeleton, data.clip, scale=scale, body=body)
+
+
+def motion_to_asset(
+    skeleton: Skeleton, clip: Clip, *, scale: float = 1.0, body: bool = True
+) -> Asset:
+    """A skeleton and its clip (BVH, generated gait, blends) as an Asset for the glTF writer,
+    lengths times ``scale``; with ``body`` a last root node carries a skinned capsule body."""
+    skeleton, clip = _scaled(skeleton, clip, _check_scale(scale, "scale"))
     count = len(skeleton)
     nodes = np.arange(count, dtype=np.int32)
     if not body:

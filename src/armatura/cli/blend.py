@@ -1,0 +1,32 @@
+"""``armatura blend A.bvh B.bvh --weight W -o OUT``: blend two takes into one motion."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from armatura.io.blend_files import blend_files
+
+
+def blend(
+    first: Annotated[Path, typer.Argument(help="First BVH take.")],
+    second: Annotated[Path, typer.Argument(help="Second BVH take (same joints).")],
+    weight: Annotated[float, typer.Option(help="Weight of the second take, 0..1.")],
+    output: Annotated[Path, typer.Option("-o", "--output", help=".glb, .gltf or .bvh")],
+    fps: Annotated[float, typer.Option(help="Frame rate of the result.")] = 30.0,
+    sync: Annotated[
+        bool, typer.Option(help="Blend in normalized time (takes of different lengths).")
+    ] = True,
+    scale: Annotated[
+        float | None, typer.Option(help="Length scale for glTF (default: guessed units).")
+    ] = None,
+) -> None:
+    path, units, duration = blend_files(
+        first, second, output, weight=weight, fps=fps, sync=sync, scale=scale
+    )
+    typer.echo(f"blended {first.name} and {second.name} at weight {weight:g}: {duration:.3f} s")
+    if units is not None:
+        typer.echo(f"units: {units}")
+    typer.echo(f"wrote {path}")

@@ -1,0 +1,36 @@
+"""``armatura gait --speed 1.4 --emotion sad:0.7 -o walk.glb [--preview walk.mp4]``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from armatura.render.gait_job import parse_emotions, run_gait
+
+
+def gait(
+    output: Annotated[Path, typer.Option("-o", "--output", help=".glb or .gltf")],
+    speed: Annotated[float, typer.Option(help="Travel speed in m/s (above 2.2: a run).")] = 1.4,
+    emotion: Annotated[
+        str | None, typer.Option(help="NAME:INTENSITY[,...]: sad, angry, happy, afraid.")
+    ] = None,
+    duration: Annotated[float, typer.Option(help="Seconds of motion.")] = 4.0,
+    fps: Annotated[float, typer.Option(help="Key rate.")] = 60.0,
+    in_place: Annotated[bool, typer.Option("--in-place", help="No root travel.")] = False,
+    preview: Annotated[Path | None, typer.Option(help="Also write a .gif or .mp4.")] = None,
+) -> None:
+    path, travelled = run_gait(
+        output,
+        speed=speed,
+        emotions=parse_emotions(emotion),
+        duration=duration,
+        fps=fps,
+        in_place=in_place,
+        preview=preview,
+    )
+    typer.echo(f"gait at {speed:g} m/s for {duration:g} s: root travelled {travelled:.3f} m")
+    typer.echo(f"wrote {path}")
+    if preview is not None:
+        typer.echo(f"wrote {preview}")
