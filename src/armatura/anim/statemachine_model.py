@@ -292,6 +292,10 @@ def load_machine(path: str | os.PathLike[str]) -> Machine:
             data = json.loads(text, object_pairs_hook=_no_duplicates)
         else:
             data = tomllib.loads(text)
+    except FileNotFoundError:
+        raise ParseError(p, "no such file") from None
+    except OSError as e:
+        raise ParseError(p, f"cannot read the file ({e.strerror or e})") from None
     except (ValueError, tomllib.TOMLDecodeError) as e:
         raise ParseError(p, str(e)) from None
     try:

@@ -6,7 +6,7 @@ import sys
 
 import typer
 
-from armatura.cli import blend, demo, gait, ik, info, reduce, sample
+from armatura.cli import blend, demo, gait, ik, info, machine, reduce, sample
 from armatura.cli.convert import convert
 from armatura.cli.curves import curves
 from armatura.errors import ArmaturaError
@@ -34,6 +34,9 @@ app.command("blend", help="Blend two BVH takes of one skeleton; write .glb, .glt
     blend.blend
 )
 app.command("gait", help="Generate a procedural walk or run (with emotion); write glTF.")(gait.gait)
+app.command("machine", help="Drive a state machine by a CSV timeline; write the motion.")(
+    machine.machine
+)
 app.command("curves", help="Plot one joint's animation curves over time to a PNG.")(curves)
 app.command("convert", help="Convert BVH <-> glTF/GLB; print units, joints, clips, drops.")(convert)
 app.add_typer(ik.app, name="ik", help="Solve IK on a motion file; compare the IK solvers.")
