@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from armatura.anim import sample
+from armatura.errors import ParseError
 from armatura.io import bvh
 from armatura.render.machine_job import run_machine
 from cli_run import run_cli
@@ -112,3 +113,19 @@ def test_missing_machine_and_bad_output(tmp_path: Path) -> None:
     assert missing.returncode == 1 and "no.toml: no such file" in missing.stderr
     bad = run_cli("machine", str(LADDER), "--script", script, "-o", str(tmp_path / "x.fbx"))
     assert bad.returncode == 1 and "expected a .glb, .gltf or .bvh output" in bad.stderr
+
+
+def test_emotion_column_styles_the_machine_over_time(tmp_path: Path) -> None:
+    from armatura.skeleton import local_to_model
+
+    script = write(tmp_path, "s.csv", "time,speed,sad\n0,1.4,0\n2,1.4,1\n4,1.4,1\n")
+    out, _ = run_machine(LADDER, script, tmp_path / "m.bvh", fps=30)
+    data = bvh.read(out)
+    times = np.arange(data.frame_count) * data.frame_time
+    world = local_to_model(data.skeleton, sample(data.clip, data.skeleton, times))[..., :3, 3]
+    head = world[:, data.skeleton.index("Head"), 1] - world[:, data.skeleton.index("Hips"), 1]
+    neutral, sad = head[(times > 0.5) & (times < 1.9)].mean(), head[times > 2.5].mean()
+    assert sad < neutral - 0.01  # a sad head hangs lower relative to the hips
+    bad = write(tmp_path, "b.csv", "time,sad,afraid\n0,0.8,0.5\n")
+    with pytest.raises(ParseError, match="sum to more than 1"):
+        run_machine(LADDER, bad, tmp_path / "x.bvh")

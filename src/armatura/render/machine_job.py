@@ -11,6 +11,10 @@ the names it uses: ``idle``, ``walk``, ``run``, ``sprint``, ``crouch``.
 
 The script is a CSV with a header: ``time`` and one column per parameter (numbers, or
 ``true``/``false``). Parameters are held from one row to the next (step), sampled at ``fps``.
+A column named after an emotion (``sad``, ``angry``, ``happy``, ``afraid``) is a style
+intensity in [0, 1] over time: the machine runs once on the plain clips and once on each
+emotion's styled clips (:func:`armatura.motion.apply_style`), and the frames blend by those
+intensities, so emotion is a live parameter of the machine.
 """
 
 from __future__ import annotations
@@ -24,13 +28,15 @@ from typing import Any
 
 import numpy as np
 
+from armatura.anim.blend import blend
 from armatura.anim.clip import Channel, Clip
 from armatura.anim.statemachine import Machine, load_machine, run
 from armatura.anim.track import Track
 from armatura.errors import ParseError, ValidationError
 from armatura.io import bvh, gltf_write
 from armatura.io.convert import guess_units, motion_to_asset
-from armatura.motion import GaitParams, generate_gait, humanoid_skeleton
+from armatura.motion import GaitParams, apply_style, generate_gait, humanoid_skeleton
+from armatura.motion.style import EMOTIONS
 from armatura.skeleton.pose import Pose
 from armatura.skeleton.skeleton import Skeleton
 
@@ -176,13 +182,32 @@ def run_machine(
     times = np.arange(0.0, key_times[-1] + 1e-9, 1.0 / fps)
     row = np.clip(np.searchsorted(key_times, times, side="right") - 1, 0, key_times.size - 1)
     params: dict[str, np.ndarray] = {}
+    styles: dict[str, np.ndarray] = {}
     for name, values in columns.items():
+        if name in EMOTIONS and name != "neutral" and name not in machine.defaults():
+            intensity = values[row]
+            if np.any((intensity < 0) | (intensity > 1)):
+                raise ParseError(
+                    Path(script_path), f"{name}: intensities must be in [0, 1]", line=1
+                )
+            styles[name] = intensity
+            continue
         default = machine.defaults().get(name)
         if default is None:
             raise ParseError(Path(script_path), f"unknown parameter {name!r}", line=1)
         held = values[row]
         params[name] = held.astype(bool) if isinstance(default, bool) else held
     pose, states = run(machine, clips, skeleton, (times, params))
+    if styles:
+        total = sum(styles.values())
+        if np.any(total > 1 + 1e-9):
+            raise ParseError(Path(script_path), "emotion intensities sum to more than 1", line=1)
+        poses, weights = [pose], [1.0 - total]
+        for emotion, intensity in styles.items():
+            styled = {n: apply_style(c, skeleton, emotion, 1.0) for n, c in clips.items()}
+            poses.append(run(machine, styled, skeleton, (times, params))[0])
+            weights.append(intensity)
+        pose = blend(poses, np.stack(weights, axis=-1))
     clip = _baked(skeleton, pose, times, path.stem)
     if out.suffix.lower() == ".bvh":
         bvh.write(out, skeleton, clip, frame_time=1.0 / fps)
