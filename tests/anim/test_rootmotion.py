@@ -20,7 +20,13 @@ from armatura.math import quat
 from armatura.skeleton.fk import model_positions
 from armatura.skeleton.skeleton import Skeleton
 
-CMU = Path("/work/shared/data/bvh/cmu_131_01_start_walk_stop.bvh")
+CMU = (
+    Path(__file__).resolve().parents[2].parent
+    / "shared"
+    / "data"
+    / "bvh"
+    / "cmu_131_01_start_walk_stop.bvh"
+)
 UP = np.array([0.0, 1.0, 0.0])
 
 
