@@ -279,3 +279,27 @@ if __name__ == "__main__":
         _blender_main(sys.argv[sys.argv.index("--") + 1 :])
     else:
         write_fixture()
+
+
+def check_fixture(
+    blender: dict[str, Any], cases: list[dict[str, Any]], keys: tuple[str, ...]
+) -> None:
+    """The stored fixture has ``cases`` and, when Blender runs here, equals the live run on
+    ``keys`` (numeric arrays compared to 1e-6; anything else exactly)."""
+    import numpy as np
+    import pytest
+
+    fixture = blender["fixture"]
+    assert fixture is not None, "run python tests/anim/blender_reference.py"
+    assert fixture["cases"] == [stored_case(c) for c in cases], (
+        "fixtures/blender_fcurves.json is stale: run python tests/anim/blender_reference.py"
+    )
+    if not blender["live"]:
+        pytest.skip("blender is not on PATH: the fixture is the reference")
+    for row in fixture["results"]:
+        live = blender["results"][row["name"]]
+        for key in keys:
+            if key == "params":
+                assert live[key] == row[key]
+            else:
+                np.testing.assert_allclose(live[key], row[key], rtol=1e-6, atol=1e-6)

@@ -63,17 +63,7 @@ def _scale(values: np.ndarray, handles: np.ndarray) -> float:
 
 def test_fixture_is_current(blender: dict[str, Any]) -> None:
     """The stored fixture has this file's cases, and equals a live Blender run."""
-    fixture = blender["fixture"]
-    assert fixture is not None, "run python tests/anim/blender_reference.py"
-    assert fixture["cases"] == [ref.stored_case(c) for c in CASES.values()], (
-        "fixtures/blender_fcurves.json is stale: run python tests/anim/blender_reference.py"
-    )
-    if not blender["live"]:
-        pytest.skip("blender is not on PATH: the fixture is the reference")
-    for row in fixture["results"]:
-        live = blender["results"][row["name"]]
-        np.testing.assert_allclose(live["evaluated"], row["evaluated"], rtol=1e-6, atol=1e-6)
-        np.testing.assert_allclose(live["handles"], row["handles"], rtol=1e-6, atol=1e-6)
+    ref.check_fixture(blender, list(CASES.values()), ("evaluated", "handles"))
 
 
 @pytest.mark.parametrize("name", CASES)

@@ -350,8 +350,8 @@ def test_read_no_trailing_newline(make_bvh: MakeBvh, small_text: str) -> None:
     assert data.frame_count == 2
 
 
-def test_read_multiple_roots(make_bvh: MakeBvh) -> None:
-    text = """HIERARCHY
+#: two hierarchies in one file; the MOTION header lines follow per test
+TWO_ROOTS = """HIERARCHY
 ROOT A
 {
  OFFSET 1 0 0
@@ -367,10 +367,11 @@ ROOT B
  }
 }
 MOTION
-Frames: 1
-Frame Time: 0.1
-1 1 1 90
 """
+
+
+def test_read_multiple_roots(make_bvh: MakeBvh) -> None:
+    text = TWO_ROOTS + "Frames: 1\nFrame Time: 0.1\n1 1 1 90\n"
     data = bvh.read(make_bvh(text))
     assert list(data.skeleton.parents) == [-1, -1, 1]
     assert data.skeleton.names == ("A", "B", "B_End")
@@ -885,27 +886,7 @@ def test_write_clip_start_is_frame_zero(tmp_path: Path) -> None:
 
 
 def test_write_multiple_roots(make_bvh: MakeBvh, tmp_path: Path) -> None:
-    text = """HIERARCHY
-ROOT A
-{
- OFFSET 1 0 0
- CHANNELS 3 Xposition Yposition Zposition
-}
-ROOT B
-{
- OFFSET 0 2 0
- CHANNELS 1 Yrotation
- End Site
- {
-  OFFSET 0 1 0
- }
-}
-MOTION
-Frames: 2
-Frame Time: 0.1
-1 1 1 90
-2 2 2 -45
-"""
+    text = TWO_ROOTS + "Frames: 2\nFrame Time: 0.1\n1 1 1 90\n2 2 2 -45\n"
     data = bvh.read(make_bvh(text))
     out = tmp_path / "two.bvh"
     bvh.write(out, data.skeleton, data.clip, channels=data.channels)
