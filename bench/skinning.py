@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from _timing import Case, Config, Peer, Row, compare
+from _timing import Case, Config, Peer, Row, best_of, compare, max_abs
 from armatura.math import quat, transform
 from armatura.skeleton import Pose, Skeleton, local_to_model
 from armatura.skin import automatic_weights, palette, skin_dqs, skin_lbs
@@ -27,27 +27,35 @@ Float = NDArray[np.float64]
 NOTE = "no skinning peer installed; plain numpy"
 
 
-def _rig(config: Config) -> tuple[Float, NDArray[np.int32], Float, Float, Float]:
-    """``(positions, joints, weights, palette (F, J, 4, 4), normals)``."""
+def _rig(
+    config: Config, size: tuple[int, int, int] | None = None
+) -> tuple[Float, NDArray[np.int32], Float, Float, Float]:
+    """``(positions, joints, weights, palette (F, J, 4, 4), normals)``.
+
+    ``size`` is ``(vertices, frames, joints)``; by default 10,000 x 100 x 31 (quick: 2,000 x 20).
+    """
     rng = config.rng()
     vertices, frames = (2_000, 20) if config.quick else (10_000, 100)
+    joint_count = JOINTS
+    if size is not None:
+        vertices, frames, joint_count = size
     parents = [-1]
-    for j in range(1, JOINTS):  # the previous joint or, now and then, one of its ancestors
+    for j in range(1, joint_count):  # the previous joint or, now and then, one of its ancestors
         chain = [j - 1]
         while parents[chain[-1]] >= 0:
             chain.append(parents[chain[-1]])
         parents.append(j - 1 if rng.uniform() < 0.8 else int(rng.choice(chain)))
-    offsets = rng.normal(scale=0.2, size=(JOINTS, 3))
-    skeleton = Skeleton.from_offsets([f"j{j}" for j in range(JOINTS)], parents, offsets)
+    offsets = rng.normal(scale=0.2, size=(joint_count, 3))
+    skeleton = Skeleton.from_offsets([f"j{j}" for j in range(joint_count)], parents, offsets)
     rest = local_to_model(skeleton)
     joint_positions = rest[:, :3, 3]
-    bone = rng.integers(1, JOINTS, vertices)
+    bone = rng.integers(1, joint_count, vertices)
     t = rng.uniform(size=(vertices, 1))
     a, b = joint_positions[skeleton.parents[bone]], joint_positions[bone]
     positions = a + t * (b - a) + rng.normal(scale=0.04, size=(vertices, 3))
     joints, weights = automatic_weights(positions, joint_positions, skeleton.parents)
-    rotation = quat.from_rotvec(rng.normal(scale=0.4, size=(frames, JOINTS, 3)))
-    translation = np.broadcast_to(skeleton.rest.translation, (frames, JOINTS, 3))
+    rotation = quat.from_rotvec(rng.normal(scale=0.4, size=(frames, joint_count, 3)))
+    translation = np.broadcast_to(skeleton.rest.translation, (frames, joint_count, 3))
     world = local_to_model(skeleton, Pose.from_arrays(translation, rotation))
     normals = rng.normal(size=(vertices, 3))
     return positions, joints, weights, palette(world, transform.inverse(rest)), normals
@@ -147,8 +155,56 @@ def _dqs(config: Config) -> list[Row]:
     )
 
 
+def _smpl_sized(config: Config) -> list[Row]:
+    """The issue's case: an SMPL-sized body (6,890 vertices, 24 joints) over 1,000 poses.
+
+    Besides the plain numpy einsum, two memory-bandwidth floors measured here on the same
+    machine: writing the ``(F, V, 3)`` float64 output once (``fill``, the least any skinning
+    must do), and copying an output-sized array (one read and one write of it).
+    """
+    frames = 100 if config.quick else 1_000
+    p, j, w, pal, _ = _rig(config, (6_890, frames, 24))
+    name = f"skin_lbs SMPL-sized 6890 v x 24 j x {frames} poses"
+    out = np.empty((frames, len(p), 3))
+    source = np.ones_like(out)
+    floor = "memory-bandwidth floor on this machine; ratio < 1 means we are above it"
+    mine = best_of(lambda: skin_lbs(p, j, w, pal), config)
+    einsum = best_of(lambda: numpy_einsum_lbs(p, j, w, pal), config)
+    rows = [
+        Row(
+            GROUP,
+            name,
+            "numpy einsum, blended (F,V,4,4)",
+            mine.seconds,
+            einsum.seconds,
+            max_abs(mine.result, einsum.result),
+            NOTE,
+            (mine.runs, einsum.runs),
+        )
+    ]
+    for label, fn in (
+        (f"write floor: fill the {out.nbytes / 1e6:.0f} MB output", lambda: out.fill(1.0)),
+        ("copy floor: read + write an output-sized array", lambda: np.copyto(out, source)),
+    ):
+        timed = best_of(fn, config)
+        rows.append(
+            Row(
+                GROUP,
+                name,
+                label,
+                mine.seconds,
+                timed.seconds,
+                None,
+                floor,
+                (mine.runs, timed.runs),
+            )
+        )
+    return rows
+
+
 def cases(config: Config) -> list[Case]:
     return [
+        Case(GROUP, "skin_lbs_smpl", _smpl_sized),
         Case(GROUP, "skin_lbs", _lbs),
         Case(GROUP, "skin_lbs_normals", _lbs_normals),
         Case(GROUP, "skin_dqs", _dqs),
