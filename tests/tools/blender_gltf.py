@@ -2,8 +2,9 @@
 
 ``blender -b --factory-startup --python-exit-code 1 --python blender_gltf.py -- IN.json OUT.json``
 
-``IN.json`` is a list of ``{"path": str, "fps": int, "frames": [float, ...], "vertices": bool}``
-(fractional frames are evaluated as subframes; ``vertices`` is optional). For each file,
+``IN.json`` is a list of ``{"path": str, "fps": int, "frames": [float, ...], "vertices": bool,
+"shape_key_values": bool}`` (fractional frames are evaluated as subframes; ``vertices`` and
+``shape_key_values`` are optional). For each file,
 Blender starts from an empty scene at ``fps`` frames per second (its glTF importer puts a key
 at time ``t`` on frame ``t * fps``) and imports it; ``OUT.json`` maps each path to
 ``{"bones": {armature: [bone names]}, "actions": [{"name", "frame_range"}],
@@ -40,7 +41,17 @@ def _vertices(objects: list[Any]) -> dict[str, list[list[float]]]:
     return out
 
 
-def _report(path: str, fps: int, frames: list[float], vertices: bool) -> dict[str, Any]:
+def _key_values(objects: list[Any]) -> dict[str, dict[str, float]]:
+    return {
+        o.name: {k.name: float(k.value) for k in o.data.shape_keys.key_blocks[1:]}
+        for o in objects
+        if o.data.shape_keys is not None
+    }
+
+
+def _report(
+    path: str, fps: int, frames: list[float], vertices: bool, keys: bool = False
+) -> dict[str, Any]:
     _clear()
     scene = bpy.context.scene
     scene.render.fps = fps
@@ -60,6 +71,7 @@ def _report(path: str, fps: int, frames: list[float], vertices: bool) -> dict[st
         },
         "heads": {},
         "vertices": {},
+        "shape_key_values": {},
     }
     meshes = [o for o in scene.objects if o.type == "MESH"]
     for frame in frames:
@@ -72,6 +84,8 @@ def _report(path: str, fps: int, frames: list[float], vertices: bool) -> dict[st
         out["heads"][repr(float(frame))] = heads
         if vertices:
             out["vertices"][repr(float(frame))] = _vertices(meshes)
+        if keys:
+            out["shape_key_values"][repr(float(frame))] = _key_values(meshes)
     return out
 
 
@@ -84,7 +98,8 @@ def main() -> None:
         try:
             frames = [float(f) for f in req["frames"]]
             vertices = bool(req.get("vertices", False))
-            result[req["path"]] = _report(req["path"], int(req["fps"]), frames, vertices)
+            keys = bool(req.get("shape_key_values", False))
+            result[req["path"]] = _report(req["path"], int(req["fps"]), frames, vertices, keys)
         except Exception:  # report per file, keep going
             result[req["path"]] = {"error": traceback.format_exc()}
     with open(argv[1], "w") as f:
