@@ -123,7 +123,7 @@ REPRESENTATIVE: MappingProxyType[str, MappingProxyType[str, str]] = MappingProxy
             {
                 "sil": SILENCE, "PP": "P", "FF": "F", "TH": "TH", "DD": "D", "kk": "K",
                 "CH": "CH", "SS": "S", "nn": "N", "RR": "R", "aa": "AA", "E": "EH",
-                "ih": "IH", "oh": "OW", "ou": "UW",
+                "ih": "IH", "oh": "AO", "ou": "UW",
             }
         ),
         "rhubarb": MappingProxyType(
