@@ -85,6 +85,11 @@ def _primitive(acc: Accessors, ref: Ref) -> Primitive:
     _counts_agree(acc, attrs, v, "POSITION")
     normals = _attribute(acc, attrs, "NORMAL", ("VEC3",), FLOAT) if attrs.has("NORMAL") else None
     joints, weights = _skin_sets(acc, attrs)
+    colors = (
+        _attribute(acc, attrs, "COLOR_0", ("VEC3", "VEC4"), FLOAT_OR_NORMALIZED_UNSIGNED)
+        if attrs.has("COLOR_0")
+        else None
+    )
     indices = None
     index = ref.index("indices", len(acc), "accessors")
     if index is not None:
@@ -119,6 +124,7 @@ def _primitive(acc: Accessors, ref: Ref) -> Primitive:
         weights=weights,
         targets=tuple(targets),
         mode=4 if mode is None else mode,
+        colors=None if colors is None else np.clip(colors, 0.0, 1.0),
     )
 
 

@@ -53,7 +53,8 @@ class Primitive:
 
     ``joints`` / ``weights`` are ``(V, I)`` with ``I`` = 4 per JOINTS_n / WEIGHTS_n set
     (JOINTS_0 and JOINTS_1 side by side give ``I = 8``). ``mode`` is glTF's primitive mode
-    (4 = triangles).
+    (4 = triangles). ``colors`` are COLOR_0, linear RGB or RGBA in [0, 1], ``(V, 3)`` or
+    ``(V, 4)``.
     """
 
     positions: Float
@@ -63,6 +64,7 @@ class Primitive:
     weights: Float | None = None
     targets: tuple[MorphTarget, ...] = ()
     mode: int = 4
+    colors: Float | None = None
 
     def __post_init__(self) -> None:
         pos = as_float(self.positions, "positions", (3,))
@@ -71,6 +73,12 @@ class Primitive:
         v = pos.shape[0]
         object.__setattr__(self, "positions", pos)
         object.__setattr__(self, "normals", _optional(self.normals, "normals", (v, 3)))
+        if self.colors is not None:
+            width = np.shape(self.colors)[-1] if np.ndim(self.colors) == 2 else 3
+            colors = _optional(self.colors, "colors", (v, width))
+            if width not in (3, 4) or colors is None or colors.min() < 0 or colors.max() > 1:
+                raise ValidationError(f"colors: expected (V={v}, 3 or 4) values in [0, 1]")
+            object.__setattr__(self, "colors", colors)
         if (self.joints is None) != (self.weights is None):
             raise ValidationError("joints and weights: give both or neither")
         if self.joints is not None:

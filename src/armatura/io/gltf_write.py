@@ -12,7 +12,8 @@ with spaces) and one BIN chunk (4-byte aligned); ``.gltf`` is JSON with the buff
 - **Meshes**: float32 POSITION (with min / max), unit NORMAL, JOINTS_n as UNSIGNED_BYTE or
   UNSIGNED_SHORT, float32 WEIGHTS_n whose rows sum to 1 after float32 rounding, indices as
   UNSIGNED_SHORT or UNSIGNED_INT, morph targets (POSITION with min / max, NORMAL), default
-  ``weights`` and ``extras.targetNames``.
+  ``weights`` and ``extras.targetNames``; COLOR_0 (float32), with one plain non-metallic material
+  (:data:`VERTEX_COLOR_MATERIAL`) for the primitives that have it.
 - **Skins**: joints, float32 inverse bind matrices and ``skeleton`` (the joints' closest common
   root when the asset gives none).
 - **Animations**, one per clip: STEP, LINEAR and CUBICSPLINE tracks as they are (times float32,
@@ -91,6 +92,15 @@ def write(
     return write_bytes(target, text.encode("utf-8"))
 
 
+#: The one material written: primitives with COLOR_0 use it so viewers show their colours on a
+#: plain dielectric surface (glTF's default material is fully metallic, which renders near black
+#: without an environment map).
+VERTEX_COLOR_MATERIAL: dict[str, Any] = {
+    "name": "vertex colors",
+    "pbrMetallicRoughness": {"metallicFactor": 0.0, "roughnessFactor": 0.7},
+}
+
+
 def encode(asset: Asset, *, bake_rate: float = 30.0) -> Encoded:
     """``(document, binary, notes)``: the glTF JSON (``buffers[0]`` without a ``uri``), the
     buffer's bytes and the notes (see the module docstring)."""
@@ -109,6 +119,8 @@ def encode(asset: Asset, *, bake_rate: float = 30.0) -> Encoded:
     document["nodes"] = nodes
     if asset.meshes:
         document["meshes"] = [mesh_json(asset, m, buffers, notes) for m in range(len(asset.meshes))]
+        if any("material" in p for m in document["meshes"] for p in m["primitives"]):
+            document["materials"] = [VERTEX_COLOR_MATERIAL]
     if asset.skins:
         document["skins"] = [skin_json(asset, k, buffers) for k in range(len(asset.skins))]
     animations = _animations(asset, mesh_node, rate, buffers, notes)

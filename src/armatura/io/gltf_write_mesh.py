@@ -34,6 +34,10 @@ def _attributes(p: Primitive, where: str, buffers: Buffers, notes: list[str]) ->
         if zero:
             notes.append(f"{where}: {zero} zero-length normal(s) written as +Y")
         attributes["NORMAL"] = buffers.add(normals, use="NORMAL", target=ARRAY_BUFFER)
+    if p.colors is not None:
+        attributes["COLOR_0"] = buffers.add(
+            float32(p.colors, f"{where}.colors"), use="COLOR", target=ARRAY_BUFFER
+        )
     if p.joints is not None and p.weights is not None:
         joints, weights, empty, off = normalized_weights(p.joints, p.weights)
         if empty:
@@ -88,6 +92,8 @@ def mesh_json(asset: Asset, m: int, buffers: Buffers, notes: list[str]) -> dict[
             out["targets"] = targets
         if p.mode != 4:
             out["mode"] = int(p.mode)
+        if p.colors is not None:
+            out["material"] = 0  # gltf_write.VERTEX_COLOR_MATERIAL
         primitives.append(out)
     result: dict[str, Any] = {"name": mesh.name, "primitives": primitives}
     if mesh.target_count:
