@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.collections import LineCollection
+from matplotlib.collections import LineCollection, PolyCollection
 from matplotlib.colors import to_rgba, to_rgba_array
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
@@ -20,6 +20,7 @@ __all__ = [
     "Figure",
     "FigureCanvasAgg",
     "LineCollection",
+    "PolyCollection",
     "agg_figure",
     "canvas_rgb",
     "to_rgba",
