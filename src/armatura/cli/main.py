@@ -6,7 +6,7 @@ import sys
 
 import typer
 
-from armatura.cli import blend, demo, gait, ik, info, machine, reduce, sample
+from armatura.cli import blend, demo, gait, ik, info, lipsync, machine, reduce, sample
 from armatura.cli.convert import convert
 from armatura.cli.curves import curves
 from armatura.errors import ArmaturaError
@@ -39,6 +39,9 @@ app.command("machine", help="Drive a state machine by a CSV timeline; write the 
 )
 app.command("curves", help="Plot one joint's animation curves over time to a PNG.")(curves)
 app.command("convert", help="Convert BVH <-> glTF/GLB; print units, joints, clips, drops.")(convert)
+app.command("lipsync", help="Make a face speak text, timings or audio; write glTF (+ preview).")(
+    lipsync.lipsync
+)
 app.add_typer(ik.app, name="ik", help="Solve IK on a motion file; compare the IK solvers.")
 
 

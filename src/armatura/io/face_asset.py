@@ -44,6 +44,12 @@ def _eye_track(times: Float, rotations: Float) -> Track:
     return Track(times, q * flips[:, None], "linear")
 
 
+def _linear(srgb: Float) -> Float:
+    """sRGB colours in [0, 1] to linear RGB, as glTF's COLOR_0 holds them (IEC 61966-2-1)."""
+    c = np.clip(np.asarray(srgb, dtype=np.float64), 0.0, 1.0)
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
 def head_asset(
     head: Head,
     times: Float,
@@ -89,6 +95,7 @@ def head_asset(
         joints=head.joints,
         weights=head.weights,
         targets=targets,
+        colors=_linear(head.vertex_colors),
     )
     mesh = Mesh(MESH_NODE, (primitive,), np.zeros(m), tuple(head.target_names))
     channels = [Channel(MESH_NODE, "weights", Track(times, w, "linear"))]
