@@ -180,7 +180,12 @@ def speech_timings(
     rules = tuple(w.text for w in words if w.source == "rules")
     if audio is None:
         timings = timings_from_words(words, rate=rate)
-        return Speech(timings, None, f"text ({len(words)} words at {rate:g} words/min)", rules)
+        return Speech(
+            timings,
+            None,
+            f"text ({len(words)} word{'s' * (len(words) != 1)} at {rate:g} words/min)",
+            rules,
+        )
     samples, sample_rate = read_wav(audio)
     name = Path(audio).name
     if recognize:
