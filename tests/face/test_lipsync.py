@@ -296,3 +296,57 @@ def test_not_timings() -> None:
         lipsync(["AA"])  # type: ignore[arg-type]
     with pytest.raises(ValidationError, match="timings"):
         viseme_weights(None, [0.0])  # type: ignore[arg-type]
+
+
+def _dense_reference(timings: Timings, t: np.ndarray) -> np.ndarray:
+    """The module docstring's formula over every segment (no locality), oculus set."""
+    from armatura.face.lipsync import DOMINANCE
+    from armatura.face.visemes import VOWELS
+
+    def klass(p: str) -> str:
+        if p == "sil":
+            return "silence"
+        if p in {"P", "B", "M", "F", "V"}:
+            return "labial"
+        if p in {"W", "R", "SH", "ZH", "CH", "JH"}:
+            return "rounding"
+        return "vowel" if p in VOWELS else "tongue"
+
+    segs = [(-np.inf, float(timings.starts[0]), "sil")]
+    for i, p in enumerate(timings.labels):
+        segs.append((float(timings.starts[i]), float(timings.ends[i]), p))
+        nxt = float(timings.starts[i + 1]) if i + 1 < len(timings) else np.inf
+        if nxt > timings.ends[i]:
+            segs.append((float(timings.ends[i]), nxt, "sil"))
+    names = VISEME_SETS["oculus"]
+    out = np.zeros((t.size, len(names)))
+    dom_sum = np.zeros(t.size)
+    dom = np.zeros((t.size, len(names)))
+    u = t + 0.01  # default anticipation
+    for a, b, p in segs:
+        k = names.index(PHONEME_VISEME["oculus"][p])
+        alpha, growth, cap = DOMINANCE[klass(p)]
+        tau = (
+            min(TAU_MIN + growth * (b - a), max(cap, TAU_MIN))
+            if np.isfinite(b - a)
+            else max(cap, TAU_MIN)
+        )
+        out[:, k] += (
+            (1 - G) * np.clip(np.minimum(b, u + L / 2) - np.maximum(a, u - L / 2), 0, None) / L
+        )
+        d = alpha * np.exp(-np.maximum(np.maximum(a - u, u - b), 0.0) / tau)
+        dom[:, k] += d
+        dom_sum += d
+    return out + G * dom / dom_sum[:, None]
+
+
+def test_long_lines_match_the_dense_formula() -> None:
+    rng = np.random.default_rng(7)
+    count = 3000  # about four minutes of speech
+    durations = rng.uniform(0.03, 0.2, count)
+    gaps = np.where(rng.uniform(size=count) < 0.1, rng.uniform(0.0, 0.5, count), 0.0)
+    ends = np.cumsum(durations + gaps)
+    labels = [str(p) for p in rng.choice(np.array([*ARPABET, "sil"]), count)]
+    timings = Timings.from_arrays(labels, ends - durations, ends)
+    t = np.sort(rng.uniform(-1.0, float(ends[-1]) + 1.0, 400))
+    np.testing.assert_allclose(viseme_weights(timings, t), _dense_reference(timings, t), atol=1e-12)

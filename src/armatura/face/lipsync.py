@@ -75,7 +75,9 @@ TAU_MIN = 0.025  # s, shortest dominance fall-off time constant
 MAX_STEP = 0.5  # stated per-frame bound at the defaults and 30 fps (exact: 0.4952)
 MIN_DOMINANT_DURATION = SMOOTHING / (2 * (1 - COARTICULATION))  # 0.0389 s
 _SILENCE_VISEME = {"oculus": "sil", "rhubarb": "X", "preston_blair": "rest"}
-_CHUNK = 1 << 21  # (times x segments) entries evaluated at once
+_CHUNK = 1 << 21  # (times x segments) entries evaluated at once, at most
+_BLOCK = 2.0  # s of times evaluated together
+_REACH = 40 * 0.06  # s: 40 of the longest dominance time constants
 
 # (alpha, growth of tau with duration, tau cap in s) per phoneme class
 _LABIAL = frozenset({"P", "B", "M", "F", "V"})
@@ -205,18 +207,34 @@ def viseme_weights(
     finite = np.isfinite(starts) & np.isfinite(ends)
     duration = np.where(finite, ends - starts, np.inf)
     tau = np.minimum(TAU_MIN + growth * duration, np.maximum(cap, TAU_MIN))
+    # Segments tile the line, so sorted by start they are sorted by end too. A segment farther
+    # than _REACH from a time adds under exp(-40) of the dominance of the segment under that
+    # time (tau <= 60 ms) and nothing to the box term, so each block of times only needs the
+    # segments within _REACH of it: the cost grows with the length of the line, not its square.
+    order = np.argsort(starts, kind="stable")
+    starts, ends, onehot = starts[order], ends[order], onehot[order]
+    alpha, tau = alpha[order], tau[order]
+    by_time = np.argsort(t, kind="stable")
+    u_all = t[by_time] + lead
     out = np.empty((t.size, len(names)))
-    step = max(1, _CHUNK // starts.size)
-    for lo in range(0, t.size, step):  # chunks bound memory; each chunk is one array op
-        u = t[lo : lo + step, None] + lead
+    lo = 0
+    while lo < u_all.size:  # blocks of about _BLOCK seconds (and _CHUNK entries at most)
+        hi = int(np.searchsorted(u_all, u_all[lo] + _BLOCK, side="right"))
+        first = int(np.searchsorted(ends, u_all[lo] - _REACH, side="right"))
+        last = int(np.searchsorted(starts, u_all[hi - 1] + _REACH, side="left"))
+        first, last = min(first, starts.size - 1), max(last, first + 1)
+        hi = min(hi, lo + max(1, _CHUNK // (last - first)))
+        u = u_all[lo:hi, None]
+        seg = slice(first, last)
         cover = np.clip(
-            np.minimum(ends, u + width / 2) - np.maximum(starts, u - width / 2), 0, None
+            np.minimum(ends[seg], u + width / 2) - np.maximum(starts[seg], u - width / 2), 0, None
         )
-        box = cover @ onehot / width
-        dist = np.maximum(np.maximum(starts - u, u - ends), 0.0)
-        dominance = alpha * np.exp(-dist / tau)
-        coart = dominance @ onehot / dominance.sum(axis=1, keepdims=True)
-        out[lo : lo + step] = (1 - g) * box + g * coart
+        box = cover @ onehot[seg] / width
+        dist = np.maximum(np.maximum(starts[seg] - u, u - ends[seg]), 0.0)
+        dominance = alpha[seg] * np.exp(-dist / tau[seg])
+        coart = dominance @ onehot[seg] / dominance.sum(axis=1, keepdims=True)
+        out[by_time[lo:hi]] = (1 - g) * box + g * coart
+        lo = hi
     silence = names.index(_SILENCE_VISEME[viseme_set])
     if s < 1:
         out *= s
