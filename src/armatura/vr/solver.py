@@ -1,0 +1,329 @@
+"""The three-point full-body solver: a whole avatar from a headset and two controllers.
+
+:func:`solve` turns a :class:`~armatura.vr.trace.Trace` into an :class:`AvatarPose` of an
+:class:`~armatura.vr.rig.AvatarRig`'s skeleton, all frames at once (the Python loops run over
+joints and chain links; several avatars are solved together by concatenating their traces on the
+time axis with a gap longer than ``SolverParams.reset_gap`` between them). The model follows
+the shape of Final IK's VRIK (http://www.root-motion.com/finalikdox/html/page16.html):
+
+1. **Devices to joints.** ``joint = device * inverse(offset)`` with the
+   :class:`~armatura.vr.simulate.DeviceOffsets` (head in the head frame, grip in the wrist
+   frame, mirrored in x for the right hand).
+2. **Heading.** The body's yaw follows the head's (from its forward and left axes, so it is
+   defined when looking straight down), pulled toward the facing of the line between the hands
+   by ``hand_yaw_weight``, low-passed with ``yaw_time_constant`` (causal, a lag of about that
+   long), and kept within ``max_twist`` of the head.
+3. **Spine and neck.** The head's rotation relative to the heading (its rest rotation removed) is
+   split into twist about +Y and swing; spine joints take ``spine_twist`` / ``spine_swing`` of
+   them in equal steps and the neck the rest, so the head's rotation is exact. Looking down
+   bends the neck more than the back; a forward lean bends both.
+4. **Pelvis.** Hung from the head: the head position minus the bent spine-and-neck chain (the
+   calibrated segment lengths), so a lowered head lowers the pelvis (crouch) and a bent spine
+   moves it back. Its rotation is the heading.
+5. **Clavicles.** ``clavicle_share`` of the swing from the rest shoulder direction toward the
+   hand target, only as the hand rises or reaches forward, limited to ``clavicle_limit``.
+6. **Arms.** Two-bone IK (:func:`armatura.ik.two_bone.two_bone`) from the upper arm to the wrist
+   target, the elbow's rest hinge first bent slightly toward its anatomical flexion (forward) so
+   the IK maps that hinge onto the bend plane. The elbow's pole is where the controller's
+   rotation puts the elbow (the forearm's rest direction in the wrist frame), trusted as far
+   as that point lies at upper-arm length from the shoulder (a bent wrist lowers the trust
+   smoothly), plus ``elbow_pole_weight`` upper-arm lengths toward down and back, and out as the
+   hand rises (chest frame); the pole is low-passed (``elbow_time_constant``), so the swivel is
+   continuous: no elbow flips. The wrist takes the controller's rotation. A target beyond
+   the arm's reach shrugs the clavicle toward it first (within ``clavicle_limit``); beyond
+   that the arm points straight at it.
+7. **Legs.** Ankle targets from :func:`armatura.vr.locomotion.plan_footsteps` on the solved
+   pelvis and heading (or ``feet=``); two-bone IK hip-knee-ankle with the knee pole in front
+   along the foot's forward, the foot turned to it about +Y with the sole as at rest.
+8. **Tracking loss.** At each change of a controller's tracking its wrist target blends, by a
+   smoothstep over ``dropout_blend`` s, from where it was (frozen in the chest frame) to the
+   new goal: the rest arm carried by the chest while lost, the controller when back; continuous
+   however short the dropout. Frames with an invalid headset repeat the last body solved from
+   a valid one.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+import numpy as np
+from numpy.typing import NDArray
+
+from armatura.errors import ValidationError
+from armatura.math import quat
+from armatura.math._checks import Float
+from armatura.skeleton import Skeleton, local_to_model
+from armatura.vr.calibrate import Body, scale_avatar
+from armatura.vr.locomotion import Footsteps
+from armatura.vr.rig import AvatarRig, rig_from_skeleton
+from armatura.vr.simulate import DeviceOffsets
+from armatura.vr.solver_filters import power, smooth
+from armatura.vr.solver_limbs import (
+    arm,
+    clavicle_reach,
+    clavicle_swing,
+    feet_targets_of,
+    hand_targets,
+    leg,
+)
+from armatura.vr.trace import Trace
+
+__all__ = ["AvatarPose", "SolverParams", "solve"]
+
+_Y = np.array([0.0, 1.0, 0.0])
+
+
+@dataclass(frozen=True, slots=True)
+class SolverParams:
+    """Tuning of :func:`solve` (angles in radians, times in seconds, see the module docstring)."""
+
+    spine_swing: float = 0.35
+    spine_twist: float = 0.4
+    hand_yaw_weight: float = 0.3
+    yaw_time_constant: float = 0.15
+    max_twist: float = math.radians(60.0)
+    clavicle_share: float = 0.25
+    clavicle_limit: float = math.radians(20.0)
+    elbow_pole_weight: float = 0.5
+    elbow_time_constant: float = 0.08
+    dropout_blend: float = 0.3
+    reset_gap: float = 1.0
+    floor: float = 0.0
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+                raise ValidationError(f"{f.name}: expected a finite number, got {v!r}")
+        for name in ("spine_swing", "spine_twist", "hand_yaw_weight", "clavicle_share"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValidationError(
+                    f"{name}: expected a fraction in [0, 1], got {getattr(self, name)}"
+                )
+        for name in ("yaw_time_constant", "elbow_time_constant", "max_twist", "clavicle_limit",
+                     "elbow_pole_weight", "dropout_blend", "reset_gap"):  # fmt: skip
+            if getattr(self, name) < 0.0:
+                raise ValidationError(f"{name}: expected a number >= 0, got {getattr(self, name)}")
+        if self.clavicle_limit == 0.0:
+            object.__setattr__(self, "clavicle_share", 0.0)
+            object.__setattr__(self, "clavicle_limit", 1e-9)
+
+
+@dataclass(frozen=True, slots=True)
+class AvatarPose:
+    """The solved avatar: ``times (T,)``, local ``rotations (T, J, 4)``, the root's
+    ``translation (T, 3)``, ``world (T, J, 4, 4)`` joint matrices, the ``skeleton`` they pose
+    (scaled to the body when one was given) and ``hand_reached (T, 2)`` (left, right)."""
+
+    times: Float
+    rotations: Float
+    translation: Float
+    world: Float
+    skeleton: Skeleton
+    hand_reached: NDArray[np.bool_]
+
+    def __post_init__(self) -> None:
+        count, joints = self.times.shape[0], len(self.skeleton)
+        shapes = {"rotations": (count, joints, 4), "translation": (count, 3),
+                  "world": (count, joints, 4, 4), "hand_reached": (count, 2)}  # fmt: skip
+        for name, shape in shapes.items():
+            if getattr(self, name).shape != shape:
+                raise ValidationError(
+                    f"{name}: expected shape {shape}, got {getattr(self, name).shape}"
+                )
+
+
+def _yaw_of(v: Float) -> Float:
+    return np.arctan2(v[..., 0], v[..., 2])
+
+
+def _yaw_quat(yaw: Float) -> Float:
+    return quat.from_axis_angle(_Y, yaw)
+
+
+def _wrap(a: Float) -> Float:
+    return (a + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def _fill_index(valid: NDArray[np.bool_]) -> NDArray[np.intp]:
+    """For each frame, the last valid frame at or before it (the first valid one before that)."""
+    idx = np.where(valid, np.arange(valid.size), -1)
+    idx = np.maximum.accumulate(idx)
+    return np.where(idx < 0, int(np.argmax(valid)), idx)
+
+
+def solve(
+    rig: AvatarRig | Skeleton,
+    trace: Trace,
+    *,
+    body: Body | None = None,
+    offsets: DeviceOffsets | None = None,
+    feet: Footsteps | None = None,
+    params: SolverParams = SolverParams(),
+) -> AvatarPose:
+    """Solve the avatar for every frame of ``trace`` (see the module docstring).
+
+    ``rig``: an :class:`AvatarRig` (or a skeleton, rigged by name); ``body``: scale the skeleton
+    to these measurements first; ``offsets``: the device offsets (default: none, the devices are
+    the joints); ``feet``: a :class:`~armatura.vr.locomotion.Footsteps` with the ankle targets
+    (default: planned from the solved pelvis).
+    """
+    if isinstance(rig, Skeleton):
+        rig = rig_from_skeleton(rig)
+    if not isinstance(rig, AvatarRig):
+        raise ValidationError(f"rig: expected an AvatarRig or a Skeleton, got {type(rig).__name__}")
+    if not isinstance(trace, Trace):
+        raise ValidationError(f"trace: expected a Trace, got {type(trace).__name__}")
+    if not isinstance(params, SolverParams):
+        raise ValidationError(f"params: expected SolverParams, got {type(params).__name__}")
+    offsets = DeviceOffsets.zero() if offsets is None else offsets
+    if not isinstance(offsets, DeviceOffsets):
+        raise ValidationError(f"offsets: expected DeviceOffsets, got {type(offsets).__name__}")
+    skeleton = rig.skeleton if body is None else scale_avatar(rig.skeleton, rig, body)
+    if not np.any(trace.valid[:, 0]):
+        raise ValidationError("trace: expected at least one valid headset sample, got none")
+    times = trace.times
+    count = times.shape[0]
+
+    # devices -> joints (invalid samples replaced by held ones, never read unblended)
+    dev_rot = quat.multiply(trace.rotations, quat.conjugate(offsets.rotations()))
+    dev_pos = trace.positions - quat.rotate(dev_rot, offsets.positions())
+    held = [_fill_index(trace.valid[:, d]) if np.any(trace.valid[:, d]) else None for d in range(3)]
+    head_rot = dev_rot[held[0], 0]
+    head_pos = dev_pos[held[0], 0]
+
+    rest_world = local_to_model(skeleton)
+    p0 = rest_world[:, :3, 3]
+    q0 = quat.from_matrix(rest_world[:, :3, :3])
+    t_loc = skeleton.rest.translation
+    r_loc = skeleton.rest.rotation
+
+    # 2. heading
+    qh0 = q0[rig.head]
+    head_delta = quat.multiply(head_rot, quat.conjugate(qh0))  # world rotation relative to rest
+    forward = quat.rotate(head_delta, np.array([0.0, 0.0, 1.0]))
+    lateral = quat.rotate(head_delta, np.array([1.0, 0.0, 0.0]))
+    facing = forward + np.cross(lateral, _Y)
+    head_yaw = np.unwrap(_yaw_of(facing))
+    yaw = head_yaw.copy()
+    left, right = rig.left, rig.right
+    hands_valid = trace.valid[:, 1] & trace.valid[:, 2]
+    if params.hand_yaw_weight > 0 and np.any(hands_valid):
+        across = dev_pos[:, 1] - dev_pos[:, 2]
+        across[:, 1] = 0.0
+        width = np.linalg.norm(np.nan_to_num(across), axis=-1)
+        hand_facing = np.nan_to_num(np.cross(across, _Y))
+        agree = np.sum(hand_facing * facing, axis=-1) / np.maximum(
+            width * np.linalg.norm(facing, axis=-1), 1e-12)  # fmt: skip
+        shoulder = max(float(np.linalg.norm(p0[left.upper_arm] - p0[right.upper_arm])), 1e-6)
+        weight = params.hand_yaw_weight * np.clip(agree, 0.0, 1.0) * np.clip(width / shoulder, 0, 1)
+        weight = np.where(hands_valid, weight, 0.0)
+        yaw = yaw + weight * _wrap(_yaw_of(hand_facing) - head_yaw)
+    yaw = smooth(times, yaw, params.yaw_time_constant, params.reset_gap)
+    yaw = head_yaw + np.clip(yaw - head_yaw, -params.max_twist, params.max_twist)
+    heading = _yaw_quat(yaw)
+
+    # 3. spine and neck: world deltas (relative to rest) of pelvis, spine, neck, head
+    relative = quat.multiply(quat.conjugate(heading), head_delta)
+    swing, twist = quat.swing_twist(relative, _Y)
+    n_spine, n_neck = len(rig.spine), len(rig.neck)
+    chain = [rig.pelvis, *rig.spine, *rig.neck, rig.head]
+    fractions: list[tuple[float, float]] = [(0.0, 0.0)]
+    for i in range(n_spine):
+        f = (i + 1) / n_spine
+        fractions.append((params.spine_swing * f, params.spine_twist * f))
+    for k in range(n_neck):
+        f = (k + 1) / n_neck
+        fractions.append((params.spine_swing + (1 - params.spine_swing) * f,
+                          params.spine_twist + (1 - params.spine_twist) * f))  # fmt: skip
+    fractions.append((1.0, 1.0))
+    deltas = {}
+    for j, (fs, ft) in zip(chain, fractions, strict=True):
+        deltas[j] = quat.multiply(heading, quat.multiply(power(swing, fs), power(twist, ft)))
+    deltas[rig.head] = head_delta
+
+    # 4. pelvis hung from the head; chain positions relative to it
+    rel = {rig.pelvis: np.zeros((count, 3))}
+    for j in chain[1:]:
+        p = int(skeleton.parents[j])
+        rel[j] = rel[p] + quat.rotate(deltas[p], p0[j] - p0[p])
+    pelvis_pos = head_pos - rel[rig.head]
+    chest = rig.spine[-1]
+    chest_pos = pelvis_pos + rel[chest]
+
+    world_rot = np.empty((count, len(skeleton), 4))
+    world_pos = np.empty((count, len(skeleton), 3))
+    local = np.broadcast_to(r_loc, (count, *r_loc.shape)).copy()
+    targets = hand_targets(rig, trace, dev_pos, dev_rot, held, params, chest_pos,
+                            deltas[chest], p0, q0)  # fmt: skip
+    feet_targets = feet_targets_of(rig, times, pelvis_pos, yaw, p0, feet, params)
+    reached = np.ones((count, 2), dtype=bool)
+    lengths = skeleton.bone_lengths()
+    reach = [float(lengths[x.forearm] + lengths[x.hand]) for x in rig.limbs]
+    side_of = {limb.upper_arm: s for s, limb in enumerate(rig.limbs)}
+    thigh_of = {limb.thigh: s for s, limb in enumerate(rig.limbs)}
+    clavicle_of = {limb.clavicle: s for s, limb in enumerate(rig.limbs) if limb.clavicle >= 0}
+    hand_of = {limb.hand: s for s, limb in enumerate(rig.limbs)}
+    foot_of = {limb.foot: s for s, limb in enumerate(rig.limbs)}
+    solved: dict[int, Float] = {}  # local rotations fixed by a chain solve
+
+    for j in range(len(skeleton)):
+        p = int(skeleton.parents[j])
+        if p < 0:
+            prot, ppos = quat.identity(count), np.zeros((count, 3))
+        else:
+            prot, ppos = world_rot[:, p], world_pos[:, p]
+        want: Float | None = None  # world rotation, if this joint's is prescribed
+        if j in deltas:
+            want = quat.multiply(deltas[j], q0[j])
+        elif j in clavicle_of:
+            s = clavicle_of[j]
+            limb = rig.limbs[s]
+            parent_delta = quat.multiply(prot, quat.conjugate(q0[p]))
+            here = ppos + quat.rotate(prot, t_loc[j])
+            to_hand = quat.rotate(quat.conjugate(parent_delta), targets[s][0] - here)
+            shrug = clavicle_swing(p0[limb.hand] - p0[j], to_hand, params.clavicle_share,
+                                   params.clavicle_limit)  # fmt: skip
+            shrug = clavicle_reach(shrug, p0[limb.upper_arm] - p0[j], to_hand, reach[s],
+                                   params.clavicle_limit)  # fmt: skip
+            want = quat.multiply(parent_delta, quat.multiply(shrug, q0[j]))
+        elif j in hand_of:
+            want = targets[hand_of[j]][1]
+        elif j in foot_of:
+            fwd = feet_targets[1][:, foot_of[j]]
+            want = quat.multiply(_yaw_quat(_yaw_of(fwd)), q0[j])
+        if j in side_of:
+            s = side_of[j]
+            limb = rig.limbs[s]
+            result = arm(
+                limb, s, skeleton, prot, ppos, targets[s], p0, q0, deltas[chest], params, times
+            )
+            solved[limb.upper_arm], solved[limb.forearm] = result.rotations_local.transpose(1, 0, 2)
+            reached[:, s] = result.reached
+        if j in thigh_of:
+            s = thigh_of[j]
+            limb = rig.limbs[s]
+            result = leg(limb, skeleton, prot, ppos, feet_targets, s, p0, q0)
+            solved[limb.thigh], solved[limb.shin] = result.rotations_local.transpose(1, 0, 2)
+        if j in solved:
+            local[:, j] = solved[j]
+        elif want is not None:
+            local[:, j] = quat.multiply(quat.conjugate(prot), want)
+        world_rot[:, j] = quat.multiply(prot, local[:, j])
+        if j == rig.pelvis:
+            world_pos[:, j] = pelvis_pos
+        else:
+            world_pos[:, j] = ppos + quat.rotate(prot, t_loc[j])
+
+    # the root's translation puts the pelvis where it was solved (ancestors keep their rest)
+    translation = t_loc[0] + pelvis_pos - (p0[rig.pelvis] - p0[0])
+    if rig.pelvis != 0:
+        world_pos = world_pos + (translation - world_pos[:, 0])[:, None]
+    frozen = held[0]
+    local, translation = local[frozen], translation[frozen]
+    world = np.zeros((count, len(skeleton), 4, 4))
+    world[..., :3, :3] = quat.as_matrix(world_rot[frozen])
+    world[..., :3, 3] = world_pos[frozen]
+    world[..., 3, 3] = 1.0
+    return AvatarPose(times.copy(), local, translation, world, skeleton, reached[frozen])

@@ -1,0 +1,283 @@
+"""Limbs of the three-point solver: wrist targets with tracking loss, clavicle shrug, arm and
+leg two-bone IK with their poles, and the feet (steps 5-8 of :mod:`armatura.vr.solver`).
+
+Every function works on all frames at once; the chains are solved on a four-joint skeleton
+(parent frame, upper, lower, end) so that the IK's forward kinematics stays small.
+"""
+
+from __future__ import annotations
+
+import itertools
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import NDArray
+
+from armatura.errors import ValidationError
+from armatura.ik.result import IKResult
+from armatura.ik.two_bone import two_bone
+from armatura.math import quat
+from armatura.math._checks import Float
+from armatura.skeleton import Pose, Skeleton
+from armatura.vr.locomotion import Footsteps, plan_footsteps
+from armatura.vr.rig import AvatarRig, Limb
+from armatura.vr.solver_filters import blend_rotations, smooth
+from armatura.vr.trace import Trace
+
+if TYPE_CHECKING:
+    from armatura.vr.solver import SolverParams
+
+__all__ = [
+    "arm",
+    "chain_ik",
+    "clavicle_reach",
+    "clavicle_swing",
+    "feet_targets_of",
+    "hand_targets",
+    "leg",
+    "pre_bend",
+]
+
+_CHAIN = Skeleton.from_offsets(
+    ("parent", "upper", "lower", "end"),
+    np.array([-1, 0, 1, 2]),
+    np.array([[0.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, -1.0, 0.0], [0.0, -1.0, 0.0]]),
+)
+
+
+def chain_ik(
+    parent_rotation: Float,
+    parent_position: Float,
+    offsets: Float,
+    rotations: Float,
+    target: Float,
+    pole: Float,
+    tolerance: float | None = None,
+) -> IKResult:
+    """Two-bone IK of ``upper -> lower -> end`` below a parent frame (all frames at once).
+
+    ``parent_rotation (T, 4)``, ``parent_position (T, 3)``: the world frame of the upper
+    joint's parent; ``offsets (3, 3)``: the local rest translations of upper, lower and end;
+    ``rotations (3, 4)``: their local rest rotations; ``tolerance``: of ``reached`` (m).
+    """
+    count = target.shape[0]
+    translation = np.empty((count, 4, 3))
+    translation[:, 0] = parent_position
+    translation[:, 1:] = offsets
+    rotation = np.empty((count, 4, 4))
+    rotation[:, 0] = parent_rotation
+    rotation[:, 1:] = rotations
+    pose = Pose(translation, rotation, np.ones((count, 4, 3)))
+    return two_bone(_CHAIN, pose, (1, 2, 3), target, pole=pole, tolerance=tolerance)
+
+
+def clavicle_swing(rest_direction: Float, target: Float, share: float, limit: float) -> Float:
+    """The shrug of a clavicle ``(T, 4)``, in its parent's rest-aligned frame.
+
+    ``rest_direction (3,)``: clavicle to wrist at rest; ``target (T, 3)``: clavicle to the
+    wrist target. ``share`` of the swing from one to the other (none at rest), gated by how
+    far the hand is raised or forward, its angle limited to ``limit`` (tanh).
+    """
+    unit = target / np.maximum(np.linalg.norm(target, axis=-1, keepdims=True), 1e-12)
+    gate = np.clip((np.maximum(unit[:, 1], unit[:, 2]) + 0.2) / 0.8, 0.0, 1.0)
+    gate = gate * gate * (3.0 - 2.0 * gate)
+    rotvec = quat.as_rotvec(quat.from_two_vectors(rest_direction, unit)) * (share * gate)[:, None]
+    angle = np.linalg.norm(rotvec, axis=-1, keepdims=True)
+    limited = limit * np.tanh(angle / limit)
+    return quat.from_rotvec(rotvec * (limited / np.maximum(angle, 1e-12)))
+
+
+def clavicle_reach(
+    shrug: Float, rest_direction: Float, target: Float, reach: float, limit: float
+) -> Float:
+    """``shrug (T, 4)`` turned further toward ``target (T, 3)`` (both in the clavicle parent's
+    rest-aligned frame, from the clavicle joint) where the shoulder at ``rest_direction``
+    would leave the target out of the arm's ``reach``: two Newton steps on the angle about
+    ``shoulder x target`` that closes the gap, the extra angle limited to ``limit``."""
+    length = float(np.linalg.norm(rest_direction))
+    q = shrug
+    for _ in range(3):
+        shoulder = quat.rotate(q, rest_direction)
+        distance = np.linalg.norm(target - shoulder, axis=-1)
+        gap = np.where(distance > (1.0 + 1e-9) * reach, distance - (1.0 - 1e-7) * reach, 0.0)
+        axis = np.cross(shoulder, target)
+        sin = np.linalg.norm(axis, axis=-1) / np.maximum(
+            length * np.linalg.norm(target, axis=-1), 1e-12)  # fmt: skip
+        # d|t - s| / d(angle) = -|s| sin(angle between s and t)
+        step = np.clip(np.maximum(gap, 0.0) / np.maximum(length * sin, 1e-3), 0.0, limit)
+        unit = axis / np.maximum(np.linalg.norm(axis, axis=-1, keepdims=True), 1e-12)
+        q = quat.multiply(quat.from_axis_angle(unit, step), q)
+    return q
+
+
+def hand_targets(
+    rig: AvatarRig,
+    trace: Trace,
+    dev_pos: Float,
+    dev_rot: Float,
+    held: list[NDArray[np.intp] | None],
+    params: SolverParams,
+    chest_pos: Float,
+    chest_delta: Float,
+    p0: Float,
+    q0: Float,
+) -> list[tuple[Float, Float]]:
+    """Per side the wrist target ``(position (T, 3), rotation (T, 4))``: the controller where
+    tracked, the rest arm carried by the chest where lost.
+
+    At each change of tracking the target blends from where it was (frozen in the chest frame)
+    to its new goal with a smoothstep over ``params.dropout_blend`` seconds, so it is continuous
+    however short the dropout. Each blend starts from the previous one's last value, so the loop
+    runs over tracking changes (events), each run of frames filled with numpy.
+    """
+    out = []
+    chest = rig.spine[-1]
+    times = trace.times
+    inverse = quat.conjugate(chest_delta)
+    for s, limb in enumerate(rig.limbs):
+        rest_pos = chest_pos + quat.rotate(chest_delta, p0[limb.hand] - p0[chest])
+        rest_rot = quat.multiply(chest_delta, q0[limb.hand])
+        idx = held[s + 1]
+        if idx is None:
+            out.append((rest_pos, rest_rot))
+            continue
+        valid = trace.valid[:, s + 1]
+        live_pos, live_rot = dev_pos[idx, s + 1], dev_rot[idx, s + 1]
+        pos = np.where(valid[:, None], live_pos, rest_pos)
+        rot = np.where(valid[:, None], live_rot, rest_rot)
+        change = (np.flatnonzero(valid[1:] != valid[:-1]) + 1).tolist()
+        for start, stop in itertools.pairwise([*change, valid.size]):
+            if params.dropout_blend <= 0.0:
+                break
+            k = start - 1  # carry the last target in the chest frame
+            local_pos = quat.rotate(inverse[k], pos[k] - chest_pos[k])
+            local_rot = quat.multiply(inverse[k], rot[k])
+            span = slice(start, stop)
+            u = np.clip((times[span] - times[k]) / params.dropout_blend, 0.0, 1.0)
+            u = u * u * (3.0 - 2.0 * u)
+            begin_pos = chest_pos[span] + quat.rotate(chest_delta[span], local_pos)
+            begin_rot = quat.multiply(chest_delta[span], local_rot)
+            pos[span] = begin_pos + u[:, None] * (pos[span] - begin_pos)
+            rot[span] = blend_rotations(begin_rot, rot[span], u)
+        out.append((pos, rot))
+    return out
+
+
+def _reject(v: Float, axis: Float) -> Float:
+    unit = axis / np.maximum(np.linalg.norm(axis, axis=-1, keepdims=True), 1e-12)
+    return v - np.sum(v * unit, axis=-1, keepdims=True) * unit
+
+
+def arm(
+    limb: Limb,
+    side: int,
+    skeleton: Skeleton,
+    prot: Float,
+    ppos: Float,
+    target: tuple[Float, Float],
+    p0: Float,
+    q0: Float,
+    chest_delta: Float,
+    params: SolverParams,
+    times: Float,
+) -> IKResult:
+    """Two-bone IK of one arm with the elbow pole of the module docstring (step 6)."""
+    joints = [limb.upper_arm, limb.forearm, limb.hand]
+    t_loc, r_loc = skeleton.rest.translation[joints], skeleton.rest.rotation[joints]
+    shoulder = ppos + quat.rotate(prot, t_loc[0])
+    wrist, wrist_rot = target
+    to_wrist = quat.conjugate(q0[limb.hand])
+    forearm_in_wrist = quat.rotate(to_wrist, p0[limb.forearm] - p0[limb.hand])
+    elbow_guess = wrist + quat.rotate(wrist_rot, forearm_in_wrist)
+    upper = float(np.linalg.norm(p0[limb.forearm] - p0[limb.upper_arm]))
+    axis = wrist - shoulder
+    # down and back, and out as the hand rises (none with the arm hanging: the rest is exact)
+    rise = quat.rotate(quat.conjugate(chest_delta), axis)[:, 1] / np.maximum(
+        np.linalg.norm(axis, axis=-1), 1e-12)  # fmt: skip
+    out = np.clip((rise + 1.0) / 1.2, 0.0, 1.0)
+    prefer = np.zeros((wrist.shape[0], 3))
+    prefer[:, 0] = (1.0 if side == 0 else -1.0) * 0.8 * out * out * (3.0 - 2.0 * out)
+    prefer[:, 1], prefer[:, 2] = -0.4, -1.0
+    prefer = quat.rotate(chest_delta, prefer / np.linalg.norm(prefer, axis=-1, keepdims=True))
+    # trust the wrist's estimate as far as it puts the elbow at upper-arm length from the
+    # shoulder (a bent wrist does not); smooth in the error, so the pole moves continuously
+    miss = (np.linalg.norm(elbow_guess - shoulder, axis=-1) - upper) / (0.25 * upper)
+    trust = np.exp(-(miss**2))[:, None]
+    pole = trust * _reject(elbow_guess - shoulder, axis) + (
+        params.elbow_pole_weight * upper * _reject(prefer, axis))  # fmt: skip
+    pole = smooth(times, pole, params.elbow_time_constant, params.reset_gap)
+    r_loc = pre_bend(r_loc, p0, q0, joints, np.array([0.0, 0.0, 1.0]))
+    return chain_ik(prot, ppos, t_loc, r_loc, wrist, shoulder + pole, tolerance=1e-4)
+
+
+def pre_bend(
+    r_loc: Float, p0: Float, q0: Float, joints: list[int], flexion: Float, angle: float = 0.2
+) -> Float:
+    """Rest local rotations of a chain with the middle joint bent by ``angle`` toward the
+    anatomical ``flexion`` direction (rest model frame: forward for the elbow, back for the
+    knee), so two-bone IK maps the anatomical hinge, not an arbitrary one, onto the bend plane
+    and the upper bone's twist follows the anatomy (a straight rest chain has no plane)."""
+    lower, end = joints[1], joints[2]
+    bone = p0[end] - p0[lower]
+    axis = np.cross(bone, flexion)
+    if np.linalg.norm(axis) < 1e-9 * max(float(np.linalg.norm(bone)), 1e-12):
+        return r_loc
+    local_axis = quat.rotate(quat.conjugate(q0[lower]), axis)
+    out = r_loc.copy()
+    out[1] = quat.multiply(r_loc[1], quat.from_axis_angle(local_axis, angle))
+    return out
+
+
+def leg(
+    limb: Limb,
+    skeleton: Skeleton,
+    prot: Float,
+    ppos: Float,
+    feet: tuple[Float, Float],
+    side: int,
+    p0: Float,
+    q0: Float,
+) -> IKResult:
+    """Two-bone IK hip-knee-ankle to the planned ankle, the knee pole along the foot forward."""
+    joints = [limb.thigh, limb.shin, limb.foot]
+    t_loc, r_loc = skeleton.rest.translation[joints], skeleton.rest.rotation[joints]
+    hip = ppos + quat.rotate(prot, t_loc[0])
+    ankle, forward = feet[0][:, side], feet[1][:, side]
+    length = float(np.linalg.norm(t_loc[1]))
+    pole = 0.5 * (hip + ankle) + length * forward
+    r_loc = pre_bend(r_loc, p0, q0, joints, np.array([0.0, 0.0, -1.0]))
+    return chain_ik(prot, ppos, t_loc, r_loc, ankle, pole)
+
+
+def feet_targets_of(
+    rig: AvatarRig,
+    times: Float,
+    pelvis: Float,
+    yaw: Float,
+    p0: Float,
+    feet: Footsteps | None,
+    params: SolverParams,
+) -> tuple[Float, Float]:
+    """Ankle targets ``(T, 2, 3)`` and horizontal foot forwards ``(T, 2, 3)``: ``feet`` (a
+    :class:`~armatura.vr.locomotion.Footsteps`), or planned per avatar (each run of frames
+    between gaps longer than ``params.reset_gap``; the planner takes one avatar a call)."""
+    count = times.shape[0]
+    if feet is None:
+        offsets = np.stack([p0[x.foot] - p0[rig.pelvis] for x in rig.limbs])
+        floor = float(p0[:, 1].min())
+        ankle = float(np.mean([p0[x.foot][1] for x in rig.limbs]) - floor)
+        cuts = [0, *(np.flatnonzero(np.diff(times) > params.reset_gap) + 1).tolist(), count]
+        positions, forward = np.empty((count, 2, 3)), np.empty((count, 2, 3))
+        for a, b in itertools.pairwise(cuts):  # one call per avatar
+            plan = plan_footsteps(times[a:b], pelvis[a:b], yaw[a:b], ankle_offsets=offsets,
+                                  ankle_height=ankle, floor=params.floor)  # fmt: skip
+            positions[a:b], forward[a:b] = plan.positions, plan.forward
+        return positions, forward
+    if not isinstance(feet, Footsteps):
+        raise ValidationError(f"feet: expected Footsteps, got {type(feet).__name__}")
+    if feet.positions.shape != (count, 2, 3):
+        raise ValidationError(
+            f"feet: expected positions of shape ({count}, 2, 3) (the trace's frames), got "
+            f"{feet.positions.shape}"
+        )
+    return feet.positions, feet.forward
