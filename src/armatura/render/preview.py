@@ -47,7 +47,8 @@ SUFFIXES = (".gif", ".mp4")
 BACKGROUND = "#f4f4ef"
 _GRID, _TRAIL, _SHADOW = "#cfcfc6", "#8a8a80", "#3c3c3c"
 _CENTRE, _LEFT, _RIGHT = "#3b3b3b", "#2166ac", "#d6604d"
-_INKS = (BACKGROUND, _GRID, _TRAIL, _SHADOW, _CENTRE, _LEFT, _RIGHT)  # GIF palette: bg first
+_MARKER = "#1a9850"  # tracked points (VR devices, mocap markers): green squares
+_INKS = (BACKGROUND, _GRID, _TRAIL, _SHADOW, _CENTRE, _LEFT, _RIGHT, _MARKER)  # bg first
 
 # --- scene ------------------------------------------------------------------------------------
 
@@ -74,6 +75,7 @@ def _frames(
     names: tuple[str, ...] | None,
     title: str | None,
     trail: int,
+    markers: Float | None = None,
 ) -> Iterator[NDArray[np.uint8]]:
     """Yield each frame as an ``(H, W, 3)`` view of the canvas, valid until the next one."""
     width, height = size
@@ -149,6 +151,21 @@ def _frames(
         animated=True,
         zorder=5,
     )
+    marks = None
+    if markers is not None:
+        marker_px = camera.project(np.nan_to_num(markers), size)[0]
+        marker_px[~np.all(np.isfinite(markers), axis=-1)] = np.nan  # lost: not drawn
+        marks = ax.scatter(
+            np.zeros(markers.shape[1]),
+            np.zeros(markers.shape[1]),
+            s=(3.2 * line * pt) ** 2,
+            marker="s",
+            facecolors="none",
+            edgecolors=_MARKER,
+            linewidths=0.6 * line * pt,
+            animated=True,
+            zorder=6,
+        )
     trail_ramp = to_rgba_array([_TRAIL] * max(trail, 1))
     trail_ramp[:, 3] = np.linspace(0.0, 0.9, max(trail, 1))
 
@@ -169,6 +186,9 @@ def _frames(
         dots.set_facecolor(joint_rgba[joint_order[f]])
         for artist in (soft, hard, path, figure, dots):
             ax.draw_artist(artist)
+        if marks is not None:
+            marks.set_offsets(marker_px[f])
+            ax.draw_artist(marks)
         yield canvas_rgb(canvas, size)
 
 
@@ -182,6 +202,7 @@ def render_frames(
     title: str | None = None,
     trail: int = 60,
     progress: Progress | None = None,
+    markers: ArrayLike | None = None,
 ) -> NDArray[np.uint8]:
     """Render ``positions`` ``(F, J, 3)`` as a stick figure: ``(F, H, W, 3)`` uint8 frames.
 
@@ -189,11 +210,13 @@ def render_frames(
     :func:`fit_camera`. With ``names``, left joints (``Left...``, ``L...``, ``...L``) and right
     ones get their own colours. The ground grid lies at the lowest height of the whole motion,
     with the bones' shadows and the last ``trail`` frames of joint 0's path drawn on it.
-    ``progress(done, total)`` is called after each frame."""
+    ``progress(done, total)`` is called after each frame. ``markers (F, K, 3)`` are tracked points
+    drawn as green squares (NaN: lost that frame, not drawn)."""
     args = _check_all(positions, parents, size, camera, names, trail, progress)
     pos, par, wh, cam, nm = args
+    mk = _check_markers(markers, pos.shape[0])
     out = np.empty((pos.shape[0], wh[1], wh[0], 3), dtype=np.uint8)
-    for f, frame in enumerate(_frames(pos, par, wh, cam, nm, title, trail)):
+    for f, frame in enumerate(_frames(pos, par, wh, cam, nm, title, trail, mk)):
         out[f] = frame
         if progress is not None:
             progress(f + 1, pos.shape[0])
@@ -222,6 +245,20 @@ def _check_all(
     return pos, par, wh, cam, check_names(names, pos.shape[1])
 
 
+def _check_markers(markers: ArrayLike | None, frames: int) -> Float | None:
+    if markers is None:
+        return None
+    try:
+        mk = np.asarray(markers, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ValidationError("markers: expected an array of numbers") from exc
+    if mk.ndim != 3 or mk.shape[0] != frames or mk.shape[2] != 3:
+        raise ValidationError(f"markers: expected shape ({frames}, K, 3), got {mk.shape}")
+    if np.any(np.isinf(mk)):
+        raise ValidationError("markers: expected finite numbers or NaN (lost), got inf")
+    return mk
+
+
 # --- writers ----------------------------------------------------------------------------------
 
 
@@ -237,6 +274,7 @@ def write_preview(
     title: str | None = None,
     trail: int = 60,
     progress: Progress | None = None,
+    markers: ArrayLike | None = None,
 ) -> Path:
     """Render as :func:`render_frames` does and write ``path``: ``.gif`` (looping forever) or
     ``.mp4`` (H.264, yuv420p; an odd width or height is rounded up to even). Frames stream to
@@ -269,10 +307,11 @@ def write_preview(
             stacklevel=2,
         )
     pos, par, wh, cam, nm = _check_all(positions, parents, wh, camera, names, trail, progress)
+    mk = _check_markers(markers, pos.shape[0])
     total = pos.shape[0]
 
     def frames() -> Iterator[NDArray[np.uint8]]:
-        for f, frame in enumerate(_frames(pos, par, wh, cam, nm, title, trail)):
+        for f, frame in enumerate(_frames(pos, par, wh, cam, nm, title, trail, mk)):
             yield frame
             if progress is not None:
                 progress(f + 1, total)
