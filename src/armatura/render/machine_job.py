@@ -30,6 +30,7 @@ import numpy as np
 
 from armatura.anim.blend import blend
 from armatura.anim.clip import Channel, Clip
+from armatura.anim.record import record
 from armatura.anim.statemachine import Machine, load_machine, run
 from armatura.anim.track import Track
 from armatura.errors import ParseError, ValidationError
@@ -37,7 +38,6 @@ from armatura.io import bvh, gltf_write
 from armatura.io.convert import guess_units, motion_to_asset
 from armatura.motion import GaitParams, apply_style, generate_gait, humanoid_skeleton
 from armatura.motion.style import EMOTIONS
-from armatura.skeleton.pose import Pose
 from armatura.skeleton.skeleton import Skeleton
 
 __all__ = ["read_script", "run_machine"]
@@ -208,22 +208,9 @@ def run_machine(
             poses.append(run(machine, styled, skeleton, (times, params))[0])
             weights.append(intensity)
         pose = blend(poses, np.stack(weights, axis=-1))
-    clip = _baked(skeleton, pose, times, path.stem)
+    clip = record(path.stem, skeleton, times, pose)
     if out.suffix.lower() == ".bvh":
         bvh.write(out, skeleton, clip, frame_time=1.0 / fps)
     else:
         gltf_write.write(out, motion_to_asset(skeleton, clip, scale=scale), report=lambda _n: None)
     return out, states
-
-
-def _baked(skeleton: Skeleton, pose: Pose, times: np.ndarray, name: str) -> Clip:
-    if times.size < 2:
-        times = np.array([0.0, 1e-3])
-        pose = Pose(
-            *(np.concatenate([a, a]) for a in (pose.translation, pose.rotation, pose.scale))
-        )
-    channels = []
-    for j, joint in enumerate(skeleton.names):
-        channels.append(Channel(joint, "translation", Track(times, pose.translation[:, j])))
-        channels.append(Channel(joint, "rotation", Track(times, pose.rotation[:, j])))
-    return Clip(name, tuple(channels))
