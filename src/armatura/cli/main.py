@@ -6,7 +6,7 @@ import sys
 
 import typer
 
-from armatura.cli import blend, demo, gait, ik, info, lipsync, machine, reduce, sample
+from armatura.cli import blend, demo, gait, ik, info, lipsync, machine, reduce, sample, vr
 from armatura.cli.convert import convert
 from armatura.cli.curves import curves
 from armatura.errors import ArmaturaError
@@ -43,6 +43,9 @@ app.command("lipsync", help="Make a face speak text, timings or audio; write glT
     lipsync.lipsync
 )
 app.add_typer(ik.app, name="ik", help="Solve IK on a motion file; compare the IK solvers.")
+app.add_typer(
+    vr.app, name="vr", help="The VR avatar: full body from a headset and two controllers."
+)
 
 
 def main(argv: list[str] | None = None) -> None:

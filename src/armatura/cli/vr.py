@@ -1,0 +1,116 @@
+"""``armatura vr trace | solve | eval``: the VR avatar from a headset and two controllers."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.progress import Progress
+
+from armatura.render.vr_job import run_eval, run_solve, run_trace
+
+app = typer.Typer(
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+    help="The VR avatar: derive a 3-point trace, solve a full body from one, evaluate.",
+)
+
+Scale = Annotated[
+    float | None, typer.Option(help="BVH units to meters (default: guessed from its height).")
+]
+Noise = Annotated[float, typer.Option(help="Tracker position noise, std in meters.")]
+Latency = Annotated[float, typer.Option(help="Tracker latency in seconds.")]
+Dropout = Annotated[float, typer.Option(help="Share of controller frames lost, in bursts.")]
+Seed = Annotated[int, typer.Option(help="Seed of the noise and dropouts.")]
+
+
+@app.command("trace", help="A BVH capture's headset and controller trace (.csv or .json).")
+def trace(
+    source: Annotated[Path, typer.Argument(help="A .bvh motion capture.")],
+    output: Annotated[Path, typer.Option("-o", "--output", help=".csv or .json")],
+    scale: Scale = None,
+    noise: Noise = 0.0,
+    latency: Latency = 0.0,
+    dropout: Dropout = 0.0,
+    seed: Seed = 0,
+) -> None:
+    path, capture, got = run_trace(
+        source, output, scale=scale, noise=noise, latency=latency, dropout=dropout, seed=seed
+    )
+    typer.echo(f"{capture.path.name}: {capture.units}")
+    typer.echo(f"{len(got.times)} samples at {got.fps:.4g} Hz; "
+               f"{1.0 - got.valid[:, 1:].mean():.0%} of controller samples lost")  # fmt: skip
+    typer.echo(f"wrote {path}")
+
+
+@app.command("solve", help="A full-body avatar from a trace; write .glb, .gltf or .bvh.")
+def solve(
+    source: Annotated[Path, typer.Argument(help="A trace: .csv or .json.")],
+    output: Annotated[Path, typer.Option("-o", "--output", help=".glb, .gltf or .bvh")],
+    avatar: Annotated[
+        Path | None,
+        typer.Option(help="The avatar (.glb, .gltf or .bvh); default: the built-in humanoid."),
+    ] = None,
+    height: Annotated[
+        float | None, typer.Option(help="The user's height in m (default: from the headset).")
+    ] = None,
+    arm_span: Annotated[
+        float | None, typer.Option(help="The user's fingertip arm span in m (T-pose).")
+    ] = None,
+    preview: Annotated[Path | None, typer.Option(help="Also write a .gif or .mp4.")] = None,
+    smooth: Annotated[
+        bool, typer.Option("--smooth/--no-smooth", help="One-euro filter the trackers first.")
+    ] = True,
+    offsets: Annotated[
+        bool,
+        typer.Option("--offsets/--no-offsets", help="Undo the default device offsets."),
+    ] = True,
+) -> None:
+    with Progress(transient=True) as bar:
+        task = bar.add_task("rendering preview", total=None)
+        result = run_solve(
+            source, output, avatar=avatar, height=height, arm_span=arm_span, preview=preview,
+            smooth=smooth, offsets=offsets,
+            progress=lambda done, total: bar.update(task, completed=done, total=total),
+        )  # fmt: skip
+    typer.echo(f"avatar: {result.avatar}; {result.frames} frames; "
+               f"{result.lost:.0%} of tracker samples lost")  # fmt: skip
+    typer.echo(f"wrote {result.output}")
+    if result.preview is not None:
+        typer.echo(f"wrote {result.preview}")
+
+
+@app.command("eval", help="Solve a BVH capture's own trace and compare with the capture.")
+def evaluate(
+    source: Annotated[Path, typer.Argument(help="A .bvh motion capture.")],
+    as_json: Annotated[bool, typer.Option("--json", help="Print the figures as JSON.")] = False,
+    scale: Scale = None,
+    noise: Noise = 0.0,
+    latency: Latency = 0.0,
+    dropout: Dropout = 0.0,
+    seed: Seed = 0,
+    preview: Annotated[Path | None, typer.Option(help="Also write a .gif or .mp4.")] = None,
+) -> None:
+    result, capture = run_eval(
+        source, scale=scale, noise=noise, latency=latency, dropout=dropout, seed=seed,
+        preview=preview,
+    )  # fmt: skip
+    if as_json:
+        typer.echo(json.dumps(result.as_json()))
+        return
+    r = result
+    typer.echo(f"{capture.path.name}: {capture.units}; {r.frames} frames")
+    typer.echo(f"MPJPE {r.mpjpe_cm:.2f} cm (upper body {r.upper_mpjpe_cm:.2f}, "
+               f"lower body {r.lower_mpjpe_cm:.2f})")  # fmt: skip
+    typer.echo(f"joint rotations off by {r.rotation_error_deg:.1f} deg on average")
+    typer.echo(f"hands {r.hand_error_mm:.3f} mm off where tracked and reachable (max "
+               f"{r.hand_error_max_mm:.3f}; {r.reachable_share:.0%} reachable)")  # fmt: skip
+    typer.echo(f"jitter {r.jitter_ratio:.2f}x the capture's; largest elbow step "
+               f"{r.elbow_step_deg:.1f} deg (capture {r.truth_elbow_step_deg:.1f}), knee "
+               f"{r.knee_step_deg:.1f} deg (capture {r.truth_knee_step_deg:.1f})")  # fmt: skip
+    typer.echo(f"{r.avatar_frames_per_s:,.0f} avatar-frames/s")
+    if preview is not None:
+        typer.echo(f"wrote {preview}")
