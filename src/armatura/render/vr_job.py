@@ -144,7 +144,8 @@ def _avatar(
         return scale_avatar(base, rig_from_skeleton(base), body), label, height
     _check_suffix(path, _MOTIONS, "--avatar")
     if path.suffix.lower() == ".bvh":
-        skeleton = bvh.read(path).skeleton
+        raw = bvh.read(path).skeleton
+        skeleton = bvh.read(path, scale=guess_units(raw).scale).skeleton
     else:
         skeleton = gltf_read.read(path).skeleton
     rest = local_to_model(skeleton)[:, :3, 3]
