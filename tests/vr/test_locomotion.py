@@ -378,3 +378,24 @@ def test_footsteps_rejects_mismatched_shapes() -> None:
         Footsteps(np.arange(3.0), np.zeros((4, 2, 3)), good, np.ones((3, 2), bool))
     with pytest.raises(ValidationError, match="planted: expected a bool array"):
         Footsteps(np.arange(3.0), good, good, np.ones((3, 2)))
+
+
+def test_cues_time_the_steps() -> None:
+    # walking at 1.2 m/s with a double-support cue every 0.5 s: every step starts on a cue
+    # frame (not the 0.12 s double-support gap), the swing fits the cue period, feet alternate
+    t, pelvis, heading = straight(1.2, seconds=6.0)
+    cues = np.zeros(t.size, dtype=bool)
+    cues[45::45] = True
+    fs = plan_footsteps(t, pelvis, heading, ankle_offsets=OFFSETS, ankle_height=ANKLE, cues=cues)
+    starts = np.sort(np.concatenate([lifts(fs, 0), lifts(fs, 1)]))
+    later = starts[t[starts] > 1.5]  # once two cues have given the period
+    assert later.size >= 8
+    assert np.all(cues[later])
+    feet = [0 if k in set(lifts(fs, 0)) else 1 for k in later]
+    assert all(a != b for a, b in itertools.pairwise(feet))
+    check_invariants(fs)
+
+
+def test_cues_rejects_bad_shape() -> None:
+    with pytest.raises(ValidationError, match=r"cues: expected a bool array of shape \(5,\)"):
+        plan(cues=np.zeros(4, dtype=bool))

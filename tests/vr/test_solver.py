@@ -265,3 +265,26 @@ def test_solver_bad_inputs(walk: Walk) -> None:
     feet = Footsteps(np.zeros(3), np.zeros((3, 2, 3)), np.zeros((3, 2, 3)), np.ones((3, 2), bool))
     with pytest.raises(ValidationError, match="feet"):
         solve(walk.rig, walk.trace, feet=feet)
+
+
+def _jerk(p: np.ndarray) -> float:
+    return float(np.linalg.norm(np.diff(p, n=3, axis=0), axis=-1).mean())
+
+
+def test_solver_cmu_walk_jitter(walk: Walk, walk_pose) -> None:  # type: ignore[no-untyped-def]
+    # mean jerk magnitude over all joints relative to the capture's (measured 1.02)
+    ratio = _jerk(walk_pose.world[..., :3, 3]) / _jerk(walk.world[..., :3, 3])
+    assert ratio < 1.5
+    legs = [j for x in walk.rig.limbs for j in (x.thigh, x.shin, x.foot)]
+    exact = _jerk(walk_pose.world[..., :3, 3][:, legs]) / _jerk(walk.world[..., :3, 3][:, legs])
+    soft = solve(walk.rig, walk.trace, params=SolverParams(leg_soft=0.05))
+    eased = _jerk(soft.world[..., :3, 3][:, legs]) / _jerk(walk.world[..., :3, 3][:, legs])
+    # the soft reach removes the knee's snap near full extension (measured 2.55x -> 0.98x)
+    assert eased < 1.5 < exact
+    error = np.linalg.norm(soft.world[..., :3, 3] - walk.world[..., :3, 3], axis=-1).mean()
+    assert error < 0.10
+
+
+def test_solver_leg_soft_rejected() -> None:
+    with pytest.raises(ValidationError, match="leg_soft"):
+        SolverParams(leg_soft=1.0)

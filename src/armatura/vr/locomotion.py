@@ -37,6 +37,12 @@ Analysis*, 2007): swing is ~40% of a stride, double support ~10% twice per strid
 ~1.8-2 steps/s and step length ~0.4 x height at ~1.2-1.4 m/s, foot lift a few centimetres. At
 1.2 m/s the defaults give a 0.40 s swing, 0.12 s double support, 1.9 steps/s and 0.63 m steps.
 
+**Gait cues** (optional ``cues=``): at a double-support cue a foot steps once its target is
+``cue_threshold`` away, ``cue_double_support`` after the last landing, the foot the pelvis
+swayed over since the previous cue first; without one, a walking body's step waits up to
+``cue_wait``. On the CMU files, cues from the head bob time the steps to ~0.05 s but pick the
+wrong foot about half the time, so they are off by default (see :mod:`armatura.vr.gait_phase`).
+
 The state machine is inherently sequential in time. The loop runs over step *events*, not frames:
 the next step's start is found by a vectorized search over the remaining frames (in doubling
 windows), the whole swing window is filled with numpy, then the search continues. One call plans
@@ -53,6 +59,7 @@ from numpy.typing import ArrayLike
 
 from armatura.errors import ValidationError
 from armatura.math._checks import Float, as_float
+from armatura.vr.gait_phase import cue_interval
 
 __all__ = ["Footsteps", "StepParams", "plan_footsteps"]
 
@@ -72,6 +79,10 @@ class StepParams:
     ``step_height``: apex of the ankle's lift (0.08 m); ``prediction``: how far ahead the
     desired feet look, as a fraction of the step period ``swing + double_support`` (0.5);
     ``velocity_window``: the trailing window of the pelvis velocity estimate (0.2 s).
+    Gait cues (:mod:`armatura.vr.gait_phase`): at a cue a foot steps once its desired
+    position is ``cue_threshold`` away (0.05 m), ``cue_double_support`` after the last landing
+    (0.03 s); while walking (a cue within the last ``cue_window``, 1.2 s) a step without a cue
+    waits ``cue_wait`` (0.25 s) past the usual double support for one.
     """
 
     distance_threshold: float = 0.12
@@ -83,6 +94,10 @@ class StepParams:
     step_height: float = 0.08
     prediction: float = 0.5
     velocity_window: float = 0.2
+    cue_threshold: float = 0.05
+    cue_double_support: float = 0.03
+    cue_wait: float = 0.25
+    cue_window: float = 1.2
 
     def __post_init__(self) -> None:
         for name in StepParams.__slots__:
@@ -177,6 +192,25 @@ def _trailing_velocity(times: Float, pelvis_h: Float, window: float) -> Float:
     return moved / span[:, None]
 
 
+def _stance_side(
+    pelvis_h: Float, sin: float, cos: float, ox: Float, prev: int, k: int, least: float = 0.005
+) -> int:
+    """The foot the body swayed over since the previous cue (the stance foot, which trails
+    now and lifts next), or -1 when unknown. Between two double supports the pelvis sways
+    toward the stance foot (Perry & Burnfield 2010): the largest sideways departure of its
+    path from the chord between the cues, on the heading's x axis, signed as ``ox``."""
+    if prev < 0 or k - prev < 3:
+        return -1
+    path = pelvis_h[prev : k + 1] - pelvis_h[prev]
+    side = path[:, 0] * cos - path[:, 1] * sin
+    bulge = side - np.linspace(0.0, side[-1], side.size)
+    peak = float(bulge[np.argmax(np.abs(bulge))])
+    if abs(peak) < least:
+        return -1
+    match = np.flatnonzero(np.sign(ox) == np.sign(peak))
+    return int(match[0]) if match.size == 1 else -1
+
+
 def _wrap(angle: Float) -> Float:
     return (angle + np.pi) % (2.0 * np.pi) - np.pi
 
@@ -192,6 +226,7 @@ def plan_footsteps(
     params: StepParams = StepParams(),
     velocity: ArrayLike | None = None,
     initial_positions: ArrayLike | None = None,
+    cues: ArrayLike | None = None,
 ) -> Footsteps:
     """Plan both feet for a pelvis trajectory (see the module docstring for the model).
 
@@ -202,7 +237,11 @@ def plan_footsteps(
     ``floor + ankle_height``. ``velocity (T, 3)`` replaces the default causal pelvis velocity
     (the trailing ``params.velocity_window`` difference; y ignored). ``initial_positions
     (2, 3)`` are the ankles' starting floor positions (y ignored; default: the desired
-    positions of the first frame), facing the first heading.
+    positions of the first frame), facing the first heading. ``cues (T,)`` bool marks the
+    frames where a step may start early (double support), e.g.
+    :func:`~armatura.vr.gait_phase.bob_cues` of the pelvis height and speed; default none (the
+    distance and angle triggers alone). While walking (a cue within ``cue_window``) the swing
+    fills the cue period less ``double_support`` and the feet lead by ``prediction`` x period.
 
     Loops over step events, not frames (inherently sequential in time); each event does a
     vectorized search for the next step and fills its swing with numpy.
@@ -238,8 +277,25 @@ def plan_footsteps(
     base[..., 0] = pelvis_h[:, None, 0] + cos[:, None] * ox + sin[:, None] * oz
     base[..., 1] = pelvis_h[:, None, 1] - sin[:, None] * ox + cos[:, None] * oz
     speed = np.hypot(vel[:, 0], vel[:, 1])
+    if cues is None:
+        cue = np.zeros(count, dtype=bool)
+    else:
+        cue = np.asarray(cues)
+        if cue.shape != (count,) or cue.dtype != np.bool_:
+            raise ValidationError(f"cues: expected a bool array of shape ({count},), got "
+                                  f"{cue.dtype} {cue.shape}")  # fmt: skip
+    # while walking the step period is the interval between cues: swing the rest of it
+    period = cue_interval(t, cue)
     swing = params.duration(speed)
-    lead = params.prediction * (swing + params.double_support)
+    last_cue = np.maximum.accumulate(np.where(cue, np.arange(count), -1))
+    prev_cue = np.full(count, -1)
+    prev_cue[1:] = last_cue[:-1]
+    prev_cue = np.where(t - t[np.maximum(prev_cue, 0)] <= 2.0 * params.swing_duration, prev_cue, -1)
+    walking = (last_cue >= 0) & (t - t[np.maximum(last_cue, 0)] <= params.cue_window)
+    walking &= np.isfinite(period) & (period < 2.0 * params.swing_duration)
+    fit = np.clip(np.nan_to_num(period) - params.double_support, params.min_swing_duration, swing)
+    swing = np.where(walking, fit, swing)
+    lead = params.prediction * np.where(walking, period, swing + params.double_support)
     desired = base + (vel * lead[:, None])[:, None, :]
 
     if initial_positions is None:
@@ -256,9 +312,13 @@ def plan_footsteps(
     last_foot = -1
     start = 0  # first frame where the next step may begin
     d_thr, a_thr = params.distance_threshold, params.angle_threshold
+    c_thr = max(params.cue_threshold, 1e-12)
 
+    gate = t[0]  # time from which a step may start without a cue
     while start < count:
-        # vectorized search of the first frame >= start where a foot must step
+        # vectorized search of the first frame >= start where a foot must step: past a
+        # threshold after the double support (while walking, only once no cue came for
+        # cue_wait), or at a cue past the smaller cue threshold
         found, over = -1, np.zeros(2)
         lo, window = start, _SEARCH_WINDOW
         while lo < count and found < 0:
@@ -266,16 +326,24 @@ def plan_footsteps(
             dist = np.linalg.norm(desired[lo:hi] - planted_at, axis=-1)
             turn = np.abs(_wrap(yaw[lo:hi, None] - foot_yaw))
             score = np.maximum(dist / d_thr, turn / a_thr)  # (n, 2)
-            hits = np.flatnonzero(np.any(score > 1.0, axis=1))
+            near = np.maximum(dist / c_thr, turn / a_thr)
+            wait = np.where(walking[lo:hi], gate + params.cue_wait, gate)
+            plain = np.any(score > 1.0, axis=1) & (t[lo:hi] >= wait - 1e-12)
+            cued = cue[lo:hi] & np.any(near > 1.0, axis=1)
+            hits = np.flatnonzero(plain | cued)
             if hits.size:
                 found = lo + int(hits[0])
-                over = score[hits[0]]
+                over = np.where(cued[hits[0]], near[hits[0]], score[hits[0]])
             lo, window = hi, window * 2
         if found < 0:
             break
         k = found
+        sway = _stance_side(pelvis_h, sin[k], cos[k], ox, prev_cue[k], k) if cue[k] else -1
         if over[0] > 1.0 and over[1] > 1.0:
-            foot = 1 - last_foot if last_foot >= 0 else int(np.argmax(over))
+            if sway >= 0:
+                foot = sway
+            else:
+                foot = 1 - last_foot if last_foot >= 0 else int(np.argmax(over))
         else:
             foot = 0 if over[0] > 1.0 else 1
         # fill the planted frames of this foot up to and including the lift-off frame
@@ -303,7 +371,8 @@ def plan_footsteps(
         foot_yaw[foot] = out_yaw[land, foot]
         written[foot] = land + 1
         last_foot = foot
-        start = int(np.searchsorted(t, t1 + params.double_support - 1e-12, side="left"))
+        gate = t1 + params.double_support
+        start = int(np.searchsorted(t, t1 + params.cue_double_support - 1e-12, side="left"))
         start = max(start, land + 1)
 
     for foot in range(2):

@@ -34,7 +34,11 @@ the shape of Final IK's VRIK (http://www.root-motion.com/finalikdox/html/page16.
    that the arm points straight at it.
 7. **Legs.** Ankle targets from :func:`armatura.vr.locomotion.plan_footsteps` on the solved
    pelvis and heading (or ``feet=``); two-bone IK hip-knee-ankle with the knee pole in front
-   along the foot's forward, the foot turned to it about +Y with the sole as at rest.
+   along the foot's forward, the foot turned to it about +Y with the sole as at rest. The
+   reach may be soft (``leg_soft``, a fraction of the leg; default 0 = exact): within that of
+   full extension the ankle eases short of its target instead of snapping the knee straight
+   (0.05 cuts the CMU walk's leg jitter from 2.4x to 1.0x the capture's), but a straight
+   standing leg's ankle then floats up to ``0.37 leg_soft`` of the leg length.
 8. **Tracking loss.** At each change of a controller's tracking its wrist target blends, by a
    smoothstep over ``dropout_blend`` s, from where it was (frozen in the chest frame) to the
    new goal: the rest arm carried by the chest while lost, the controller when back; continuous
@@ -90,6 +94,7 @@ class SolverParams:
     dropout_blend: float = 0.3
     reset_gap: float = 1.0
     floor: float = 0.0
+    leg_soft: float = 0.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -105,6 +110,8 @@ class SolverParams:
                      "elbow_pole_weight", "dropout_blend", "reset_gap"):  # fmt: skip
             if getattr(self, name) < 0.0:
                 raise ValidationError(f"{name}: expected a number >= 0, got {getattr(self, name)}")
+        if not 0.0 <= self.leg_soft < 1.0:
+            raise ValidationError(f"leg_soft: expected a number in [0, 1), got {self.leg_soft}")
         if self.clavicle_limit == 0.0:
             object.__setattr__(self, "clavicle_share", 0.0)
             object.__setattr__(self, "clavicle_limit", 1e-9)
@@ -304,7 +311,7 @@ def solve(
         if j in thigh_of:
             s = thigh_of[j]
             limb = rig.limbs[s]
-            result = leg(limb, skeleton, prot, ppos, feet_targets, s, p0, q0)
+            result = leg(limb, skeleton, prot, ppos, feet_targets, s, p0, q0, params.leg_soft)
             solved[limb.thigh], solved[limb.shin] = result.rotations_local.transpose(1, 0, 2)
         if j in solved:
             local[:, j] = solved[j]

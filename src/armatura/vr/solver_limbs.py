@@ -53,6 +53,7 @@ def chain_ik(
     target: Float,
     pole: Float,
     tolerance: float | None = None,
+    soft: float = 0.0,
 ) -> IKResult:
     """Two-bone IK of ``upper -> lower -> end`` below a parent frame (all frames at once).
 
@@ -68,7 +69,7 @@ def chain_ik(
     rotation[:, 0] = parent_rotation
     rotation[:, 1:] = rotations
     pose = Pose(translation, rotation, np.ones((count, 4, 3)))
-    return two_bone(_CHAIN, pose, (1, 2, 3), target, pole=pole, tolerance=tolerance)
+    return two_bone(_CHAIN, pose, (1, 2, 3), target, pole=pole, tolerance=tolerance, soft=soft)
 
 
 def clavicle_swing(rest_direction: Float, target: Float, share: float, limit: float) -> Float:
@@ -237,8 +238,11 @@ def leg(
     side: int,
     p0: Float,
     q0: Float,
+    soft: float = 0.0,
 ) -> IKResult:
-    """Two-bone IK hip-knee-ankle to the planned ankle, the knee pole along the foot forward."""
+    """Two-bone IK hip-knee-ankle to the planned ankle, the knee pole along the foot forward;
+    ``soft`` eases the reach near full extension (:func:`armatura.ik.two_bone.soft_distance`),
+    where the knee's position is most sensitive to the hip-ankle distance."""
     joints = [limb.thigh, limb.shin, limb.foot]
     t_loc, r_loc = skeleton.rest.translation[joints], skeleton.rest.rotation[joints]
     hip = ppos + quat.rotate(prot, t_loc[0])
@@ -246,7 +250,7 @@ def leg(
     length = float(np.linalg.norm(t_loc[1]))
     pole = 0.5 * (hip + ankle) + length * forward
     r_loc = pre_bend(r_loc, p0, q0, joints, np.array([0.0, 0.0, -1.0]))
-    return chain_ik(prot, ppos, t_loc, r_loc, ankle, pole)
+    return chain_ik(prot, ppos, t_loc, r_loc, ankle, pole, soft=soft)
 
 
 def feet_targets_of(
