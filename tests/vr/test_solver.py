@@ -129,15 +129,31 @@ def test_solver_identity_rest_pose() -> None:
     s = humanoid_skeleton(1.7)
     rig = rig_from_skeleton(s)
     trace, feet, world = _rest_trace(s, rig)
-    out = solve(rig, trace, feet=feet)
+    out = solve(rig, trace, feet=feet, params=SolverParams(leg_soft=0.0))  # exact legs
     np.testing.assert_allclose(out.world, world, atol=1e-9)
     np.testing.assert_allclose(np.abs(out.rotations[..., 3]), 1.0, atol=1e-9)
+
+
+def test_soft_legs_bend_a_straight_standing_leg_a_little() -> None:
+    s = humanoid_skeleton(1.7)
+    rig = rig_from_skeleton(s)
+    trace, feet, world = _rest_trace(s, rig)
+    out = solve(rig, trace, feet=feet)  # default leg_soft = 0.05
+    legs = [rig.left.thigh, rig.left.shin, rig.left.foot, rig.right.thigh, rig.right.shin,
+            rig.right.foot]  # fmt: skip
+    others = [j for j in range(len(s)) if j not in legs and j not in (rig.left.toe, rig.right.toe)]
+    np.testing.assert_allclose(out.world[:, others], world[:, others], atol=1e-9)
+    leg = np.linalg.norm(world[0, rig.left.thigh, :3, 3] - world[0, rig.left.foot, :3, 3])
+    gap = np.linalg.norm(
+        out.world[:, rig.left.foot, :3, 3] - world[:, rig.left.foot, :3, 3], axis=-1
+    )
+    assert 0.0 < gap.max() <= 0.37 * 0.05 * leg + 1e-9  # the documented float
 
 
 def test_solver_skeleton_argument() -> None:
     s = humanoid_skeleton(1.7)
     trace, feet, world = _rest_trace(s, rig_from_skeleton(s))
-    out = solve(s, trace, feet=feet)
+    out = solve(s, trace, feet=feet, params=SolverParams(leg_soft=0.0))
     np.testing.assert_allclose(out.world[..., :3, 3], world[..., :3, 3], atol=1e-9)
 
 
@@ -190,7 +206,7 @@ def test_solver_head_only() -> None:
     positions = trace.positions.copy()
     positions[:, 1:] = np.nan
     head_only = Trace(trace.times, positions, trace.rotations, valid)
-    out = solve(rig, head_only, feet=feet)
+    out = solve(rig, head_only, feet=feet, params=SolverParams(leg_soft=0.0))
     np.testing.assert_allclose(out.world[..., :3, 3], world[..., :3, 3], atol=1e-9)
 
 
@@ -276,8 +292,9 @@ def test_solver_cmu_walk_jitter(walk: Walk, walk_pose) -> None:  # type: ignore[
     ratio = _jerk(walk_pose.world[..., :3, 3]) / _jerk(walk.world[..., :3, 3])
     assert ratio < 1.5
     legs = [j for x in walk.rig.limbs for j in (x.thigh, x.shin, x.foot)]
-    exact = _jerk(walk_pose.world[..., :3, 3][:, legs]) / _jerk(walk.world[..., :3, 3][:, legs])
-    soft = solve(walk.rig, walk.trace, params=SolverParams(leg_soft=0.05))
+    hard = solve(walk.rig, walk.trace, params=SolverParams(leg_soft=0.0))
+    exact = _jerk(hard.world[..., :3, 3][:, legs]) / _jerk(walk.world[..., :3, 3][:, legs])
+    soft = walk_pose  # the default leg_soft = 0.05
     eased = _jerk(soft.world[..., :3, 3][:, legs]) / _jerk(walk.world[..., :3, 3][:, legs])
     # the soft reach removes the knee's snap near full extension (measured 2.55x -> 0.98x)
     assert eased < 1.5 < exact

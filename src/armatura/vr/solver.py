@@ -35,7 +35,7 @@ the shape of Final IK's VRIK (http://www.root-motion.com/finalikdox/html/page16.
 7. **Legs.** Ankle targets from :func:`armatura.vr.locomotion.plan_footsteps` on the solved
    pelvis and heading (or ``feet=``); two-bone IK hip-knee-ankle with the knee pole in front
    along the foot's forward, the foot turned to it about +Y with the sole as at rest. The
-   reach may be soft (``leg_soft``, a fraction of the leg; default 0 = exact): within that of
+   reach is soft (``leg_soft``, a fraction of the leg; default 0.05, 0 = exact): within that of
    full extension the ankle eases short of its target instead of snapping the knee straight
    (0.05 cuts the CMU walk's leg jitter from 2.4x to 1.0x the capture's), but a straight
    standing leg's ankle then floats up to ``0.37 leg_soft`` of the leg length.
@@ -94,7 +94,7 @@ class SolverParams:
     dropout_blend: float = 0.3
     reset_gap: float = 1.0
     floor: float = 0.0
-    leg_soft: float = 0.0
+    leg_soft: float = 0.05
 
     def __post_init__(self) -> None:
         for f in fields(self):

@@ -106,7 +106,10 @@ def clavicle_reach(
             length * np.linalg.norm(target, axis=-1), 1e-12)  # fmt: skip
         # d|t - s| / d(angle) = -|s| sin(angle between s and t)
         step = np.clip(np.maximum(gap, 0.0) / np.maximum(length * sin, 1e-3), 0.0, limit)
-        unit = axis / np.maximum(np.linalg.norm(axis, axis=-1, keepdims=True), 1e-12)
+        norm = np.linalg.norm(axis, axis=-1, keepdims=True)
+        # shoulder and target in line: no turn about their cross product closes the gap
+        step = np.where(norm[:, 0] > 1e-12, step, 0.0)
+        unit = np.where(norm > 1e-12, axis / np.maximum(norm, 1e-12), [1.0, 0.0, 0.0])
         q = quat.multiply(quat.from_axis_angle(unit, step), q)
     return q
 
