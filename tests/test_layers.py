@@ -20,7 +20,8 @@ ALLOWED: dict[str, set[str]] = {
     "motion": {"errors", "math", "skeleton", "anim", "ik"},
     "face": {"errors", "math", "skeleton", "anim", "skin", "morph"},
     "vr": {"errors", "math", "skeleton", "anim", "ik", "motion"},
-    "io": {"errors", "math", "skeleton", "anim", "skin", "morph", "motion", "face", "vr"},
+    "agents": {"errors", "math", "skeleton", "anim", "ik", "motion"},
+    "io": {"errors", "math", "skeleton", "anim", "skin", "morph", "motion", "face", "vr", "agents"},
     "render": {
         "errors",
         "math",
@@ -33,6 +34,7 @@ ALLOWED: dict[str, set[str]] = {
         "motion",
         "face",
         "vr",
+        "agents",
     },
     "cli": {
         "errors",
@@ -48,6 +50,7 @@ ALLOWED: dict[str, set[str]] = {
         "motion",
         "face",
         "vr",
+        "agents",
     },
     "data": set(),
 }
