@@ -137,3 +137,19 @@ def test_vr_errors(tmp_path: Path) -> None:
     assert "expected a .csv or .json" in _error("trace", str(WALK), "-o", str(tmp_path / "t.txt"))
     assert "expected a .bvh" in _error("eval", str(broken))
     assert "missing.bvh" in _error("eval", str(tmp_path / "missing.bvh"))
+
+
+def test_solve_drives_a_users_gltf_avatar(
+    traced: Path, tmp_path: Path, gltf_validator: Any
+) -> None:
+    avatar, out = tmp_path / "avatar.glb", tmp_path / "driven.glb"
+    assert run_cli("gait", "-o", str(avatar), "--duration", "1").returncode == 0
+    done = run_cli("vr", "solve", str(traced), "--avatar", str(avatar), "-o", str(out))
+    assert done.returncode == 0, done.stderr
+    assert "avatar: avatar.glb" in done.stdout
+    from armatura.io.gltf_read import read
+
+    got = read(out)
+    assert len(got.meshes) == 1 and len(got.skins) == 1  # the avatar's own body is kept
+    assert got.clips[0].name == "vr" and got.clips[0].duration == pytest.approx(993 / 120, abs=1e-3)
+    assert gltf_validator.problems(gltf_validator.reports([out])[out]) == []

@@ -12,6 +12,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -24,6 +25,7 @@ from armatura.anim.sample import sample
 from armatura.errors import ValidationError
 from armatura.io import bvh, gltf_read, gltf_write
 from armatura.io.convert import guess_units, motion_to_asset
+from armatura.io.gltf_model import Asset
 from armatura.io.trace_files import read_trace, write_trace
 from armatura.motion import humanoid_skeleton
 from armatura.render.preview import write_preview
@@ -118,7 +120,7 @@ class SolveResult:
 
 def _avatar(
     path: Path | None, trace: Trace, height: float | None, arm_span: float | None
-) -> tuple[Skeleton, str, float]:
+) -> tuple[Skeleton, str, float, Asset | None]:
     """The avatar skeleton: the user's (BVH or glTF), or the humanoid sized to the user (the
     given height, else the headset's standing height; the given arm span, else proportional)."""
     if path is None:
@@ -141,15 +143,17 @@ def _avatar(
         label = f"built-in humanoid, {height:.2f} m"
         if arm_span is not None:
             label += f", arm span {arm_span:.2f} m"
-        return scale_avatar(base, rig_from_skeleton(base), body), label, height
+        return scale_avatar(base, rig_from_skeleton(base), body), label, height, None
     _check_suffix(path, _MOTIONS, "--avatar")
+    asset = None
     if path.suffix.lower() == ".bvh":
         raw = bvh.read(path).skeleton
         skeleton = bvh.read(path, scale=guess_units(raw).scale).skeleton
     else:
-        skeleton = gltf_read.read(path).skeleton
+        asset = gltf_read.read(path)
+        skeleton = asset.skeleton
     rest = local_to_model(skeleton)[:, :3, 3]
-    return skeleton, f"{path.name}", float(np.ptp(rest[:, 1]))
+    return skeleton, f"{path.name}", float(np.ptp(rest[:, 1])), asset
 
 
 def run_solve(
@@ -171,7 +175,7 @@ def run_solve(
     if preview is not None:
         _check_suffix(Path(preview), (".gif", ".mp4"), "--preview")
     trace = read_trace(trace_path)
-    skeleton, label, height = _avatar(
+    skeleton, label, height, user = _avatar(
         Path(avatar) if avatar is not None else None, trace, height, arm_span
     )
     seen = smooth_trace(trace, Smoothing()) if smooth else trace
@@ -181,6 +185,9 @@ def run_solve(
     clip = record("vr", pose.skeleton, pose.times, local)
     if out.suffix.lower() == ".bvh":
         bvh.write(out, pose.skeleton, clip, frame_time=1.0 / max(trace.fps, 1.0))
+    elif user is not None:  # the user's glTF avatar keeps its meshes and skins; the clip drives it
+        asset = dataclasses.replace(user, clips=(clip,))
+        gltf_write.write(out, asset, report=lambda _note: None)
     else:
         gltf_write.write(out, motion_to_asset(pose.skeleton, clip), report=lambda _note: None)
     if preview is not None:
