@@ -6,7 +6,7 @@ import sys
 
 import typer
 
-from armatura.cli import blend, demo, gait, ik, info, lipsync, machine, reduce, sample, vr
+from armatura.cli import blend, crowd, demo, gait, ik, info, lipsync, machine, reduce, sample, vr
 from armatura.cli.convert import convert
 from armatura.cli.curves import curves
 from armatura.errors import ArmaturaError
@@ -41,6 +41,9 @@ app.command("curves", help="Plot one joint's animation curves over time to a PNG
 app.command("convert", help="Convert BVH <-> glTF/GLB; print units, joints, clips, drops.")(convert)
 app.command("lipsync", help="Make a face speak text, timings or audio; write glTF (+ preview).")(
     lipsync.lipsync
+)
+app.command("crowd", help="Run a crowd scene or scenario; write glTF, a preview and CSV.")(
+    crowd.crowd
 )
 app.add_typer(ik.app, name="ik", help="Solve IK on a motion file; compare the IK solvers.")
 app.add_typer(

@@ -10,13 +10,14 @@ from __future__ import annotations
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.collections import LineCollection, PolyCollection
+from matplotlib.collections import EllipseCollection, LineCollection, PolyCollection
 from matplotlib.colors import to_rgba, to_rgba_array
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
 __all__ = [
     "DPI",
+    "EllipseCollection",
     "Figure",
     "FigureCanvasAgg",
     "LineCollection",

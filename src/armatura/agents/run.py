@@ -1,0 +1,240 @@
+"""Run a :class:`~armatura.agents.scenarios.Scenario`: the crowd stepped over time.
+
+Per step (``dt``), in order: the player (a non-yielding agent, the last one) is moved to its
+tracked position; behaviours (when the scenario has them) choose goals and speed scales; goals
+turn into waypoints on the walkable area's paths (when it has one) so ORCA only handles the
+local part; preferred velocities toward the current goals; :func:`armatura.agents.crowd.step`
+(ORCA with the obstacles); the new state is recorded. The loop runs over time steps; every step
+is vectorized over agents.
+
+:func:`run` returns a :class:`CrowdRun` of the recorded trajectories plus what the scenario
+asked for: the time each agent first reached its goal, and the separations
+(:func:`separations`: the deepest overlap between any two agents and between any agent and the
+player, as a fraction of their radius sum, and the closest surface distance).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.spatial import cKDTree
+
+from armatura.agents.behaviour import BehaviourState, behaviour_step
+from armatura.agents.behaviour_model import BehaviourMachine, load_behaviours
+from armatura.agents.crowd import CrowdState, preferred_velocities, step
+from armatura.agents.navigation import Walkable, Waypoints, follow
+from armatura.agents.obstacles import Obstacles
+from armatura.agents.pathfind import plan_paths
+from armatura.agents.scenarios import Scenario
+from armatura.errors import ValidationError
+
+__all__ = ["DEFAULT_BEHAVIOURS", "CrowdRun", "Separation", "run", "separations"]
+
+Float = NDArray[np.float64]
+Progress = Callable[[int, int], None]
+DEFAULT_BEHAVIOURS = Path(__file__).resolve().parents[1] / "data" / "agents.toml"
+
+
+@dataclass(frozen=True, slots=True)
+class Separation:
+    """Closest approach over a run: ``overlap`` is the deepest penetration as a fraction of the
+    two radii's sum (0 when nobody touched), ``distance`` the smallest surface distance (m,
+    negative when overlapping); for agent pairs and for agent-player pairs (NaN: no player)."""
+
+    overlap: float
+    distance: float
+    player_overlap: float
+    player_distance: float
+
+
+@dataclass(frozen=True, slots=True)
+class CrowdRun:
+    """Recorded trajectories: ``times (T,)``, ``positions`` and ``velocities (T, N, 2)`` of the
+    N agents (the player excluded), ``radii (N,)``, ``player (T, 2)`` (NaN when there is none),
+    ``arrived (N,)`` the first time each agent was at its goal (NaN: never), ``states (T, N)``
+    behaviour state indices (-1 without behaviours) and their ``state_names``."""
+
+    scenario: Scenario
+    times: Float
+    positions: Float
+    velocities: Float
+    radii: Float
+    goals: Float
+    player: Float
+    player_radius: float
+    arrived: Float
+    states: NDArray[np.int32]
+    state_names: tuple[str, ...]
+
+    @property
+    def count(self) -> int:
+        return int(self.positions.shape[1])
+
+    @property
+    def all_arrived(self) -> bool:
+        return bool(np.all(np.isfinite(self.arrived)))
+
+
+def _machine(scenario: Scenario) -> BehaviourMachine | None:
+    if scenario.behaviours is None:
+        return None
+    path = DEFAULT_BEHAVIOURS if scenario.behaviours == "default" else Path(scenario.behaviours)
+    return load_behaviours(path)
+
+
+def run(
+    scenario: Scenario,
+    *,
+    rng: np.random.Generator | None = None,
+    progress: Progress | None = None,
+) -> CrowdRun:
+    """Step ``scenario`` for its duration and record it (see the module docstring)."""
+    if not isinstance(scenario, Scenario):
+        raise ValidationError(f"scenario: expected a Scenario, got {type(scenario).__name__}")
+    rng = np.random.default_rng(0) if rng is None else rng
+    state = scenario.state
+    n = state.count
+    has_player = scenario.player is not None
+    if has_player:
+        assert scenario.player is not None
+        position, velocity = scenario.player.at(0.0)
+        state = _with_player(state, position, velocity, scenario.player.radius)
+    polygons = list(scenario.obstacles)
+    walkable = None
+    if scenario.walkable is not None:
+        walkable = Walkable(scenario.walkable[0], scenario.walkable[1])
+        polygons += list(walkable.obstacle_polygons())
+    obstacles = Obstacles.from_polygons(polygons) if polygons else None
+    machine = _machine(scenario)
+    behaviour = BehaviourState.initial(machine, n) if machine is not None else None
+    goals = state.goals[:n].copy()
+    waypoints = _waypoints(walkable, state.positions[:n], goals) if walkable is not None else None
+    base_speeds = state.preferred_speeds.copy()
+    steps = int(np.ceil(scenario.duration / scenario.dt - 1e-9))
+    times: Float = np.arange(steps + 1, dtype=np.float64) * scenario.dt
+    positions = np.empty((steps + 1, n, 2))
+    velocities = np.empty((steps + 1, n, 2))
+    player = np.full((steps + 1, 2), np.nan)
+    states = np.full((steps + 1, n), -1, dtype=np.int32)
+    arrived = np.full(n, np.nan)
+    params = scenario.params
+
+    def record(k: int, s: CrowdState) -> None:
+        positions[k] = s.positions[:n]
+        velocities[k] = s.velocities[:n]
+        if has_player:
+            player[k] = s.positions[n]
+        if behaviour is not None:
+            states[k] = behaviour.state
+        at_goal = (
+            np.linalg.norm(s.positions[:n] - goals, axis=-1)
+            <= max(params.arrival_distance, 0.05) + 0.05
+        )
+        arrived[np.isnan(arrived) & at_goal] = times[k]
+
+    record(0, state)
+    for k in range(1, steps + 1):
+        t = times[k - 1]
+        if has_player:
+            assert scenario.player is not None
+            position, velocity = scenario.player.at(float(t))
+            state = _move_player(state, position, velocity)
+        speeds = base_speeds
+        if machine is not None and behaviour is not None:
+            behaviour, goals, scale = behaviour_step(
+                machine, behaviour, _agents_only(state, n), scenario.dt,
+                player=state.positions[n] if has_player else None, rng=rng,
+            )  # fmt: skip
+            speeds = base_speeds.copy()
+            speeds[:n] = base_speeds[:n] * scale
+            if walkable is not None:
+                waypoints = _waypoints(walkable, state.positions[:n], goals)
+        current = goals
+        if waypoints is not None:
+            waypoints, current = follow(waypoints, state.positions[:n])
+        state = dataclasses.replace(
+            state, goals=_stack(current, state.goals[n:]), preferred_speeds=speeds
+        )
+        preferred = preferred_velocities(state, params=params)
+        state = step(state, scenario.dt, params, preferred=preferred, obstacles=obstacles)
+        record(k, state)
+        if progress is not None:
+            progress(k, steps)
+    return CrowdRun(
+        scenario, times, positions, velocities, state.radii[:n].copy(), goals.copy(),
+        player, scenario.player.radius if scenario.player is not None else float("nan"),
+        arrived, states, tuple(s.name for s in machine.states) if machine is not None else (),
+    )  # fmt: skip
+
+
+def _stack(a: Float, b: Float) -> Float:
+    return np.concatenate([a, b]) if b.size else np.asarray(a, dtype=np.float64).copy()
+
+
+def _agents_only(state: CrowdState, n: int) -> CrowdState:
+    if state.count == n:
+        return state
+    return CrowdState(
+        state.positions[:n], state.velocities[:n], state.radii[:n], state.preferred_speeds[:n],
+        state.max_speeds[:n], state.goals[:n], state.yields[:n], state.time,
+    )  # fmt: skip
+
+
+def _with_player(state: CrowdState, position: Float, velocity: Float, radius: float) -> CrowdState:
+    speed = max(float(np.linalg.norm(velocity)), 1.0)
+    return CrowdState(
+        np.concatenate([state.positions, position[None]]),
+        np.concatenate([state.velocities, velocity[None]]),
+        np.append(state.radii, radius),
+        np.append(state.preferred_speeds, speed),
+        np.append(state.max_speeds, 3.0 * speed),
+        np.concatenate([state.goals, position[None]]),
+        np.append(state.yields, False),
+        state.time,
+    )
+
+
+def _move_player(state: CrowdState, position: Float, velocity: Float) -> CrowdState:
+    positions = state.positions.copy()
+    velocities = state.velocities.copy()
+    goals = state.goals.copy()
+    positions[-1], velocities[-1] = position, velocity
+    goals[-1] = position + velocity * 1.0  # the player goes where it is going; it never yields
+    return dataclasses.replace(state, positions=positions, velocities=velocities, goals=goals)
+
+
+def _waypoints(walkable: Walkable, starts: Float, goals: Float) -> Waypoints:
+    paths = plan_paths(walkable, starts, goals)
+    return Waypoints(paths.points, paths.counts, np.minimum(1, paths.counts - 1))
+
+
+def separations(result: CrowdRun) -> Separation:
+    """The closest approaches of a run (see :class:`Separation`); a loop over recorded frames,
+    each a k-d tree query over the agents."""
+    radii = result.radii
+    reach = 2.0 * float(radii.max(initial=0.0))
+    overlap, distance = 0.0, np.inf
+    p_overlap, p_distance = np.nan, np.nan
+    has_player = bool(np.any(np.isfinite(result.player)))
+    if has_player:
+        p_overlap, p_distance = 0.0, np.inf
+    for k in range(result.times.size):
+        p = result.positions[k]
+        if result.count > 1:
+            pairs = cKDTree(p).query_pairs(reach + 1.0, output_type="ndarray")
+            if pairs.size:
+                gap = np.linalg.norm(p[pairs[:, 0]] - p[pairs[:, 1]], axis=-1)
+                sum_r = radii[pairs[:, 0]] + radii[pairs[:, 1]]
+                distance = min(distance, float(np.min(gap - sum_r)))
+                overlap = max(overlap, float(np.max((sum_r - gap) / sum_r)))
+        if has_player and np.all(np.isfinite(result.player[k])):
+            gap = np.linalg.norm(p - result.player[k], axis=-1)
+            sum_r = radii + result.player_radius
+            p_distance = min(p_distance, float(np.min(gap - sum_r)))
+            p_overlap = max(p_overlap, float(np.max((sum_r - gap) / sum_r)))
+    return Separation(max(overlap, 0.0), distance, p_overlap, p_distance)

@@ -1,0 +1,166 @@
+"""The crowd scenarios that ship, and the :class:`Scenario` a scene file becomes.
+
+A scenario is everything a crowd run needs: the agents' initial :class:`CrowdState`, static
+obstacle polygons (counter-clockwise: solid; clockwise: a boundary the agents stay inside), an
+optional walkable area for path planning, an optional player (a non-yielding agent moved along
+a keyed path), optional behaviours, the run's duration and time step, and the time by which
+every agent should have reached its goal (``deadline``; ``None`` where agents have no fixed
+goal).
+
+The named scenarios (:data:`SCENARIOS`):
+
+- ``circle-100`` / ``circle-1000``: agents evenly on a circle centred at the origin, each
+  walking to the antipodal point (the standard ORCA benchmark), the circle large enough that
+  neighbours start 0.6 m apart along it.
+- ``crossing``: two perpendicular flows of 50 agents through a shared square.
+- ``bottleneck``: 60 agents in a room leaving through a 1.2 m door in a wall.
+- ``player-room``: 30 agents milling in a 14 m room while a player walks through them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from types import MappingProxyType
+
+import numpy as np
+from numpy.typing import NDArray
+
+from armatura.agents.crowd import CrowdParams, CrowdState
+from armatura.errors import ValidationError
+
+__all__ = ["SCENARIOS", "Player", "Scenario", "scenario"]
+
+Float = NDArray[np.float64]
+RADIUS = 0.25  # m, a walker's shoulder half-width
+SPEED = 1.3  # m/s, a comfortable walking speed
+
+
+@dataclass(frozen=True, slots=True)
+class Player:
+    """The player: keys ``(t, x, z)`` (K, 3) linearly interpolated (held before and after)."""
+
+    keys: Float
+    radius: float = 0.3
+
+    def __post_init__(self) -> None:
+        keys = np.asarray(self.keys, dtype=np.float64)
+        if keys.ndim != 2 or keys.shape[1] != 3 or keys.shape[0] < 1:
+            raise ValidationError(f"player keys: expected (K, 3) rows of t, x, z, got {keys.shape}")
+        if not np.all(np.isfinite(keys)) or np.any(np.diff(keys[:, 0]) <= 0):
+            raise ValidationError("player keys: expected finite rows with increasing times")
+        if not (np.isfinite(self.radius) and self.radius > 0):
+            raise ValidationError(f"player radius: expected meters > 0, got {self.radius}")
+        object.__setattr__(self, "keys", keys)
+
+    def at(self, t: float) -> tuple[Float, Float]:
+        """Position and velocity ``(2,)`` at time ``t``."""
+        k = self.keys
+        position = np.array([np.interp(t, k[:, 0], k[:, 1]), np.interp(t, k[:, 0], k[:, 2])])
+        if k.shape[0] < 2 or t < k[0, 0] or t >= k[-1, 0]:
+            return position, np.zeros(2)
+        i = int(np.searchsorted(k[:, 0], t, side="right")) - 1
+        return position, (k[i + 1, 1:] - k[i, 1:]) / (k[i + 1, 0] - k[i, 0])
+
+
+@dataclass(frozen=True, slots=True)
+class Scenario:
+    """A crowd run's inputs (see the module docstring)."""
+
+    name: str
+    state: CrowdState
+    duration: float
+    dt: float = 0.05
+    obstacles: tuple[Float, ...] = ()
+    walkable: tuple[Float, tuple[Float, ...]] | None = None
+    player: Player | None = None
+    groups: NDArray[np.int64] | None = None
+    behaviours: str | None = None
+    params: CrowdParams = field(default_factory=CrowdParams)
+    deadline: float | None = None
+    eye_contact: float = 0.3
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.duration) and self.duration > 0):
+            raise ValidationError(f"duration: expected seconds > 0, got {self.duration}")
+        if not (np.isfinite(self.dt) and 0 < self.dt <= 0.5):
+            raise ValidationError(f"dt: expected seconds in (0, 0.5], got {self.dt}")
+        if not 0.0 <= self.eye_contact <= 1.0:
+            raise ValidationError(
+                f"eye_contact: expected a share in [0, 1], got {self.eye_contact}"
+            )
+        if self.groups is not None and np.shape(self.groups) != (self.state.count,):
+            raise ValidationError(f"groups: expected one group id per agent ({self.state.count})")
+
+
+def _circle(count: int) -> Scenario:
+    radius = max(5.0, count * 0.6 / (2 * np.pi))
+    angle = 2 * np.pi * np.arange(count) / count
+    start = radius * np.stack([np.cos(angle), np.sin(angle)], axis=-1)
+    state = CrowdState.create(start, -start, radius=RADIUS, preferred_speed=SPEED)
+    travel = 2 * radius / SPEED
+    return Scenario(f"circle-{count}", state, duration=2.0 * travel + 20.0, dt=0.1,
+                    deadline=2.0 * travel + 15.0)  # fmt: skip
+
+
+def _crossing() -> Scenario:
+    rng = np.random.default_rng(7)
+    lanes = np.linspace(-3.0, 3.0, 5)
+    depth = -14.0 - 1.0 * np.arange(10)
+    a = np.stack(np.meshgrid(depth, lanes, indexing="ij"), axis=-1).reshape(-1, 2)  # +x flow
+    b = a[:, ::-1]  # +z flow
+    start = np.concatenate([a, b]) + rng.uniform(-0.1, 0.1, (100, 2))
+    goal = np.concatenate([a * [-1.0, 1.0], b * [1.0, -1.0]])
+    state = CrowdState.create(start, goal, radius=RADIUS, preferred_speed=SPEED)
+    return Scenario("crossing", state, duration=80.0, dt=0.05, deadline=70.0)
+
+
+def _bottleneck() -> Scenario:
+    door = 1.2
+    wall = [
+        np.array([[-0.2, door / 2], [0.2, door / 2], [0.2, 8.0], [-0.2, 8.0]]),
+        np.array([[-0.2, -8.0], [0.2, -8.0], [0.2, -door / 2], [-0.2, -door / 2]]),
+    ]
+    x, z = np.meshgrid(-2.0 - 0.8 * np.arange(6), np.linspace(-3.6, 3.6, 10), indexing="ij")
+    start = np.stack([x.ravel(), z.ravel()], axis=-1)
+    goal = np.tile([8.0, 0.0], (start.shape[0], 1)) + np.stack(
+        [np.zeros(start.shape[0]), np.linspace(-3.0, 3.0, start.shape[0])], axis=-1
+    )
+    state = CrowdState.create(start, goal, radius=RADIUS, preferred_speed=SPEED)
+    return Scenario("bottleneck", state, duration=120.0, dt=0.05, obstacles=tuple(wall),
+                    deadline=110.0)  # fmt: skip
+
+
+def _player_room() -> Scenario:
+    rng = np.random.default_rng(3)
+    half = 7.0
+    room = np.array([[-half, -half], [-half, half], [half, half], [half, -half]])  # clockwise
+    x, z = np.meshgrid(np.linspace(-5.0, 5.0, 6), np.linspace(-4.0, 4.0, 5), indexing="ij")
+    start = np.stack([x.ravel(), z.ravel()], axis=-1) + rng.uniform(-0.4, 0.4, (30, 2))
+    goal = rng.uniform(-half + 1.0, half - 1.0, (30, 2))
+    state = CrowdState.create(start, goal, radius=RADIUS, preferred_speed=1.0)
+    player = Player(np.array([[0.0, -half + 0.8, 0.0], [2.0, -half + 0.8, 0.0],
+                              [13.0, half - 0.8, 0.5], [20.0, half - 0.8, 0.5]]))  # fmt: skip
+    return Scenario("player-room", state, duration=20.0, dt=0.05, obstacles=(room,),
+                    player=player, behaviours="default", eye_contact=0.3)  # fmt: skip
+
+
+SCENARIOS: MappingProxyType[str, Callable[[], Scenario]] = MappingProxyType(
+    {
+        "circle-100": lambda: _circle(100),
+        "circle-1000": lambda: _circle(1000),
+        "crossing": _crossing,
+        "bottleneck": _bottleneck,
+        "player-room": _player_room,
+    }
+)
+
+
+def scenario(name: str) -> Scenario:
+    """The named scenario (see the module docstring)."""
+    try:
+        return SCENARIOS[name]()
+    except KeyError:
+        raise ValidationError(
+            f"scenario: expected one of {', '.join(SCENARIOS)}, got {name!r}"
+        ) from None

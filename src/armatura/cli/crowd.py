@@ -1,0 +1,47 @@
+"""``armatura crowd SCENE.toml -o crowd.glb --preview crowd.mp4 --csv trajectories.csv``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.progress import Progress, TaskID
+
+from armatura.agents.scenarios import SCENARIOS
+
+
+def crowd(
+    scene: Annotated[
+        Path | None, typer.Argument(help="A scene .toml (or give --scenario NAME).")
+    ] = None,
+    scenario: Annotated[
+        str | None, typer.Option(help=f"A shipped scenario: {', '.join(SCENARIOS)}.")
+    ] = None,
+    output: Annotated[
+        Path | None, typer.Option("-o", "--output", help="Animated bodies: .glb or .gltf.")
+    ] = None,
+    preview: Annotated[Path | None, typer.Option(help="A top-down .gif or .mp4.")] = None,
+    csv: Annotated[
+        Path | None, typer.Option(help="Trajectories: t,agent,x,z,vx,vz,radius.")
+    ] = None,
+    fps: Annotated[float, typer.Option(help="Frame rate of the glTF keys and the preview.")] = 10.0,
+    bodies: Annotated[
+        int, typer.Option(help="Agents exported with walking skeletons (others as capsules).")
+    ] = 50,
+    seed: Annotated[int, typer.Option(help="Seed of behaviours and gaze.")] = 0,
+) -> None:
+    from armatura.render.crowd_job import run_crowd  # the heavy layers load only when used
+
+    with Progress(transient=True) as bar:
+        tasks: dict[str, TaskID] = {}
+
+        def progress(name: str, done: int, total: int) -> None:
+            if name not in tasks:
+                tasks[name] = bar.add_task(name, total=total)
+            bar.update(tasks[name], completed=done)
+
+        result = run_crowd(scene, name=scenario, output=output, preview=preview, csv=csv,
+                           fps=fps, bodies=bodies, seed=seed, progress=progress)  # fmt: skip
+    for line in result.summary():
+        typer.echo(line)

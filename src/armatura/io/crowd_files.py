@@ -1,0 +1,256 @@
+"""Crowd files: scene descriptions in (TOML) and trajectories out (CSV).
+
+A **scene** (``SCENE.toml``) becomes a :class:`~armatura.agents.scenarios.Scenario`::
+
+    duration = 30.0          # seconds (required)
+    dt = 0.05                # time step, seconds
+    eye_contact = 0.3        # share of the time agents meet the player's eyes
+    behaviours = "default"   # or a behaviours file, relative to the scene (optional)
+
+    [crowd]                  # CrowdParams overrides (optional)
+    time_horizon = 2.0
+
+    [[agents]]               # one agent each
+    position = [0.0, 0.0]    # x, z in meters
+    goal = [5.0, 0.0]
+    radius = 0.25            # optional, meters
+    speed = 1.3              # optional preferred speed, m/s
+    group = 1                # optional group id
+
+    [[spawn]]                # many agents in a rectangle, on a jittered grid
+    count = 20
+    area = [[-5.0, -5.0], [5.0, 5.0]]      # min corner, max corner
+    goal_area = [[10.0, -2.0], [14.0, 2.0]] # or goal = [x, z]
+    seed = 1
+
+    [[obstacles]]            # counter-clockwise: solid; clockwise: a boundary
+    polygon = [[0, 0], [1, 0], [1, 1], [0, 1]]
+
+    [walkable]               # optional: agents plan paths over it
+    outer = [[-10, -10], [10, -10], [10, 10], [-10, 10]]
+    holes = [[[0, 0], [1, 0], [1, 1], [0, 1]]]
+
+    [player]                 # optional: a non-yielding agent along keys of (t, x, z)
+    path = [[0.0, -5.0, 0.0], [10.0, 5.0, 0.0]]
+    radius = 0.3
+
+Errors name the file and, for TOML syntax, the line and column; for bad values the key as a
+JSON pointer (``scene.toml:/agents/3/goal: expected [x, z]``).
+
+**Trajectories** (:func:`write_trajectories`): one CSV row per agent per recorded step with the
+header ``t,agent,x,z,vx,vz,radius``; the player, when there is one, is agent ``-1``.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import tomllib
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from armatura.agents.crowd import CrowdParams, CrowdState
+from armatura.agents.run import CrowdRun
+from armatura.agents.scenarios import Player, Scenario
+from armatura.errors import ParseError, ValidationError
+from armatura.io.files import read_bytes, replacing
+
+__all__ = ["TRAJECTORY_HEADER", "read_scene", "write_trajectories"]
+
+TRAJECTORY_HEADER = "t,agent,x,z,vx,vz,radius"
+_TOP = {"duration", "dt", "eye_contact", "behaviours", "crowd", "agents", "spawn", "obstacles",
+        "walkable", "player"}  # fmt: skip
+MAX_AGENTS = 100_000
+
+
+class _Bad(Exception):
+    def __init__(self, pointer: str, message: str) -> None:
+        self.pointer, self.message = pointer, message
+
+
+def _number(value: Any, pointer: str, *, low: float | None = None) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not np.isfinite(value):
+        raise _Bad(pointer, f"expected a number, got {value!r}")
+    if low is not None and value < low:
+        raise _Bad(pointer, f"expected a number >= {low:g}, got {value!r}")
+    return float(value)
+
+
+def _points(value: Any, pointer: str, *, count: int | None = None, minimum: int = 1) -> np.ndarray:
+    if not isinstance(value, list) or not all(isinstance(p, list) and len(p) == 2 for p in value):
+        raise _Bad(pointer, f"expected a list of [x, z] pairs, got {value!r}")
+    out = np.array(
+        [[_number(c, f"{pointer}/{i}/{j}") for j, c in enumerate(p)] for i, p in enumerate(value)],
+        dtype=np.float64,
+    ).reshape(-1, 2)
+    if count is not None and len(out) != count:
+        raise _Bad(pointer, f"expected {count} [x, z] pairs, got {len(out)}")
+    if len(out) < minimum:
+        raise _Bad(pointer, f"expected at least {minimum} [x, z] pairs, got {len(out)}")
+    return out
+
+
+def _pair(value: Any, pointer: str) -> np.ndarray:
+    if not isinstance(value, list) or len(value) != 2:
+        raise _Bad(pointer, f"expected [x, z], got {value!r}")
+    return _points([value], pointer)[0]
+
+
+def _table_list(data: dict[str, Any], key: str) -> list[dict[str, Any]]:
+    value = data.get(key, [])
+    if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
+        raise _Bad(f"/{key}", f"expected [[{key}]] tables, got {type(value).__name__}")
+    return value
+
+
+def _spawn(entry: dict[str, Any], pointer: str) -> tuple[np.ndarray, np.ndarray]:
+    count = entry.get("count")
+    if isinstance(count, bool) or not isinstance(count, int) or not 1 <= count <= MAX_AGENTS:
+        raise _Bad(f"{pointer}/count", f"expected an integer in 1..{MAX_AGENTS}, got {count!r}")
+    low, high = _points(entry.get("area"), f"{pointer}/area", count=2)
+    if np.any(high <= low):
+        raise _Bad(f"{pointer}/area", "expected [min corner, max corner] with min < max")
+    rng = np.random.default_rng(int(_number(entry.get("seed", 0), f"{pointer}/seed")))
+    columns = int(np.ceil(np.sqrt(count * (high[0] - low[0]) / (high[1] - low[1]))))
+    rows = int(np.ceil(count / max(columns, 1)))
+    x = np.linspace(low[0], high[0], max(columns, 1) + 2)[1:-1]
+    z = np.linspace(low[1], high[1], rows + 2)[1:-1]
+    grid = np.stack(np.meshgrid(x, z, indexing="ij"), axis=-1).reshape(-1, 2)[:count]
+    cell = np.array([(high[0] - low[0]) / (columns + 1), (high[1] - low[1]) / (rows + 1)])
+    positions = grid + rng.uniform(-0.15, 0.15, grid.shape) * cell
+    if "goal" in entry:
+        goals = np.tile(_pair(entry["goal"], f"{pointer}/goal"), (count, 1))
+    elif "goal_area" in entry:
+        g_low, g_high = _points(entry["goal_area"], f"{pointer}/goal_area", count=2)
+        goals = rng.uniform(g_low, g_high, (count, 2))
+    else:
+        raise _Bad(pointer, "expected a goal = [x, z] or a goal_area")
+    return positions, goals
+
+
+def _scenario(data: dict[str, Any], path: Path) -> Scenario:
+    unknown = sorted(set(data) - _TOP)
+    if unknown:
+        raise _Bad(f"/{unknown[0]}", f"unknown key; expected one of {', '.join(sorted(_TOP))}")
+    if "duration" not in data:
+        raise _Bad("/duration", "missing: the run's length in seconds")
+    duration = _number(data["duration"], "/duration", low=1e-3)
+    dt = _number(data.get("dt", 0.05), "/dt", low=1e-4)
+    positions: list[np.ndarray] = []
+    goals: list[np.ndarray] = []
+    radii: list[np.ndarray] = []
+    speeds: list[np.ndarray] = []
+    groups: list[np.ndarray] = []
+    for i, agent in enumerate(_table_list(data, "agents")):
+        ptr = f"/agents/{i}"
+        positions.append(_pair(agent.get("position"), f"{ptr}/position")[None])
+        goals.append(_pair(agent.get("goal", agent.get("position")), f"{ptr}/goal")[None])
+        radii.append(np.array([_number(agent.get("radius", 0.25), f"{ptr}/radius", low=1e-3)]))
+        speeds.append(np.array([_number(agent.get("speed", 1.3), f"{ptr}/speed", low=0.0)]))
+        groups.append(np.array([int(_number(agent.get("group", -1), f"{ptr}/group"))]))
+    for i, entry in enumerate(_table_list(data, "spawn")):
+        ptr = f"/spawn/{i}"
+        p, g = _spawn(entry, ptr)
+        positions.append(p)
+        goals.append(g)
+        radii.append(np.full(len(p), _number(entry.get("radius", 0.25), f"{ptr}/radius", low=1e-3)))
+        speeds.append(np.full(len(p), _number(entry.get("speed", 1.3), f"{ptr}/speed", low=0.0)))
+        groups.append(np.full(len(p), int(_number(entry.get("group", -1), f"{ptr}/group"))))
+    if not positions:
+        raise _Bad("/agents", "expected at least one [[agents]] or [[spawn]] table")
+    obstacles = tuple(
+        _points(o.get("polygon"), f"/obstacles/{i}/polygon", minimum=3)
+        for i, o in enumerate(_table_list(data, "obstacles"))
+    )
+    walkable = None
+    if "walkable" in data:
+        w = data["walkable"]
+        if not isinstance(w, dict):
+            raise _Bad("/walkable", "expected a [walkable] table")
+        holes = w.get("holes", [])
+        if not isinstance(holes, list):
+            raise _Bad("/walkable/holes", "expected a list of polygons")
+        walkable = (
+            _points(w.get("outer"), "/walkable/outer", minimum=3),
+            tuple(_points(h, f"/walkable/holes/{i}", minimum=3) for i, h in enumerate(holes)),
+        )
+    player = None
+    if "player" in data:
+        pl = data["player"]
+        if not isinstance(pl, dict) or not isinstance(pl.get("path"), list):
+            raise _Bad("/player", "expected a [player] table with path = [[t, x, z], ...]")
+        keys = pl["path"]
+        if not all(isinstance(k, list) and len(k) == 3 for k in keys) or not keys:
+            raise _Bad("/player/path", "expected rows of [t, x, z]")
+        rows = np.array([[_number(v, f"/player/path/{i}/{j}") for j, v in enumerate(k)]
+                         for i, k in enumerate(keys)])  # fmt: skip
+        if np.any(np.diff(rows[:, 0]) <= 0):
+            raise _Bad("/player/path", "expected increasing times")
+        player = Player(rows, _number(pl.get("radius", 0.3), "/player/radius", low=1e-3))
+    behaviours = data.get("behaviours")
+    if behaviours is not None:
+        if not isinstance(behaviours, str):
+            raise _Bad("/behaviours", f"expected 'default' or a file name, got {behaviours!r}")
+        if behaviours != "default":
+            behaviours = str((path.parent / behaviours).resolve())
+            if not Path(behaviours).is_file():
+                raise _Bad("/behaviours", f"no such file: {behaviours}")
+    crowd = data.get("crowd", {})
+    if not isinstance(crowd, dict):
+        raise _Bad("/crowd", "expected a [crowd] table")
+    try:
+        params = CrowdParams(**crowd)
+    except TypeError as exc:
+        raise _Bad("/crowd", f"unknown setting ({exc})") from None
+    try:
+        state = CrowdState.create(
+            np.concatenate(positions), np.concatenate(goals),
+            radius=np.concatenate(radii), preferred_speed=np.concatenate(speeds),
+        )  # fmt: skip
+        return Scenario(
+            path.stem, state, duration, dt, obstacles, walkable, player,
+            np.concatenate(groups).astype(np.int64), behaviours, params,
+            eye_contact=_number(data.get("eye_contact", 0.3), "/eye_contact", low=0.0),
+        )  # fmt: skip
+    except ValidationError as exc:
+        raise _Bad("/", str(exc)) from None
+
+
+def read_scene(path: str | os.PathLike[str]) -> Scenario:
+    """The scenario a scene file describes (see the module docstring)."""
+    p = Path(path)
+    raw = read_bytes(p, "a TOML scene")
+    try:
+        data = tomllib.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError as exc:
+        raise ParseError(p, f"not UTF-8 text (byte {exc.start})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ParseError(p, str(exc)) from None
+    try:
+        return _scenario(data, p)
+    except _Bad as exc:
+        raise ParseError(p, exc.message, pointer=exc.pointer) from None
+
+
+def write_trajectories(path: str | os.PathLike[str], result: CrowdRun) -> Path:
+    """Write ``t,agent,x,z,vx,vz,radius`` rows (the player as agent -1), atomically."""
+    t, n = result.times.size, result.count
+    agent = np.broadcast_to(np.arange(n), (t, n))
+    columns = [np.broadcast_to(result.times[:, None], (t, n)), agent,
+               result.positions[..., 0], result.positions[..., 1],
+               result.velocities[..., 0], result.velocities[..., 1],
+               np.broadcast_to(result.radii, (t, n))]  # fmt: skip
+    table = np.stack([np.asarray(c, dtype=np.float64) for c in columns], axis=-1)  # (T, N, 7)
+    if np.any(np.isfinite(result.player)):
+        v = np.gradient(result.player, result.times, axis=0) if t > 1 else np.zeros((t, 2))
+        row = np.column_stack([result.times, np.full(t, -1.0), result.player, v,
+                               np.full(t, result.player_radius)])  # fmt: skip
+        table = np.concatenate([row[:, None], table], axis=1)
+    buffer = io.StringIO()
+    np.savetxt(buffer, table.reshape(-1, 7), fmt=["%.4f", "%d", "%.5f", "%.5f", "%.5f", "%.5f",
+               "%.4f"], delimiter=",", header=TRAJECTORY_HEADER, comments="")  # fmt: skip
+    with replacing(path) as temporary:
+        temporary.write_text(buffer.getvalue())
+    return Path(path)
