@@ -84,6 +84,8 @@ def test_read_scene(tmp_path: Path) -> None:
         ("duration = 4\nbehaviours = 'missing.toml'\n[[agents]]\nposition = [0, 0]\n",
          ":/behaviours"),
         ("duration = 4\n", ":/agents"),
+        ("duration = 4\n[[spawn]]\ncount = 50\narea = [[0, 0], [1, 1]]\ngoal = [1, 1]\n",
+         ":/spawn/0"),
         ("duration = 4\n[crowd]\nhorizon = 3\n[[agents]]\nposition = [0, 0]\n", ":/crowd"),
     ],
 )  # fmt: skip

@@ -217,14 +217,19 @@ def _separate(
     neighbors: NDArray[np.intp],
     valid: NDArray[np.bool_],
     iterations: int,
+    pinned: NDArray[np.bool_] | None = None,
 ) -> Float:
     """Remove the overlap ORCA leaves where its programs are infeasible (dense jams): Jacobi
     iterations of position-based distance constraints over the neighbour pairs (Mueller et al.,
     "Position based dynamics", 2007; Weiss et al., "Position-based multi-agent dynamics", 2017),
     over-relaxed by 1.5 and restricted to the agents near an overlap. Agents that do not yield or
-    cannot move have zero weight: the others are pushed off them by the whole overlap."""
+    cannot move have zero weight: the others are pushed off them by the whole overlap; so do
+    ``pinned`` agents (those pressed against a wall)."""
     n = len(positions)
-    movable = (state.yields & (state.max_speeds > 0)).astype(np.float64)
+    can_move = state.yields & (state.max_speeds > 0)
+    if pinned is not None:
+        can_move = can_move & ~pinned
+    movable = can_move.astype(np.float64)
     wi, wj = movable[:, None], movable[neighbors]
     share = np.where(valid, wi / np.maximum(wi + wj, 1e-12), 0.0)
     reach = state.radii[:, None] + state.radii[neighbors]
@@ -317,6 +322,16 @@ def step(
                 positions[free] = obstacles.nearest_free(
                     positions[free], clearance=state.radii[free]
                 )
+                # agents the walls pushed back into a neighbour stay put; the neighbour moves
+                _, gap, _ = obstacles.nearest(positions)
+                pinned = gap < state.radii + 1e-3
+                if np.any(pinned):
+                    positions = _separate(
+                        positions, state, neighbors, valid, params.separation_iterations, pinned
+                    )
+                    positions[free] = obstacles.nearest_free(
+                        positions[free], clearance=state.radii[free]
+                    )
         velocities = (positions - state.positions) / dt
     return CrowdState(
         positions=positions,

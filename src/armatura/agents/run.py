@@ -93,11 +93,14 @@ def run(
     rng: np.random.Generator | None = None,
     progress: Progress | None = None,
 ) -> CrowdRun:
-    """Step ``scenario`` for its duration and record it (see the module docstring)."""
+    """Step ``scenario`` for its duration and record it (see the module docstring); a run with
+    fixed goals and no player or behaviours ends early once every agent has arrived."""
     if not isinstance(scenario, Scenario):
         raise ValidationError(f"scenario: expected a Scenario, got {type(scenario).__name__}")
     rng = np.random.default_rng(0) if rng is None else rng
     state = scenario.state
+    # with fixed goals and nothing else moving, the run ends when everyone has arrived
+    stop_early = scenario.player is None and scenario.behaviours is None
     n = state.count
     has_player = scenario.player is not None
     if has_player:
@@ -165,6 +168,14 @@ def run(
         record(k, state)
         if progress is not None:
             progress(k, steps)
+        if stop_early and np.all(np.isfinite(arrived)):
+            last = k
+            break
+    else:
+        last = steps
+    keep = slice(0, last + 1)
+    times, positions, velocities = times[keep], positions[keep], velocities[keep]
+    player, states = player[keep], states[keep]
     return CrowdRun(
         scenario, times, positions, velocities, state.radii[:n].copy(), goals.copy(),
         player, scenario.player.radius if scenario.player is not None else float("nan"),

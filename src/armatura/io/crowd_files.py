@@ -19,7 +19,7 @@ A **scene** (``SCENE.toml``) becomes a :class:`~armatura.agents.scenarios.Scenar
 
     [[spawn]]                # many agents in a rectangle, on a jittered grid
     count = 20
-    area = [[-5.0, -5.0], [5.0, 5.0]]      # min corner, max corner
+    area = [[-5.0, -5.0], [5.0, 5.0]]      # min corner, max corner (must hold them all)
     goal_area = [[10.0, -2.0], [14.0, 2.0]] # or goal = [x, z]
     seed = 1
 
@@ -112,14 +112,23 @@ def _spawn(entry: dict[str, Any], pointer: str) -> tuple[np.ndarray, np.ndarray]
     low, high = _points(entry.get("area"), f"{pointer}/area", count=2)
     if np.any(high <= low):
         raise _Bad(f"{pointer}/area", "expected [min corner, max corner] with min < max")
+    radius = _number(entry.get("radius", 0.25), f"{pointer}/radius", low=1e-3)
     rng = np.random.default_rng(int(_number(entry.get("seed", 0), f"{pointer}/seed")))
-    columns = int(np.ceil(np.sqrt(count * (high[0] - low[0]) / (high[1] - low[1]))))
-    rows = int(np.ceil(count / max(columns, 1)))
-    x = np.linspace(low[0], high[0], max(columns, 1) + 2)[1:-1]
-    z = np.linspace(low[1], high[1], rows + 2)[1:-1]
+    size = high - low
+    columns = max(1, int(np.ceil(np.sqrt(count * size[0] / size[1]))))
+    rows = int(np.ceil(count / columns))
+    cell = size / [columns, rows]
+    room = float(cell.min()) - 2.2 * radius  # what is left between neighbours, with 10% margin
+    if room < 0:
+        raise _Bad(
+            pointer,
+            f"{count} agents of radius {radius:g} m do not fit in the area "
+            f"({size[0]:g} x {size[1]:g} m); enlarge it or spawn fewer",
+        )
+    x = low[0] + cell[0] * (np.arange(columns) + 0.5)
+    z = low[1] + cell[1] * (np.arange(rows) + 0.5)
     grid = np.stack(np.meshgrid(x, z, indexing="ij"), axis=-1).reshape(-1, 2)[:count]
-    cell = np.array([(high[0] - low[0]) / (columns + 1), (high[1] - low[1]) / (rows + 1)])
-    positions = grid + rng.uniform(-0.15, 0.15, grid.shape) * cell
+    positions = grid + rng.uniform(-0.5, 0.5, grid.shape) * room
     if "goal" in entry:
         goals = np.tile(_pair(entry["goal"], f"{pointer}/goal"), (count, 1))
     elif "goal_area" in entry:

@@ -1,0 +1,116 @@
+"""``armatura crowd``: scenarios and scene files to CSV, glTF and previews, checked from the
+files themselves (csv, pygltflib-free validator, imageio)."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+from typing import Any
+
+import imageio.v3 as iio
+import numpy as np
+from scipy.spatial import cKDTree
+
+from cli_run import run_cli
+
+
+def _rows(path: Path) -> tuple[list[str], np.ndarray]:
+    with path.open(newline="") as f:
+        rows = list(csv.reader(f))
+    return rows[0], np.array(rows[1:], dtype=float)
+
+
+def _deepest_overlap(table: np.ndarray) -> float:
+    """Largest (r_i + r_j - |p_i - p_j|) / (r_i + r_j) over agent pairs and times (not -1)."""
+    worst = 0.0
+    agents = table[table[:, 1] >= 0]
+    for t in np.unique(agents[:, 0]):
+        frame = agents[agents[:, 0] == t]
+        pairs = cKDTree(frame[:, 2:4]).query_pairs(1.0, output_type="ndarray")
+        if pairs.size:
+            gap = np.linalg.norm(frame[pairs[:, 0], 2:4] - frame[pairs[:, 1], 2:4], axis=-1)
+            total = frame[pairs[:, 0], 6] + frame[pairs[:, 1], 6]
+            worst = max(worst, float(np.max((total - gap) / total)))
+    return worst
+
+
+def test_circle_100_csv(tmp_path: Path) -> None:
+    out = tmp_path / "circle.csv"
+    done = run_cli("crowd", "--scenario", "circle-100", "--csv", str(out))
+    assert done.returncode == 0, done.stderr
+    assert "100/100 reached their goals" in done.stdout and "(within the stated" in done.stdout
+    header, table = _rows(out)
+    assert header == ["t", "agent", "x", "z", "vx", "vz", "radius"]
+    assert set(np.unique(table[:, 1])) == set(range(100))
+    assert _deepest_overlap(table) < 0.01
+    last = table[table[:, 0] == table[:, 0].max()]
+    first = table[table[:, 0] == 0.0]
+    np.testing.assert_allclose(last[:, 2:4], -first[:, 2:4], atol=0.15)  # the antipodes
+
+
+def test_player_room_glb_preview_csv(tmp_path: Path, gltf_validator: Any) -> None:
+    glb, mp4, table_path = tmp_path / "room.glb", tmp_path / "room.mp4", tmp_path / "room.csv"
+    done = run_cli("crowd", "--scenario", "player-room", "-o", str(glb), "--preview", str(mp4),
+                   "--csv", str(table_path))  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert "closest to the player" in done.stdout and "eye contact" in done.stdout
+    assert gltf_validator.problems(gltf_validator.reports([glb])[glb]) == []
+    assert len(iio.imread(mp4)) == 201  # 20 s at 10 fps
+    _, table = _rows(table_path)
+    player = table[table[:, 1] == -1]
+    agents = table[table[:, 1] >= 0]
+    assert player.shape[0] == 401 and agents.shape[0] == 401 * 30
+    for t in player[::20, 0]:  # nobody walks into the player
+        p = player[player[:, 0] == t][0]
+        here = agents[agents[:, 0] == t]
+        gap = np.linalg.norm(here[:, 2:4] - p[2:4], axis=-1) - here[:, 6] - p[6]
+        assert gap.min() > -0.01 * (0.25 + 0.3)
+
+
+SCENE = """
+duration = 6.0
+dt = 0.1
+[[spawn]]
+count = 8
+area = [[-5.0, -1.5], [-2.0, 1.5]]
+goal_area = [[3.0, -1.0], [4.0, 1.0]]
+[[obstacles]]
+polygon = [[-0.5, -0.5], [0.5, -0.5], [0.5, 0.5], [-0.5, 0.5]]
+"""
+
+
+def test_scene_file(tmp_path: Path) -> None:
+    scene = tmp_path / "pillar.toml"
+    scene.write_text(SCENE)
+    out = tmp_path / "pillar.csv"
+    done = run_cli("crowd", str(scene), "--csv", str(out))
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip().startswith("pillar: 8 agents")
+    assert "0.0" in done.stdout.split("closest agents: ")[1][:4]  # no overlap to speak of
+    _, table = _rows(out)
+    # distance from each centre to the 1 m square pillar, exactly
+    outside = np.maximum(np.abs(table[:, 2:4]) - 0.5, 0.0)
+    inside = np.linalg.norm(outside, axis=-1) < table[:, 6] * 0.99
+    assert not inside.any()  # no agent's body enters the pillar
+
+
+def _error(tmp_path: Path, *args: str) -> str:
+    done = run_cli("crowd", *args)
+    assert done.returncode == 1, done.stdout + done.stderr
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("armatura: error: ")
+    assert "Traceback" not in done.stderr
+    return lines[0]
+
+
+def test_crowd_errors(tmp_path: Path) -> None:
+    scene = tmp_path / "s.toml"
+    scene.write_text(SCENE)
+    assert "one of them" in _error(tmp_path)
+    assert "one of them" in _error(tmp_path, str(scene), "--scenario", "crossing")
+    assert "circle-100" in _error(tmp_path, "--scenario", "circle-7")
+    assert "expected a .csv" in _error(tmp_path, str(scene), "--csv", str(tmp_path / "t.txt"))
+    broken = tmp_path / "broken.toml"
+    broken.write_text("duration = 3\n[[agents]]\nposition = [0]\n")
+    assert "broken.toml:/agents/0/position" in _error(tmp_path, str(broken))
+    assert not (tmp_path / "t.txt").exists()
