@@ -104,7 +104,10 @@ def _circle(count: int) -> Scenario:
     # the centre jams: measured arrival is about 3x the straight walk for 100 agents, 2x for
     # 1,000; the stated deadline leaves room for both
     deadline = 2.5 * travel + 40.0
-    return Scenario(f"circle-{count}", state, duration=deadline + 10.0, dt=0.1, deadline=deadline)
+    # the 1,000-agent jam needs a finer step to keep bodies apart: its deepest overlap is 4.9% of
+    # the radius sum at 0.1 s, 1.2% at 0.05 s, 0.68% at 0.04 s (measured)
+    dt = 0.1 if count <= 200 else 0.04
+    return Scenario(f"circle-{count}", state, duration=deadline + 10.0, dt=dt, deadline=deadline)
 
 
 def _crossing() -> Scenario:
