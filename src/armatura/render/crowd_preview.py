@@ -7,7 +7,8 @@ ring (:data:`PERSONAL_SPACE` m around it) and every obstacle vertex, over all fr
 image, centred: world ``(x, z)`` is pixel ``(W/2 + (x - cx) k, H/2 - (z - cz) k)``, pixel
 ``(i, j)`` covering ``[i, i+1) x [j, j+1)``.
 
-Drawn: obstacles as filled grey polygons and a 1 m ground grid (5 m when meters are small), once
+Drawn: solid obstacles (counter-clockwise) as filled grey polygons, boundaries (clockwise) as
+walls, and a 1 m ground grid (5 m when meters are small), once
 into the background of a reused off-screen figure; per frame (blitting, as
 :mod:`armatura.render.preview` does) one :class:`~matplotlib.collections.EllipseCollection` of
 agent discs of their radii, a thin gaze line per agent (green while it looks at the player, grey
@@ -178,11 +179,20 @@ def _frames(
     ax.add_collection(
         LineCollection(_grid(centre, half, scale), colors=_GRID, linewidths=0.6, zorder=0.5)
     )
-    if obstacles:
+    # counter-clockwise polygons are solid (filled); clockwise ones are boundaries (walls)
+    area = [0.5 * float(np.sum(p[:, 0] * np.roll(p[:, 1], -1) - np.roll(p[:, 0], -1) * p[:, 1]))
+            for p in obstacles]  # fmt: skip
+    solid = [p for p, a in zip(obstacles, area, strict=True) if a > 0]
+    walls = [p for p, a in zip(obstacles, area, strict=True) if a <= 0]
+    if solid:
         ax.add_collection(
             PolyCollection(
-                obstacles, facecolors=_OBSTACLE, edgecolors="#7a7a74", linewidths=0.8, zorder=1
+                solid, facecolors=_OBSTACLE, edgecolors="#7a7a74", linewidths=0.8, zorder=1
             )
+        )
+    if walls:
+        ax.add_collection(
+            PolyCollection(walls, facecolors="none", edgecolors="#7a7a74", linewidths=2.5, zorder=1)
         )
     if title:
         fig.text(0.02, 0.98, title, ha="left", va="top", fontsize=max(6.0, height / 40.0))
