@@ -15,7 +15,7 @@ from pathlib import Path
 
 from armatura.errors import ArmaturaError, ParseError
 
-__all__ = ["read_bytes", "replacing", "write_bytes"]
+__all__ = ["decode_text", "read_bytes", "replacing", "write_bytes"]
 
 
 def read_bytes(path: str | os.PathLike[str], what: str) -> bytes:
@@ -34,6 +34,35 @@ def read_bytes(path: str | os.PathLike[str], what: str) -> bytes:
         raise ParseError(path, "permission denied") from None
     except OSError as exc:
         raise ParseError(path, f"cannot read the file ({exc.strerror or exc})") from None
+
+
+def decode_text(data: bytes, path: str | os.PathLike[str], what: str) -> str:
+    """``data`` as text: UTF-8 (a byte-order mark allowed) or UTF-16 with its byte-order mark;
+    ``ParseError`` with the line and column of a bad byte or a NUL character, or when the file
+    holds nothing but whitespace (``what`` names what was expected)."""
+    if data[:2] in (b"\xff\xfe", b"\xfe\xff"):
+        try:
+            text = data.decode("utf-16")
+        except UnicodeDecodeError:
+            raise ParseError(path, "expected UTF-16 text after its byte-order mark") from None
+    else:
+        try:
+            text = data.decode("utf-8-sig")
+        except UnicodeDecodeError as exc:
+            line = data.count(b"\n", 0, exc.start) + 1
+            col = exc.start - (data.rfind(b"\n", 0, exc.start) + 1) + 1
+            raise ParseError(
+                path, f"expected UTF-8 text, got byte 0x{data[exc.start]:02x}", line=line, col=col
+            ) from None
+    nul = text.find("\x00")
+    if nul >= 0:
+        line = text.count("\n", 0, nul) + 1
+        raise ParseError(
+            path, "NUL character in a text file", line=line, col=nul - text.rfind("\n", 0, nul)
+        )
+    if not text.strip():
+        raise ParseError(path, f"empty file, expected {what}")
+    return text
 
 
 @contextlib.contextmanager

@@ -44,7 +44,7 @@ import numpy as np
 from armatura.errors import ParseError, ValidationError
 from armatura.face.timings import SILENCE, Alphabet, Timings, normalize_label
 from armatura.face.visemes import ARPABET, VISEME_SETS
-from armatura.io.files import read_bytes, write_bytes
+from armatura.io.files import decode_text, read_bytes, write_bytes
 
 __all__ = ["read_timings", "write_timings_json"]
 
@@ -58,30 +58,7 @@ _TOKEN = re.compile(
 
 
 def _text(data: bytes, path: str) -> str:
-    """``data`` decoded (UTF-8, or UTF-16 with a byte-order mark); no NUL characters."""
-    if data[:2] in (b"\xff\xfe", b"\xfe\xff"):
-        try:
-            text = data.decode("utf-16")
-        except UnicodeDecodeError:
-            raise ParseError(path, "expected UTF-16 text after its byte-order mark") from None
-    else:
-        try:
-            text = data.decode("utf-8-sig")
-        except UnicodeDecodeError as exc:
-            line = data.count(b"\n", 0, exc.start) + 1
-            col = exc.start - (data.rfind(b"\n", 0, exc.start) + 1) + 1
-            raise ParseError(
-                path, f"expected UTF-8 text, got byte 0x{data[exc.start]:02x}", line=line, col=col
-            ) from None
-    nul = text.find("\x00")
-    if nul >= 0:
-        line = text.count("\n", 0, nul) + 1
-        raise ParseError(
-            path, "NUL character in a text file", line=line, col=nul - text.rfind("\n", 0, nul)
-        )
-    if not text.strip():
-        raise ParseError(path, "empty file, expected phoneme timings")
-    return text
+    return decode_text(data, path, "phoneme timings")
 
 
 def _finish(rows: list[tuple[str, float, float, Any]], alphabet: Alphabet, fail: Any) -> Timings:

@@ -40,7 +40,7 @@ import numpy as np
 
 from armatura.errors import ParseError, ValidationError
 from armatura.io.bvh_tokens import NUMBER, show
-from armatura.io.files import read_bytes, write_bytes
+from armatura.io.files import decode_text, read_bytes, write_bytes
 from armatura.vr.trace import DEVICES, Trace
 
 __all__ = ["read_trace", "write_trace"]
@@ -52,24 +52,7 @@ _FORMAT = "armatura-trace"
 
 
 def _text(data: bytes, path: str) -> str:
-    """``data`` as UTF-8 text (optional byte-order mark), without NUL characters."""
-    try:
-        text = data.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        line = data.count(b"\n", 0, exc.start) + 1
-        col = exc.start - (data.rfind(b"\n", 0, exc.start) + 1) + 1
-        raise ParseError(
-            path, f"expected UTF-8 text, got byte 0x{data[exc.start]:02x}", line=line, col=col
-        ) from None
-    nul = text.find("\x00")
-    if nul >= 0:
-        line = text.count("\n", 0, nul) + 1
-        raise ParseError(
-            path, "NUL character in a text file", line=line, col=nul - text.rfind("\n", 0, nul)
-        )
-    if not text.strip():
-        raise ParseError(path, f"empty file, expected a trace (CSV header {_HEADER},valid)")
-    return text
+    return decode_text(data, path, f"a trace (CSV header {_HEADER},valid)")
 
 
 class _Samples:

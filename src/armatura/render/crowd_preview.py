@@ -19,8 +19,6 @@ player where ``player`` is NaN. Headings and gaze yaws are ``atan2(x, z)`` angle
 
 from __future__ import annotations
 
-import functools
-import math
 import os
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
@@ -30,7 +28,6 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from armatura.errors import ValidationError
-from armatura.render import encode
 from armatura.render._checks import Float, check_size
 from armatura.render._mpl import (
     EllipseCollection,
@@ -40,7 +37,8 @@ from armatura.render._mpl import (
     canvas_rgb,
     to_rgba_array,
 )
-from armatura.render.preview import BACKGROUND, SUFFIXES
+from armatura.render.mesh_preview import write_frames
+from armatura.render.preview import BACKGROUND
 
 __all__ = [
     "MARGIN",
@@ -295,41 +293,16 @@ def write_crowd_preview(
     (H.264, yuv420p; odd sizes round up to even), one frame per time at ``fps``. Frames stream
     to the encoder and the file appears only when complete; ``progress(done, total)`` is called
     after each frame."""
-    target = Path(path)
-    suffix = target.suffix.lower()
-    if suffix not in SUFFIXES:
-        raise ValidationError(
-            f"path: expected a suffix in {', '.join(SUFFIXES)}, got {target.suffix or '(none)'!r}"
-        )
-    try:
-        rate = float(fps)
-    except (TypeError, ValueError):
-        rate = math.nan
-    if not (math.isfinite(rate) and rate > 0.0):
-        raise ValidationError(f"fps: expected a positive finite number, got {fps!r}")
-    if not target.parent.is_dir():
-        raise ValidationError(f"path: expected an existing directory, got {target.parent}")
-    wh = check_size(size)
-    if suffix == ".mp4":
-        wh = (wh[0] + wh[0] % 2, wh[1] + wh[1] % 2)
     pos, r, pl, hd, gz, lk = _check(
         times, positions, radii, player, headings, gaze_yaw, looking, obstacles, progress
     )
     polys = _polygons(obstacles)
     total = pos.shape[0]
 
-    def frames() -> Iterator[NDArray[np.uint8]]:
+    def frames(wh: tuple[int, int]) -> Iterator[NDArray[np.uint8]]:
         for f, frame in enumerate(_frames(pos, r, pl, hd, gz, lk, polys, wh, title)):
             yield frame
             if progress is not None:
                 progress(f + 1, total)
 
-    with encode.replacing(target) as temporary:
-        _ENCODERS[suffix](temporary, frames(), rate)
-    return target
-
-
-_ENCODERS: dict[str, Callable[[Path, Iterator[NDArray[np.uint8]], float], None]] = {
-    ".gif": functools.partial(encode.write_gif, inks=_INKS),
-    ".mp4": encode.write_mp4,
-}
+    return write_frames(path, frames, fps=fps, size=size, inks=_INKS)
