@@ -26,7 +26,10 @@ if TYPE_CHECKING:
     from _timing import Row
 
 HERE = Path(__file__).resolve().parent
-GROUPS = ("rotations", "fk", "bvh", "sampling", "reduce", "skinning", "ik", "blend", "face", "vr", "agents")
+GROUPS = (
+    "rotations", "fk", "bvh", "sampling", "reduce", "skinning", "ik", "blend", "face", "vr",
+    "agents",
+)  # fmt: skip
 
 
 def _import_groups(names: tuple[str, ...]) -> list[ModuleType]:
