@@ -224,12 +224,10 @@ def test_linear_program2_result_is_feasible(seed: int) -> None:
         assert np.linalg.norm(res[0]) <= 1 + 1e-9
 
 
-pyrvo = pytest.importorskip("pyrvo", reason="pyrvo (RVO2's Python binding) is not installed")
-
-
 @pytest.mark.parametrize("with_obstacles", [False, True])
 def test_step_velocities_match_rvo2(with_obstacles: bool) -> None:
     """One step of armatura and of RVO2 (pyrvo) on the same random dense state."""
+    pyrvo = pytest.importorskip("pyrvo", reason="pyrvo (RVO2's Python binding) is not installed")
     rng = np.random.default_rng(5 + with_obstacles)
     n = 60
     p = rng.uniform(-3.0, 3.0, (n, 2))
