@@ -11,7 +11,8 @@ with spaces) and one BIN chunk (4-byte aligned); ``.gltf`` is JSON with the buff
   morph weights to a new root node ``<name>.skinned``.
 - **Meshes**: float32 POSITION (with min / max), unit NORMAL, JOINTS_n as UNSIGNED_BYTE or
   UNSIGNED_SHORT, float32 WEIGHTS_n whose rows sum to 1 after float32 rounding, indices as
-  UNSIGNED_SHORT or UNSIGNED_INT, morph targets (POSITION with min / max, NORMAL), default
+  UNSIGNED_SHORT or UNSIGNED_INT, morph targets (POSITION with min / max, NORMAL; sparse
+  accessors when that is smaller, as for targets that move few vertices), default
   ``weights`` and ``extras.targetNames``; COLOR_0 (float32), with one plain non-metallic material
   (:data:`VERTEX_COLOR_MATERIAL`) for the primitives that have it.
 - **Skins**: joints, float32 inverse bind matrices and ``skeleton`` (the joints' closest common

@@ -100,6 +100,46 @@ class Buffers:
         self._seen[key] = len(self.accessors) - 1
         return len(self.accessors) - 1
 
+    def _view(self, payload: bytes) -> int:
+        self._chunks.append(_pad(payload, b"\0"))
+        self.views.append({"buffer": 0, "byteOffset": self._length, "byteLength": len(payload)})
+        self._length += len(self._chunks[-1])
+        return len(self.views) - 1
+
+    def add_sparse(self, data: NDArray[Any], *, use: str, bounds: bool = False) -> int:
+        """Index of an accessor holding ``data (N, k)`` as a sparse accessor (no buffer view:
+        zeros, then only the non-zero rows with their indices), or as a plain one when most
+        rows are non-zero (then sparse storage would not be smaller)."""
+        arr = np.ascontiguousarray(data)
+        rows = np.flatnonzero(np.any(arr != 0, axis=1))
+        count, width = arr.shape
+        if rows.size * (width * arr.dtype.itemsize + 4) >= arr.nbytes:
+            return self.add(arr, use=use, target=ARRAY_BUFFER, bounds=bounds)
+        accessor: dict[str, Any] = {
+            "componentType": _COMPONENT[arr.dtype],
+            "count": int(count),
+            "type": _TYPE[width],
+        }
+        if bounds:
+            accessor["min"] = [_number(v, arr.dtype) for v in arr.min(axis=0)]
+            accessor["max"] = [_number(v, arr.dtype) for v in arr.max(axis=0)]
+        if rows.size:
+            index_type = np.uint16 if count <= 65535 else np.uint32
+            indices = self._view(
+                rows.astype(index_type).astype(np.dtype(index_type).newbyteorder("<")).tobytes()
+            )
+            values = self._view(arr[rows].astype(arr.dtype.newbyteorder("<")).tobytes())
+            accessor["sparse"] = {
+                "count": int(rows.size),
+                "indices": {
+                    "bufferView": indices,
+                    "componentType": _COMPONENT[np.dtype(index_type)],
+                },
+                "values": {"bufferView": values},
+            }
+        self.accessors.append(accessor)
+        return len(self.accessors) - 1
+
     @property
     def binary(self) -> bytes:
         """The buffer's bytes (a multiple of 4 long)."""

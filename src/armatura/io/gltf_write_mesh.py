@@ -75,18 +75,15 @@ def mesh_json(asset: Asset, m: int, buffers: Buffers, notes: list[str]) -> dict[
             targets = []
             for t, target in enumerate(p.targets):
                 entry = {
-                    "POSITION": buffers.add(
+                    "POSITION": buffers.add_sparse(
                         float32(target.positions, f"{where} target {t}"),
                         use="TARGET_POSITION",
-                        target=ARRAY_BUFFER,
                         bounds=True,
                     )
                 }
                 if target.normals is not None:
-                    entry["NORMAL"] = buffers.add(
-                        float32(target.normals, f"{where} target {t}"),
-                        use="TARGET_NORMAL",
-                        target=ARRAY_BUFFER,
+                    entry["NORMAL"] = buffers.add_sparse(
+                        float32(target.normals, f"{where} target {t}"), use="TARGET_NORMAL"
                     )
                 targets.append(entry)
             out["targets"] = targets
