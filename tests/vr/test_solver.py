@@ -26,6 +26,7 @@ from armatura.vr.rig import AvatarRig, rig_from_skeleton
 from armatura.vr.simulate import DeviceOffsets, trace_from_motion
 from armatura.vr.solver import SolverParams, solve
 from armatura.vr.solver_filters import blend_rotations, smooth
+from armatura.vr.solver_limbs import reach_twist
 from armatura.vr.trace import Trace
 
 DATA = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "bvh"
@@ -129,7 +130,8 @@ def test_solver_identity_rest_pose() -> None:
     s = humanoid_skeleton(1.7)
     rig = rig_from_skeleton(s)
     trace, feet, world = _rest_trace(s, rig)
-    out = solve(rig, trace, feet=feet, params=SolverParams(leg_soft=0.0))  # exact legs
+    upright = SolverParams(leg_soft=0.0, trunk_lean=0.0)  # exact legs, no posture lean
+    out = solve(rig, trace, feet=feet, params=upright)
     np.testing.assert_allclose(out.world, world, atol=1e-9)
     np.testing.assert_allclose(np.abs(out.rotations[..., 3]), 1.0, atol=1e-9)
 
@@ -138,7 +140,7 @@ def test_soft_legs_bend_a_straight_standing_leg_a_little() -> None:
     s = humanoid_skeleton(1.7)
     rig = rig_from_skeleton(s)
     trace, feet, world = _rest_trace(s, rig)
-    out = solve(rig, trace, feet=feet)  # default leg_soft = 0.05
+    out = solve(rig, trace, feet=feet, params=SolverParams(trunk_lean=0.0))  # leg_soft 0.05
     legs = [rig.left.thigh, rig.left.shin, rig.left.foot, rig.right.thigh, rig.right.shin,
             rig.right.foot]  # fmt: skip
     others = [j for j in range(len(s)) if j not in legs and j not in (rig.left.toe, rig.right.toe)]
@@ -153,7 +155,7 @@ def test_soft_legs_bend_a_straight_standing_leg_a_little() -> None:
 def test_solver_skeleton_argument() -> None:
     s = humanoid_skeleton(1.7)
     trace, feet, world = _rest_trace(s, rig_from_skeleton(s))
-    out = solve(s, trace, feet=feet, params=SolverParams(leg_soft=0.0))
+    out = solve(s, trace, feet=feet, params=SolverParams(leg_soft=0.0, trunk_lean=0.0))
     np.testing.assert_allclose(out.world[..., :3, 3], world[..., :3, 3], atol=1e-9)
 
 
@@ -206,7 +208,7 @@ def test_solver_head_only() -> None:
     positions = trace.positions.copy()
     positions[:, 1:] = np.nan
     head_only = Trace(trace.times, positions, trace.rotations, valid)
-    out = solve(rig, head_only, feet=feet, params=SolverParams(leg_soft=0.0))
+    out = solve(rig, head_only, feet=feet, params=SolverParams(leg_soft=0.0, trunk_lean=0.0))
     np.testing.assert_allclose(out.world[..., :3, 3], world[..., :3, 3], atol=1e-9)
 
 
@@ -305,3 +307,71 @@ def test_solver_cmu_walk_jitter(walk: Walk, walk_pose) -> None:  # type: ignore[
 def test_solver_leg_soft_rejected() -> None:
     with pytest.raises(ValidationError, match="leg_soft"):
         SolverParams(leg_soft=1.0)
+
+
+def test_trunk_lean_flexes_the_spine_and_keeps_the_head() -> None:
+    s = humanoid_skeleton(1.7)
+    rig = rig_from_skeleton(s)
+    trace, feet, world = _rest_trace(s, rig)
+    out = solve(rig, trace, feet=feet, params=SolverParams(trunk_lean=0.2, reach_twist=0.0))
+    np.testing.assert_allclose(out.world[:, rig.head], world[:, rig.head], atol=1e-9)
+    # closed form: each spine joint's world rotation is its rest one turned 0.2 rad about +X
+    # (forward flexion: +Y tips toward +Z), the pelvis keeps its rest rotation
+    lean = quat.from_axis_angle(np.array([1.0, 0.0, 0.0]), 0.2)
+    for j in rig.spine:
+        want = quat.as_matrix(quat.multiply(lean, quat.from_matrix(world[0, j, :3, :3])))
+        got = out.world[:, j, :3, :3]
+        np.testing.assert_allclose(got, np.broadcast_to(want, got.shape), atol=1e-9)
+    np.testing.assert_allclose(out.world[:, rig.pelvis, :3, :3], world[:, rig.pelvis, :3, :3],
+                               atol=1e-9)  # fmt: skip
+    # the head stays put, so the bent chain carries the pelvis back (-Z) and up
+    moved = out.world[0, rig.pelvis, :3, 3] - world[0, rig.pelvis, :3, 3]
+    assert moved[2] < -0.01 and moved[1] > 0.0
+
+
+def test_reach_twist_turns_the_trunk_toward_a_far_hand() -> None:
+    s = humanoid_skeleton(1.7)
+    rig = rig_from_skeleton(s)
+    p0 = local_to_model(s)[:, :3, 3]
+    lengths = s.bone_lengths()
+    reach = float(lengths[rig.left.forearm] + lengths[rig.left.hand])
+    shoulders = np.stack([p0[rig.left.upper_arm], p0[rig.right.upper_arm]])[None]
+    ahead = shoulders + np.array([0.0, 0.0, 1.2 * reach])  # both 20 % past reach, straight ahead
+    heading = quat.identity(1)
+    left_only = np.concatenate([ahead[:, :1], shoulders[:, 1:] + [0.0, -0.5 * reach, 0.0]], 1)
+    got = reach_twist(rig, s, p0, shoulders, left_only, heading, 1.0, 0.95, np.pi)
+    # closed form: gain * (1.2 - 0.95) * 1 (all forward) = 0.25, tanh-limited by pi; the left
+    # (+X) shoulder comes forward: a negative turn about +Y
+    np.testing.assert_allclose(got, [-np.pi * np.tanh(0.25 / np.pi)], rtol=1e-12)
+    both = reach_twist(rig, s, p0, shoulders, ahead, heading, 1.0, 0.95, np.pi)
+    np.testing.assert_allclose(both, [0.0], atol=1e-12)  # symmetric: no turn
+    near = shoulders + np.array([0.0, 0.0, 0.9 * reach])
+    assert reach_twist(rig, s, p0, shoulders, near, heading, 1.0, 0.95, np.pi)[0] == 0.0
+
+
+def test_posture_params_rejected() -> None:
+    with pytest.raises(ValidationError, match="trunk_lean"):
+        SolverParams(trunk_lean=1.0)
+    with pytest.raises(ValidationError, match="reach_twist"):
+        SolverParams(reach_twist=-1.0)
+    with pytest.raises(ValidationError, match="reach_onset"):
+        SolverParams(reach_onset=-0.5)
+
+
+def test_boxing_trunk_follows_the_reach() -> None:
+    """Boxing_Toes (another skeleton, centimeters): the trunk posture keeps the shoulders with
+    the punches. Before it: upper-body MPJPE 6.0 cm, largest elbow-angle step 56 degrees
+    against the capture's 17 (arms snapping straight at targets left out of reach)."""
+    from armatura.io.convert import guess_units
+    from armatura.vr.evaluate import evaluate
+
+    path = DATA / "Boxing_Toes.bvh"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        data = bvh.read(path, scale=guess_units(bvh.read(path).skeleton).scale)
+    times = np.arange(data.frame_count) * data.frame_time
+    world = local_to_model(data.skeleton, sample(data.clip, data.skeleton, times))
+    got, _, _ = evaluate(data.skeleton, world, times)
+    assert got.finite and got.hand_error_mm < 1.0
+    assert got.upper_mpjpe_cm < 5.9
+    assert got.elbow_step_deg <= got.truth_elbow_step_deg + 25.0

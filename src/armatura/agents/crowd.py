@@ -222,39 +222,60 @@ def _separate(
     """Remove the overlap ORCA leaves where its programs are infeasible (dense jams): Jacobi
     iterations of position-based distance constraints over the neighbour pairs (Mueller et al.,
     "Position based dynamics", 2007; Weiss et al., "Position-based multi-agent dynamics", 2017),
-    over-relaxed by 1.5 and restricted to the agents near an overlap. Agents that do not yield or
-    cannot move have zero weight: the others are pushed off them by the whole overlap; so do
-    ``pinned`` agents (those pressed against a wall)."""
+    over-relaxed by 1.5. Agents that do not yield or cannot move have zero weight: the others are
+    pushed off them by the whole overlap; so do ``pinned`` agents (those pressed against a wall).
+
+    The iterations run over a flat list of the directed pairs ``(agent, neighbour)`` that are
+    within ``slack`` of touching (a Verlet list: rebuilt once some agent has moved ``slack / 2``,
+    so no pair outside it can touch before then), the sums per agent by ``np.bincount``."""
     n = len(positions)
     can_move = state.yields & (state.max_speeds > 0)
     if pinned is not None:
         can_move = can_move & ~pinned
-    movable = can_move.astype(np.float64)
-    wi, wj = movable[:, None], movable[neighbors]
-    share = np.where(valid, wi / np.maximum(wi + wj, 1e-12), 0.0)
-    reach = state.radii[:, None] + state.radii[neighbors]
-    pair = np.arange(n)[:, None] + neighbors
-    fallback = np.stack([np.cos(2.4 * pair), np.sin(2.4 * pair)], axis=-1)
-    fallback *= np.sign(np.arange(n)[:, None] - neighbors)[..., None]
     p = positions.copy()
-    rows = np.arange(n)
+    rows, slots = np.nonzero(valid & can_move[:, None])
+    if rows.size == 0 or iterations == 0:
+        return p
+    cols = neighbors[rows, slots]
+    share_all = np.where(can_move[cols], 0.5, 1.0)
+    reach_all = state.radii[rows] + state.radii[cols]
+    slack = 0.05 * float(np.min(reach_all))
+    ci = cj = np.zeros(0, dtype=np.intp)
+    reach = share = tol = np.zeros(0)
+    anchor = p
+    stale = True
     for _ in range(iterations):
-        nb = neighbors[rows]
-        rel = p[rows, None, :] - p[nb]  # from the neighbour to the agent
-        dist = np.sqrt(np.einsum("nkc,nkc->nk", rel, rel))
-        over = reach[rows] - dist
-        hit = (over > 1e-4 * reach[rows]) & (share[rows] > 0)
-        if not np.any(hit):
+        if stale:
+            rel = p[rows] - p[cols]
+            near = np.flatnonzero(np.einsum("nc,nc->n", rel, rel) < (reach_all + slack) ** 2)
+            ci, cj = rows[near], cols[near]
+            reach, share = reach_all[near], share_all[near]
+            tol = 1e-4 * reach
+            anchor = p.copy()
+            stale = False
+        rel = p[ci] - p[cj]  # from the neighbour to the agent
+        dist = np.sqrt(np.einsum("nc,nc->n", rel, rel))
+        over = reach - dist
+        hit = np.flatnonzero(over > tol)
+        if hit.size == 0:
             break
-        push = np.where(hit, (over + 2e-4 * reach[rows]) * share[rows], 0.0)
-        away = np.where(
-            (dist > 1e-9)[..., None], rel / np.maximum(dist, 1e-12)[..., None], fallback[rows]
-        )
-        count = np.maximum(np.count_nonzero(hit, axis=1), 1)
-        p[rows] += np.einsum("nk,nkc->nc", push, away) * (1.5 / count)[:, None]
-        moved = np.zeros(n, dtype=bool)
-        moved[rows[np.any(hit, axis=1)]] = True
-        rows = np.flatnonzero(moved | np.any(moved[neighbors] & valid, axis=1))
+        mover, d = ci[hit], dist[hit]
+        scale = (over[hit] + 2.0 * tol[hit]) * share[hit]
+        away = rel[hit]
+        coincident = d <= 1e-9
+        if np.any(coincident):
+            # a direction antisymmetric in (agent, neighbour), so the two take opposite sides
+            a, b = mover[coincident], cj[hit[coincident]]
+            angle = 2.4 * (a + b)
+            away[coincident] = (
+                np.stack([np.cos(angle), np.sin(angle)], axis=-1) * np.sign(a - b)[:, None]
+            )
+            d = np.where(coincident, 1.0, d)
+        scale /= np.maximum(d, 1e-12)
+        gain = 1.5 / np.maximum(np.bincount(mover, minlength=n), 1)
+        p[:, 0] += np.bincount(mover, weights=away[:, 0] * scale, minlength=n) * gain
+        p[:, 1] += np.bincount(mover, weights=away[:, 1] * scale, minlength=n) * gain
+        stale = 2.0 * float(np.max(np.abs(p - anchor))) >= slack
     return p
 
 

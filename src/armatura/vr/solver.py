@@ -17,6 +17,14 @@ the shape of Final IK's VRIK (http://www.root-motion.com/finalikdox/html/page16.
    split into twist about +Y and swing; spine joints take ``spine_twist`` / ``spine_swing`` of
    them in equal steps and the neck the rest, so the head's rotation is exact. Looking down
    bends the neck more than the back; a forward lean bends both.
+   **Posture.** The spine joints (not the neck, so the head's rotation stays exact) flex
+   forward by ``trunk_lean`` about the heading's left axis: the captured walks hold the trunk
+   8-15 degrees ahead of the head's frame (CMU 131/01 all-joint MPJPE 7.89 -> 7.59 cm with
+   0.1 rad). A hand near the end of its reach twists the trunk about +Y toward it
+   (:func:`~armatura.vr.solver_limbs.reach_twist`, ``reach_twist`` radians per unit of
+   overreach past ``reach_onset`` of the arm, within ``max_twist``), as a boxer's lead shoulder
+   comes forward with the jab: the shoulders then follow the hands instead of leaving them out
+   of reach (Boxing_Toes largest elbow-angle step 56 -> 36 degrees, the capture's 17).
 4. **Pelvis.** Hung from the head: the head position minus the bent spine-and-neck chain (the
    calibrated segment lengths), so a lowered head lowers the pelvis (crouch) and a bent spine
    moves it back. Its rotation is the heading.
@@ -70,6 +78,7 @@ from armatura.vr.solver_limbs import (
     feet_targets_of,
     hand_targets,
     leg,
+    reach_twist,
 )
 from armatura.vr.trace import Trace
 
@@ -95,6 +104,9 @@ class SolverParams:
     reset_gap: float = 1.0
     floor: float = 0.0
     leg_soft: float = 0.05
+    trunk_lean: float = 0.1
+    reach_twist: float = 10.0
+    reach_onset: float = 0.95
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -107,11 +119,16 @@ class SolverParams:
                     f"{name}: expected a fraction in [0, 1], got {getattr(self, name)}"
                 )
         for name in ("yaw_time_constant", "elbow_time_constant", "max_twist", "clavicle_limit",
-                     "elbow_pole_weight", "dropout_blend", "reset_gap"):  # fmt: skip
+                     "elbow_pole_weight", "dropout_blend", "reset_gap", "reach_twist",
+                     "reach_onset"):  # fmt: skip
             if getattr(self, name) < 0.0:
                 raise ValidationError(f"{name}: expected a number >= 0, got {getattr(self, name)}")
         if not 0.0 <= self.leg_soft < 1.0:
             raise ValidationError(f"leg_soft: expected a number in [0, 1), got {self.leg_soft}")
+        if abs(self.trunk_lean) > math.radians(30.0):
+            raise ValidationError(
+                f"trunk_lean: expected an angle within 30 degrees, got {self.trunk_lean}"
+            )
         if self.clavicle_limit == 0.0:
             object.__setattr__(self, "clavicle_share", 0.0)
             object.__setattr__(self, "clavicle_limit", 1e-9)
@@ -158,6 +175,17 @@ def _fill_index(valid: NDArray[np.bool_]) -> NDArray[np.intp]:
     idx = np.where(valid, np.arange(valid.size), -1)
     idx = np.maximum.accumulate(idx)
     return np.where(idx < 0, int(np.argmax(valid)), idx)
+
+
+def _chain_offsets(
+    chain: list[int], skeleton: Skeleton, deltas: dict[int, Float], p0: Float, count: int
+) -> dict[int, Float]:
+    """Positions of the chain joints relative to the pelvis, posed by the world ``deltas``."""
+    rel = {chain[0]: np.zeros((count, 3))}
+    for j in chain[1:]:
+        p = int(skeleton.parents[j])
+        rel[j] = rel[p] + quat.rotate(deltas[p], p0[j] - p0[p])
+    return rel
 
 
 def solve(
@@ -249,14 +277,30 @@ def solve(
     for j, (fs, ft) in zip(chain, fractions, strict=True):
         deltas[j] = quat.multiply(heading, quat.multiply(power(swing, fs), power(twist, ft)))
     deltas[rig.head] = head_delta
+    chest = rig.spine[-1]
+
+    # posture: the spine flexes forward (the neck takes it back), then twists toward a hand
+    # near the end of its reach; the feet are planned from the pelvis before that twist
+    if params.trunk_lean != 0.0:
+        lean = quat.from_rotvec(quat.rotate(heading, np.array([params.trunk_lean, 0.0, 0.0])))
+        for j in rig.spine:
+            deltas[j] = quat.multiply(lean, deltas[j])
+    rel = _chain_offsets(chain, skeleton, deltas, p0, count)
+    plan_pelvis = head_pos - rel[rig.head]
+    if params.reach_twist > 0 and held[1] is not None and held[2] is not None:
+        shoulders = np.stack([plan_pelvis + rel[chest] + quat.rotate(
+            deltas[chest], p0[x.upper_arm] - p0[chest]) for x in rig.limbs], axis=1)  # fmt: skip
+        hands = np.stack([dev_pos[held[1], 1], dev_pos[held[2], 2]], axis=1)
+        extra = reach_twist(rig, skeleton, p0, shoulders, hands, heading, params.reach_twist,
+                            params.reach_onset, params.max_twist)  # fmt: skip
+        extra = np.where(trace.valid[:, 1] & trace.valid[:, 2], extra, 0.0)
+        extra = smooth(times, extra, params.yaw_time_constant, params.reset_gap)
+        for i, j in enumerate(chain[1:-1]):
+            deltas[j] = quat.multiply(_yaw_quat(min((i + 1) / n_spine, 1.0) * extra), deltas[j])
+        rel = _chain_offsets(chain, skeleton, deltas, p0, count)
 
     # 4. pelvis hung from the head; chain positions relative to it
-    rel = {rig.pelvis: np.zeros((count, 3))}
-    for j in chain[1:]:
-        p = int(skeleton.parents[j])
-        rel[j] = rel[p] + quat.rotate(deltas[p], p0[j] - p0[p])
     pelvis_pos = head_pos - rel[rig.head]
-    chest = rig.spine[-1]
     chest_pos = pelvis_pos + rel[chest]
 
     world_rot = np.empty((count, len(skeleton), 4))
@@ -264,7 +308,7 @@ def solve(
     local = np.broadcast_to(r_loc, (count, *r_loc.shape)).copy()
     targets = hand_targets(rig, trace, dev_pos, dev_rot, held, params, chest_pos,
                             deltas[chest], p0, q0)  # fmt: skip
-    feet_targets = feet_targets_of(rig, times, pelvis_pos, yaw, p0, feet, params)
+    feet_targets = feet_targets_of(rig, times, plan_pelvis, yaw, p0, feet, params)
     reached = np.ones((count, 2), dtype=bool)
     lengths = skeleton.bone_lengths()
     reach = [float(lengths[x.forearm] + lengths[x.hand]) for x in rig.limbs]

@@ -36,6 +36,7 @@ __all__ = [
     "hand_targets",
     "leg",
     "pre_bend",
+    "reach_twist",
 ]
 
 _CHAIN = Skeleton.from_offsets(
@@ -165,6 +166,35 @@ def hand_targets(
             rot[span] = blend_rotations(begin_rot, rot[span], u)
         out.append((pos, rot))
     return out
+
+
+def reach_twist(
+    rig: AvatarRig,
+    skeleton: Skeleton,
+    p0: Float,
+    shoulders: Float,
+    hands: Float,
+    heading: Float,
+    gain: float,
+    onset: float,
+    limit: float,
+) -> Float:
+    """The trunk's extra yaw ``(T,)`` (radians about +Y) that brings the shoulder of a hand near
+    the end of its reach toward it: for each arm, ``gain`` times its overreach (shoulder-wrist
+    distance over the forearm-and-hand reach, past ``onset``) times the forward share of that
+    reach; a hand forward on the left (rest model +X) turns the trunk right, so that shoulder
+    comes forward. ``p0 (J, 3)``: rest model positions; ``shoulders, hands (T, 2, 3)`` (left,
+    right); ``heading (T, 4)``; limited to ``limit`` by a tanh, so it saturates smoothly."""
+    lengths = skeleton.bone_lengths()
+    across = p0[rig.left.upper_arm, 0] - p0[rig.right.upper_arm, 0]
+    total = np.zeros(shoulders.shape[0])
+    for s, limb in enumerate(rig.limbs):
+        v = quat.rotate(quat.conjugate(heading), hands[:, s] - shoulders[:, s])
+        reach = float(lengths[limb.forearm] + lengths[limb.hand])
+        over = np.clip(np.linalg.norm(v, axis=-1) / reach - onset, 0.0, None)
+        side = np.sign(across) * (1.0 if s == 0 else -1.0)
+        total -= side * gain * over * np.clip(v[:, 2] / reach, -1.0, 1.0)
+    return limit * np.tanh(total / max(limit, 1e-12))
 
 
 def _reject(v: Float, axis: Float) -> Float:
