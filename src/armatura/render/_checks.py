@@ -5,7 +5,9 @@ Pure numpy; imports no drawing or encoding library, so :mod:`armatura.render.cam
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -13,7 +15,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from armatura.errors import ValidationError
 
-__all__ = ["check_names", "check_parents", "check_positions", "check_size"]
+__all__ = ["check_names", "check_parents", "check_positions", "check_size", "check_suffix"]
 
 Float = NDArray[np.float64]
 
@@ -81,3 +83,18 @@ def check_names(names: Sequence[str] | None, joints: int) -> tuple[str, ...] | N
     if len(names) != joints:
         raise ValidationError(f"names: expected {joints} names (one per joint), got {len(names)}")
     return tuple(names)
+
+
+def check_suffix(
+    path: str | os.PathLike[str] | None, suffixes: tuple[str, ...], flag: str
+) -> Path | None:
+    """``path`` as a Path (None stays None); ValidationError naming ``flag`` unless its suffix
+    (any case) is one of ``suffixes``."""
+    if path is None:
+        return None
+    p = Path(path)
+    if p.suffix.lower() not in suffixes:
+        raise ValidationError(
+            f"{flag} {p}: expected a {' or '.join(suffixes)} file, got {p.suffix!r}"
+        )
+    return p

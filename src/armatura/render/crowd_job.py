@@ -40,6 +40,7 @@ from armatura.errors import ValidationError
 from armatura.io import gltf_write
 from armatura.io.crowd_asset import crowd_asset
 from armatura.io.crowd_files import read_scene, write_trajectories
+from armatura.render._checks import check_suffix
 from armatura.render.crowd_preview import write_crowd_preview
 
 __all__ = ["CrowdResult", "run_crowd"]
@@ -82,13 +83,6 @@ class CrowdResult:
         return lines
 
 
-def _check(path: Path | None, suffixes: tuple[str, ...], flag: str) -> None:
-    if path is not None and path.suffix.lower() not in suffixes:
-        raise ValidationError(
-            f"{flag} {path}: expected a {' or '.join(suffixes)} file, got {path.suffix!r}"
-        )
-
-
 def _frames(times: NDArray[np.float64], fps: float) -> NDArray[np.intp]:
     """Indices of the recorded steps closest to a ``fps`` grid."""
     grid = np.arange(0.0, times[-1] + 1e-9, 1.0 / fps)
@@ -111,9 +105,9 @@ def run_crowd(
     out = Path(output) if output is not None else None
     view = Path(preview) if preview is not None else None
     table = Path(csv) if csv is not None else None
-    _check(out, (".glb", ".gltf"), "-o")
-    _check(view, (".gif", ".mp4"), "--preview")
-    _check(table, (".csv",), "--csv")
+    check_suffix(out, (".glb", ".gltf"), "-o")
+    check_suffix(view, (".gif", ".mp4"), "--preview")
+    check_suffix(table, (".csv",), "--csv")
     if (scene is None) == (name is None):
         raise ValidationError("give a SCENE.toml or --scenario NAME (one of them)")
     if not (math.isfinite(fps) and 1.0 <= fps <= 60.0):

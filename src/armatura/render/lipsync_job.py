@@ -51,6 +51,7 @@ from armatura.io.gltf_eval import deformed_positions, pose_asset
 from armatura.io.gltf_model import Asset
 from armatura.io.phoneme_files import read_timings, write_timings_json
 from armatura.io.wav import read_wav
+from armatura.render._checks import check_suffix
 from armatura.render.face_preview import write_face_preview
 from armatura.render.mesh_preview import framing_camera, mesh_frames, write_frames
 
@@ -118,13 +119,6 @@ class LipsyncResult:
         if self.preview is not None:
             lines.append(f"wrote {self.preview}")
         return lines
-
-
-def _check_suffix(path: Path, suffixes: tuple[str, ...], flag: str) -> None:
-    if path.suffix.lower() not in suffixes:
-        raise ValidationError(
-            f"{flag} {path}: expected a {' or '.join(suffixes)} file, got {path.suffix!r}"
-        )
 
 
 def _voiced_span(jaw: FaceTracks) -> tuple[float, float] | None:
@@ -278,11 +272,11 @@ def run_lipsync(
 ) -> LipsyncResult:
     """Run the job (see the module docstring) and write ``output`` (+ ``preview``)."""
     out = Path(output)
-    _check_suffix(out, (".glb", ".gltf"), "-o")
+    check_suffix(out, (".glb", ".gltf"), "-o")
     if preview is not None:
-        _check_suffix(Path(preview), (".gif", ".mp4"), "--preview")
+        check_suffix(Path(preview), (".gif", ".mp4"), "--preview")
     if save_timings is not None:
-        _check_suffix(Path(save_timings), (".json",), "--save-timings")
+        check_suffix(Path(save_timings), (".json",), "--save-timings")
     if viseme_set not in SET_NAMES:
         raise ValidationError(
             f"--visemes: expected one of {', '.join(SET_NAMES)}, got {viseme_set!r}"

@@ -28,6 +28,7 @@ from armatura.io.convert import guess_units, motion_to_asset
 from armatura.io.gltf_model import Asset
 from armatura.io.trace_files import read_trace, write_trace
 from armatura.motion import humanoid_skeleton
+from armatura.render._checks import check_suffix
 from armatura.render.preview import write_preview
 from armatura.skeleton import Skeleton, local_to_model
 from armatura.skeleton.fk import model_to_local
@@ -77,13 +78,6 @@ def load_capture(path: str | os.PathLike[str], *, scale: float | None = None) ->
     return Capture(p, data.skeleton, world, times, factor, why)
 
 
-def _check_suffix(path: Path, suffixes: tuple[str, ...], flag: str) -> None:
-    if path.suffix.lower() not in suffixes:
-        raise ValidationError(
-            f"{flag} {path}: expected a {' or '.join(suffixes)} file, got {path.suffix!r}"
-        )
-
-
 def run_trace(
     source: str | os.PathLike[str],
     output: str | os.PathLike[str],
@@ -96,7 +90,7 @@ def run_trace(
 ) -> tuple[Path, Capture, Trace]:
     """Write the trace of ``source`` (a BVH) to ``output`` (.csv or .json)."""
     out = Path(output)
-    _check_suffix(out, _TRACES, "-o")
+    check_suffix(out, _TRACES, "-o")
     capture = load_capture(source, scale=scale)
     trace = trace_from_motion(
         capture.skeleton, capture.world, capture.times, offsets=DeviceOffsets(), noise=noise,
@@ -144,7 +138,7 @@ def _avatar(
         if arm_span is not None:
             label += f", arm span {arm_span:.2f} m"
         return scale_avatar(base, rig_from_skeleton(base), body), label, height, None
-    _check_suffix(path, _MOTIONS, "--avatar")
+    check_suffix(path, _MOTIONS, "--avatar")
     asset = None
     if path.suffix.lower() == ".bvh":
         raw = bvh.read(path).skeleton
@@ -171,9 +165,9 @@ def run_solve(
 ) -> SolveResult:
     """Solve the avatar for a trace file and write it (.glb, .gltf or .bvh) (+ preview)."""
     out = Path(output)
-    _check_suffix(out, _MOTIONS, "-o")
+    check_suffix(out, _MOTIONS, "-o")
     if preview is not None:
-        _check_suffix(Path(preview), (".gif", ".mp4"), "--preview")
+        check_suffix(Path(preview), (".gif", ".mp4"), "--preview")
     trace = read_trace(trace_path)
     skeleton, label, height, user = _avatar(
         Path(avatar) if avatar is not None else None, trace, height, arm_span
@@ -226,7 +220,7 @@ def run_eval(
 ) -> tuple[Evaluation, Capture]:
     """Evaluate the solver on a BVH capture (see :mod:`armatura.vr.evaluate`)."""
     if preview is not None:
-        _check_suffix(Path(preview), (".gif", ".mp4"), "--preview")
+        check_suffix(Path(preview), (".gif", ".mp4"), "--preview")
     capture = load_capture(source, scale=scale)
     result, pose, trace = evaluate(
         capture.skeleton, capture.world, capture.times, noise=noise, latency=latency,
