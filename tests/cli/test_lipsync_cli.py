@@ -275,3 +275,18 @@ def test_face_without_target_names(tmp_path: Path) -> None:
 
 def test_missing_audio(tmp_path: Path) -> None:
     _fails(tmp_path, "--audio", str(tmp_path / "none.wav"), match="none.wav")
+
+
+@pytest.mark.skipif(shutil.which("espeak-ng") is None, reason="espeak-ng speaks the test audio")
+def test_audio_the_aligner_cannot_follow_falls_back_to_the_voice(tmp_path: Path) -> None:
+    # PocketSphinx's sub-word alignment fails on this recording ("Failed to set up sub-word
+    # alignment"); the job stretches the text's own timings onto the voiced span instead
+    wav, out = tmp_path / "lab.wav", tmp_path / "lab.glb"
+    subprocess.run(["espeak-ng", "-w", str(wav), "welcome to the lab"], check=True, timeout=60)
+    done = run_cli("lipsync", "welcome to the lab", "--audio", str(wav), "-o", str(out))
+    assert done.returncode == 0, done.stderr
+    assert "Traceback" not in done.stderr
+    first = done.stdout.strip().splitlines()[0]
+    assert first.startswith(("text stretched onto the voice", "lab.wav (aligned")), first
+    names, _, weights = weight_track(out)
+    assert weights[:, names.index("viseme_PP")].max() > 0.5  # the M of "welcome", the B of "lab"

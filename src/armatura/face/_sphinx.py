@@ -42,7 +42,12 @@ def decode_phones(pcm: bytes) -> list[tuple[str, int, int]]:
     """Recognized phones of 16 kHz 16-bit little-endian mono ``pcm``."""
     phone_lm = os.path.join(get_model_path(), "en-us", "en-us-phone.lm.bin")
     decoder = Decoder(_config(allphone=phone_lm, lw=2.0))
-    _run(decoder, pcm)
+    try:
+        _run(decoder, pcm)
+    except RuntimeError as exc:
+        raise ValidationError(
+            f"audio: PocketSphinx could not decode the recording ({exc})"
+        ) from None
     return [(s.word, s.start_frame, s.end_frame - s.start_frame + 1) for s in decoder.seg()]
 
 
@@ -55,11 +60,16 @@ def align_phones(pcm: bytes, words: list[str]) -> list[tuple[str, int, int]]:
         raise ValidationError(
             f"text: expected words of the CMU pronouncing dictionary, got {unknown}"
         )
-    decoder.set_align_text(" ".join(words))
-    _run(decoder, pcm)  # first pass: the word alignment
-    decoder.set_alignment()
-    _run(decoder, pcm)  # second pass: phone and state alignment
-    alignment = decoder.get_alignment()
+    try:
+        decoder.set_align_text(" ".join(words))
+        _run(decoder, pcm)  # first pass: the word alignment
+        decoder.set_alignment()
+        _run(decoder, pcm)  # second pass: phone and state alignment
+        alignment = decoder.get_alignment()
+    except RuntimeError as exc:  # PocketSphinx found no path through the words
+        raise ValidationError(
+            f"audio: PocketSphinx could not align the text to the recording ({exc})"
+        ) from None
     if alignment is None:
         return []
     return [(phone.name, phone.start, phone.duration) for word in alignment for phone in word]

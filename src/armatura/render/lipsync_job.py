@@ -182,11 +182,12 @@ def speech_timings(
         )
     samples, sample_rate = read_wav(audio)
     name = Path(audio).name
+    why = ""
     if recognize:
         try:
             found = _recognizer_or_none(samples, sample_rate, text)
-        except ValidationError:  # a word the aligner's dictionary lacks: fall back below
-            found = None
+        except ValidationError:  # a word the aligner lacks, or no alignment: fall back below
+            found, why = None, " (the recognizer could not align it)"
         if found is not None:
             how = "aligned to the text" if text is not None else "phonemes recognized"
             return Speech(found, None, f"{name} ({how})", rules)
@@ -197,7 +198,7 @@ def speech_timings(
     span = _voiced_span(loudness)
     if span is not None:
         timings = _fit(timings, span)
-    return Speech(timings, None, f"text stretched onto the voice in {name}", rules)
+    return Speech(timings, None, f"text stretched onto the voice in {name}{why}", rules)
 
 
 def _gaze(head: Head, times: NDArray[np.float64], contact: float, seed: int) -> Gaze:
