@@ -37,8 +37,8 @@ from armatura.render._mpl import (
     canvas_rgb,
     to_rgba_array,
 )
-from armatura.render.mesh_preview import write_frames
 from armatura.render.preview import BACKGROUND
+from armatura.render.video import write_frames
 
 __all__ = [
     "MARGIN",

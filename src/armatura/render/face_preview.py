@@ -25,8 +25,9 @@ from armatura.face.head import REGION_COLORS, Head
 from armatura.math import quat
 from armatura.render._checks import check_size
 from armatura.render.camera import Camera
-from armatura.render.mesh_preview import framing_camera, mesh_frames, write_frames
+from armatura.render.mesh_preview import framing_camera, mesh_frames
 from armatura.render.preview import BACKGROUND
+from armatura.render.video import write_frames
 
 __all__ = ["face_camera", "render_face", "write_face_preview"]
 

@@ -53,7 +53,8 @@ from armatura.io.phoneme_files import read_timings, write_timings_json
 from armatura.io.wav import read_wav
 from armatura.render._checks import check_suffix
 from armatura.render.face_preview import write_face_preview
-from armatura.render.mesh_preview import framing_camera, mesh_frames, write_frames
+from armatura.render.mesh_preview import framing_camera, mesh_frames
+from armatura.render.video import write_frames
 
 __all__ = ["LipsyncResult", "Speech", "run_lipsync", "speech_timings"]
 

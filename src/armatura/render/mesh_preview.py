@@ -6,7 +6,7 @@ point), the rest sorted back to front by mean depth (painter's algorithm; triang
 ``first`` are drawn before all others, e.g. eyeballs inside the skin) and shaded flat (Lambert:
 ambient plus a key light from the upper left front, on the per-vertex colours). matplotlib
 (through :mod:`armatura.render._mpl`) only fills one ``PolyCollection`` per frame in a reused
-off-screen figure; :mod:`armatura.render.encode` writes the files.
+off-screen figure; :mod:`armatura.render.video` writes the files.
 
 Conventions (docs/conventions.md): meters, +Y up, the model looks toward +Z; image sizes
 ``(width, height)``; frames ``(H, W, 3)`` uint8.
@@ -14,26 +14,22 @@ Conventions (docs/conventions.md): meters, +Y up, the model looks toward +Z; ima
 
 from __future__ import annotations
 
-import functools
 import math
-import os
-from collections.abc import Callable, Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from typing import Any, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from armatura.errors import ValidationError
-from armatura.render import encode
-from armatura.render._checks import check_size
 from armatura.render._mpl import PolyCollection, agg_figure, canvas_rgb
 from armatura.render.camera import Camera
-from armatura.render.preview import BACKGROUND, SUFFIXES
+from armatura.render.preview import BACKGROUND
 
-__all__ = ["framing_camera", "mesh_frames", "write_frames"]
+__all__ = ["framing_camera", "mesh_frames"]
 
 Progress = Callable[[int, int], None]
+Encoder = Callable[[Path, Iterator[NDArray[np.uint8]], float], None]
 Float = NDArray[np.float64]
 
 _LIGHT = np.array([-0.45, 0.55, 0.7]) / np.linalg.norm([-0.45, 0.55, 0.7])
@@ -111,41 +107,3 @@ def mesh_frames(
         yield canvas_rgb(canvas, size).copy()
         if progress is not None:
             progress(f + 1, total)
-
-
-def write_frames(
-    path: str | os.PathLike[str],
-    render: Callable[[tuple[int, int]], Iterator[NDArray[np.uint8]]],
-    *,
-    fps: float,
-    size: tuple[int, int],
-    inks: Sequence[str] = (),
-) -> Path:
-    """Write the frames ``render(size)`` yields to ``path``: ``.gif`` (looping, palette from
-    ``inks``) or ``.mp4`` (H.264, yuv420p; odd sizes are rounded up to even). Frames stream to
-    the encoder; the file appears only when complete (temporary file, then ``os.replace``)."""
-    target = Path(path)
-    suffix = target.suffix.lower()
-    if suffix not in SUFFIXES:
-        raise ValidationError(
-            f"path: expected a suffix in {', '.join(SUFFIXES)}, got {target.suffix or '(none)'!r}"
-        )
-    try:
-        rate = float(fps)
-    except (TypeError, ValueError):
-        rate = math.nan
-    if not (math.isfinite(rate) and rate > 0.0):
-        raise ValidationError(f"fps: expected a positive finite number, got {fps!r}")
-    if not target.parent.is_dir():
-        raise ValidationError(f"path: expected an existing directory, got {target.parent}")
-    wh = check_size(size)
-    if suffix == ".mp4":
-        wh = (wh[0] + wh[0] % 2, wh[1] + wh[1] % 2)
-    frames = render(wh)
-    encoders: dict[str, Callable[[Path, Iterator[NDArray[np.uint8]], float], None]] = {
-        ".gif": functools.partial(encode.write_gif, inks=tuple(inks)),
-        ".mp4": encode.write_mp4,
-    }
-    with encode.replacing(target) as temporary:
-        encoders[suffix](temporary, frames, rate)
-    return target

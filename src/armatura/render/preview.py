@@ -14,10 +14,8 @@ uint8. Pixel coordinates run right and down, pixel ``(i, j)`` covering ``[i, i+1
 from __future__ import annotations
 
 import functools
-import math
 import os
 import re
-import warnings
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any, cast
@@ -25,7 +23,7 @@ from typing import Any, cast
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from armatura.errors import ArmaturaWarning, ValidationError
+from armatura.errors import ValidationError
 from armatura.render import encode
 from armatura.render._checks import (
     Float,
@@ -37,13 +35,13 @@ from armatura.render._checks import (
 from armatura.render._mpl import DPI, LineCollection, agg_figure, canvas_rgb, to_rgba, to_rgba_array
 from armatura.render.camera import Camera, clip_near, fit_camera
 from armatura.render.ground import ground_grid
+from armatura.render.video import SUFFIXES, write_frames
 
 __all__ = ["BACKGROUND", "SUFFIXES", "Camera", "fit_camera", "render_frames", "write_preview"]
 
 Progress = Callable[[int, int], None]
 Frames = Iterator[NDArray[np.uint8]]
 
-SUFFIXES = (".gif", ".mp4")
 BACKGROUND = "#f4f4ef"
 _GRID, _TRAIL, _SHADOW = "#cfcfc6", "#8a8a80", "#3c3c3c"
 _CENTRE, _LEFT, _RIGHT = "#3b3b3b", "#2166ac", "#d6604d"
@@ -282,43 +280,21 @@ def write_preview(
 
     GIF delays are whole centiseconds: they alternate (e.g. 30, 30, 40 ms at 30 fps) so the
     playback rate is exact on average, and identical consecutive frames merge into one."""
-    target = Path(path)
-    suffix = target.suffix.lower()
-    if suffix not in SUFFIXES:
-        raise ValidationError(
-            f"path: expected a suffix in {', '.join(SUFFIXES)}, got {target.suffix or '(none)'!r}"
-        )
-    try:
-        rate = float(fps)
-    except (TypeError, ValueError):
-        rate = math.nan
-    if not (math.isfinite(rate) and rate > 0.0):
-        raise ValidationError(f"fps: expected a positive finite number, got {fps!r}")
-    if not target.parent.is_dir():
-        raise ValidationError(f"path: expected an existing directory, got {target.parent}")
-    wh = check_size(size)
-    if suffix == ".mp4":
-        wh = (wh[0] + wh[0] % 2, wh[1] + wh[1] % 2)
-    elif rate > 50.0:
-        warnings.warn(
-            f"fps: GIF players slow delays under 20 ms; {fps} fps plays slower, "
-            "use .mp4 or fps <= 50",
-            ArmaturaWarning,
-            stacklevel=2,
-        )
-    pos, par, wh, cam, nm = _check_all(positions, parents, wh, camera, names, trail, progress)
-    mk = _check_markers(markers, pos.shape[0])
-    total = pos.shape[0]
 
-    def frames() -> Iterator[NDArray[np.uint8]]:
-        for f, frame in enumerate(_frames(pos, par, wh, cam, nm, title, trail, mk)):
-            yield frame
-            if progress is not None:
-                progress(f + 1, total)
+    def render(wh: tuple[int, int]) -> Iterator[NDArray[np.uint8]]:
+        pos, par, wh, cam, nm = _check_all(positions, parents, wh, camera, names, trail, progress)
+        mk = _check_markers(markers, pos.shape[0])
+        total = pos.shape[0]
 
-    with encode.replacing(target) as temporary:
-        _ENCODERS[suffix](temporary, frames(), rate)
-    return target
+        def frames() -> Iterator[NDArray[np.uint8]]:
+            for f, frame in enumerate(_frames(pos, par, wh, cam, nm, title, trail, mk)):
+                yield frame
+                if progress is not None:
+                    progress(f + 1, total)
+
+        return frames()
+
+    return write_frames(path, render, fps=fps, size=size, encoders=_ENCODERS)
 
 
 def _mix(a: str, b: str, t: float) -> tuple[float, float, float]:
