@@ -8,14 +8,16 @@ one. Operating-system failures become :class:`~armatura.errors.ArmaturaError` wi
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import uuid
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 from armatura.errors import ArmaturaError, ParseError
 
-__all__ = ["decode_text", "read_bytes", "replacing", "write_bytes"]
+__all__ = ["decode_text", "parse_json", "read_bytes", "replacing", "write_bytes"]
 
 
 def read_bytes(path: str | os.PathLike[str], what: str) -> bytes:
@@ -63,6 +65,25 @@ def decode_text(data: bytes, path: str | os.PathLike[str], what: str) -> str:
     if not text.strip():
         raise ParseError(path, f"empty file, expected {what}")
     return text
+
+
+def parse_json(text: str, path: str | os.PathLike[str]) -> Any:
+    """``text`` as JSON, ``NaN`` and ``Infinity`` refused; ``ParseError`` naming the line and
+    column of a syntax error, or saying the document nests too deeply."""
+
+    def bad_constant(name: str) -> None:
+        raise ValueError(f"{name} is not a number")
+
+    try:
+        return json.loads(text, parse_constant=bad_constant)
+    except json.JSONDecodeError as exc:
+        raise ParseError(
+            path, f"malformed JSON: {exc.msg}", line=exc.lineno, col=exc.colno
+        ) from None
+    except ValueError as exc:  # a refused constant, or an integer with too many digits
+        raise ParseError(path, f"malformed JSON: {exc}") from None
+    except RecursionError:
+        raise ParseError(path, "malformed JSON: nested too deeply") from None
 
 
 @contextlib.contextmanager

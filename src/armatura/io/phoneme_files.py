@@ -44,7 +44,7 @@ import numpy as np
 from armatura.errors import ParseError, ValidationError
 from armatura.face.timings import SILENCE, Alphabet, Timings, normalize_label
 from armatura.face.visemes import ARPABET, VISEME_SETS
-from armatura.io.files import decode_text, read_bytes, write_bytes
+from armatura.io.files import decode_text, parse_json, read_bytes, write_bytes
 
 __all__ = ["read_timings", "write_timings_json"]
 
@@ -85,17 +85,7 @@ def _finish(rows: list[tuple[str, float, float, Any]], alphabet: Alphabet, fail:
 
 
 def _read_json(path: str, text: str) -> Timings:
-    def bad_constant(name: str) -> None:
-        raise ValueError(f"{name} is not a number")
-
-    try:
-        doc = json.loads(text, parse_constant=bad_constant)
-    except json.JSONDecodeError as exc:
-        raise ParseError(
-            path, f"malformed JSON: {exc.msg}", line=exc.lineno, col=exc.colno
-        ) from None
-    except ValueError as exc:
-        raise ParseError(path, f"malformed JSON: {exc}") from None
+    doc = parse_json(text, path)
 
     def fail(pointer: str, message: str) -> ParseError:
         return ParseError(path, message, pointer=pointer or "/")

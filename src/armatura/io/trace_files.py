@@ -40,7 +40,7 @@ import numpy as np
 
 from armatura.errors import ParseError, ValidationError
 from armatura.io.bvh_tokens import NUMBER, show
-from armatura.io.files import decode_text, read_bytes, write_bytes
+from armatura.io.files import decode_text, parse_json, read_bytes, write_bytes
 from armatura.vr.trace import DEVICES, Trace
 
 __all__ = ["read_trace", "write_trace"]
@@ -192,19 +192,7 @@ def _read_json(path: str, text: str) -> Trace:
     def fail(pointer: str, message: str) -> ParseError:
         return ParseError(path, message, pointer=pointer or "/")
 
-    def bad_constant(name: str) -> None:
-        raise ValueError(f"{name} is not a number")
-
-    try:
-        doc = json.loads(text, parse_constant=bad_constant)
-    except json.JSONDecodeError as exc:
-        raise ParseError(
-            path, f"malformed JSON: {exc.msg}", line=exc.lineno, col=exc.colno
-        ) from None
-    except ValueError as exc:
-        raise ParseError(path, f"malformed JSON: {exc}") from None
-    except RecursionError:
-        raise ParseError(path, "malformed JSON: nested too deeply") from None
+    doc = parse_json(text, path)
     if not isinstance(doc, dict):
         raise fail("", f'expected an object with "format": "{_FORMAT}", got {type(doc).__name__}')
     if doc.get("format") != _FORMAT:
