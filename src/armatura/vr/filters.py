@@ -98,6 +98,17 @@ def _alpha(cutoff: Float | float, te: float) -> Float:
     return np.asarray(1.0 / (1.0 + 1.0 / (2.0 * np.pi * np.asarray(cutoff) * te)))
 
 
+def _settings(
+    t: Float, min_cutoff: float, beta: float, d_cutoff: float
+) -> tuple[Float, Float, float, float]:
+    """Checked options and the per-interval terms: ``(te, derivative alphas, f_min, beta)``."""
+    f_min = _positive(min_cutoff, "min_cutoff")
+    slope = _positive(beta, "beta", zero=True)
+    f_d = _positive(d_cutoff, "d_cutoff")
+    te = np.diff(t)
+    return te, 1.0 / (1.0 + 1.0 / (2 * np.pi * f_d * te)), f_min, slope
+
+
 def one_euro(
     values: ArrayLike,
     times: ArrayLike,
@@ -116,23 +127,10 @@ def one_euro(
     """
     x = as_float(values, "values")
     t, mask = _inputs(x, times, valid, 0, derivative)
-    f_min = _positive(min_cutoff, "min_cutoff")
-    slope = _positive(beta, "beta", zero=True)
-    f_d = _positive(d_cutoff, "d_cutoff")
-    te = np.diff(t)
-    ad = 1.0 / (1.0 + 1.0 / (2 * np.pi * f_d * te))
+    te, ad, f_min, slope = _settings(t, min_cutoff, beta, d_cutoff)
     out = np.empty_like(x)
     if mask is None:
-        x_hat, dx_hat, raw = x[0].copy(), np.zeros(x.shape[1:]), x[0]
-        out[0] = x_hat
-        for i in range(1, x.shape[0]):  # causal recursion: the time loop is inherent
-            ref = x_hat if derivative == "filtered" else raw
-            dx_hat = ad[i - 1] * ((x[i] - ref) / te[i - 1]) + (1.0 - ad[i - 1]) * dx_hat
-            a = _alpha(f_min + slope * np.abs(dx_hat), te[i - 1])
-            x_hat = a * x[i] + (1.0 - a) * x_hat
-            raw = x[i]
-            out[i] = x_hat
-        return out
+        mask = np.ones(x.shape, dtype=bool)
     x = np.where(mask, x, 0.0)
     x_hat = np.where(mask[0], x[0], np.nan)
     dx_hat = np.zeros(x.shape[1:])
@@ -165,17 +163,13 @@ def one_euro_quat(
     docstring); ``beta`` is in Hz per rad/s; ``valid`` has a shape prefix of ``(T, ...)``."""
     rotations = as_float(q, "q", (4,))
     t, mask = _inputs(rotations, times, valid, 1, derivative)
-    f_min = _positive(min_cutoff, "min_cutoff")
-    slope = _positive(beta, "beta", zero=True)
-    f_d = _positive(d_cutoff, "d_cutoff")
+    te, ad, f_min, slope = _settings(t, min_cutoff, beta, d_cutoff)
     batch = rotations.shape[:-1]
     live_all = np.ones(batch, dtype=bool) if mask is None else mask
     norms = np.linalg.norm(np.where(live_all[..., None], rotations, 1.0), axis=-1)
     if np.any(norms < 1e-12):
         raise ValidationError("q: expected unit quaternions, got a zero quaternion")
     x = np.where(live_all[..., None], rotations / norms[..., None], quat.identity())
-    te = np.diff(t)
-    ad = 1.0 / (1.0 + 1.0 / (2 * np.pi * f_d * te))
     out = np.empty_like(x)
     q_hat = np.where(live_all[0][..., None], x[0], np.nan)
     dx_hat = np.zeros((*batch[1:], 3))
