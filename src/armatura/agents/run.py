@@ -37,6 +37,7 @@ __all__ = ["DEFAULT_BEHAVIOURS", "CrowdRun", "Separation", "run", "separations"]
 
 Float = NDArray[np.float64]
 Progress = Callable[[int, int], None]
+REPLAN_DISTANCE = 0.5  # m a behaviour's goal may move before the paths are planned again
 DEFAULT_BEHAVIOURS = Path(__file__).resolve().parents[1] / "data" / "agents.toml"
 
 
@@ -117,6 +118,7 @@ def run(
     behaviour = BehaviourState.initial(machine, n) if machine is not None else None
     goals = state.goals[:n].copy()
     waypoints = _waypoints(walkable, state.positions[:n], goals) if walkable is not None else None
+    planned = goals.copy()  # the goals the current waypoints lead to
     base_speeds = state.preferred_speeds.copy()
     steps = int(np.ceil(scenario.duration / scenario.dt - 1e-9))
     times: Float = np.arange(steps + 1, dtype=np.float64) * scenario.dt
@@ -155,8 +157,10 @@ def run(
             )  # fmt: skip
             speeds = base_speeds.copy()
             speeds[:n] = base_speeds[:n] * scale
-            if walkable is not None:
+            moved = np.linalg.norm(goals - planned, axis=-1) > REPLAN_DISTANCE
+            if walkable is not None and np.any(moved):  # plan again only for new goals
                 waypoints = _waypoints(walkable, state.positions[:n], goals)
+                planned = goals.copy()
         current = goals
         if waypoints is not None:
             waypoints, current = follow(waypoints, state.positions[:n])
