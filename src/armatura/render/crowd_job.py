@@ -121,6 +121,7 @@ def run_crowd(
     times, positions, velocities = result.times, result.positions, result.velocities
     headings = headings_from_velocities(velocities)
     looking = np.zeros(headings.shape, dtype=bool)
+    in_view = looking
     gaze_yaw = headings
     has_player = bool(np.any(np.isfinite(result.player)))
     if has_player:
@@ -128,13 +129,11 @@ def run_crowd(
         targets = gaze_targets(times, positions, velocities, result.player, schedule)
         seen = look(times, positions, headings, targets)
         gaze_yaw = headings + seen.head_yaw + seen.eye_yaw
-        looking = eye_contact(times, positions, velocities, result.player, schedule) & (
-            seen.on_target
-        )
+        # the situation's gate (near, in view, not passing): the schedule applies inside it
+        in_view = eye_contact(times, positions, velocities, result.player, np.ones_like(schedule))
+        looking = in_view & schedule & seen.on_target
     player = result.player if has_player else None
     comfort = intrusions(positions, times, radii=result.radii, player=player)
-    in_view = eye_contact(times, positions, velocities, result.player, np.ones_like(looking)) \
-        if has_player else np.zeros_like(looking)  # fmt: skip
     share = float(looking.sum() / max(in_view.sum(), 1))
     files: list[Path] = []
     if table is not None:
