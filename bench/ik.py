@@ -4,7 +4,7 @@ Usage (from the repository root)::
 
     PYTHONPATH=src python bench/ik.py [--quick] [--targets N] [--ikpy-targets M]
 
-or as the ``ik`` group of ``bench/run.py``. The problem is :func:`armatura.ikbench.setup`:
+or as the ``ik`` group of ``bench/run.py``. The problem is :func:`armatura.app.ik_bench.setup`:
 a 10-joint chain (9 solved ball joints and the end effector, 1 unit long, gently bent), 10,000
 random reachable targets (1,000 with ``--quick``), tolerance ``1e-4`` of the chain length, no
 limits, at most 100 iterations, every solve starting from the rest pose. As in Table 1 of
@@ -15,7 +15,7 @@ solve; ``reached`` and the largest end-effector error are measured the same way 
 armatura solves all targets in one batched call; ikpy solves one target per call, so it is
 timed on the first 300 targets (30 quick), each ball joint being three revolute links (x, y,
 z) and its ``least_squares`` stopped as soon as it is within the tolerance (see
-:mod:`armatura.ikbench`). ``ratio = ikpy / ours`` per solve: the target is >= 100x at equal or
+:mod:`armatura.app.ik_bench`). ``ratio = ikpy / ours`` per solve: the target is >= 100x at equal or
 better error.
 """
 
@@ -34,7 +34,7 @@ if __name__ == "__main__":  # run as a script: find _timing and, if needed, arma
         sys.path.insert(0, str(HERE.parent / "src"))
 
 from _timing import Case, Config, Row
-from armatura.ikbench import SOLVERS, Comparison, compare, ikpy_available
+from armatura.app.ik_bench import SOLVERS, Comparison, compare, ikpy_available
 
 __all__ = ["cases", "main"]
 

@@ -14,7 +14,8 @@ import numpy as np
 from scipy.interpolate import CubicHermiteSpline, PchipInterpolator
 
 from _timing import Case, Config, Peer, Row, compare
-from armatura.anim import Track, evaluate, tangents
+from armatura.anim import Track, evaluate
+from armatura.anim.curves import tangents
 
 __all__ = ["cases"]
 

@@ -20,7 +20,7 @@ from scipy.sparse.csgraph import shortest_path
 
 import armatura.agents.pathfind as pathfind
 from armatura.agents.navigation import NavGrid, Walkable, Waypoints, follow
-from armatura.agents.pathfind import Path, plan_path, plan_paths
+from armatura.agents.pathfind import Route, plan_path, plan_paths
 from armatura.errors import ValidationError
 
 SQUARE = np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])
@@ -384,7 +384,7 @@ def test_plan_path_validation() -> None:
     with pytest.raises(ValidationError, match="goals"):
         plan_paths(grid, np.zeros((3, 2)), np.zeros((2, 2)))
     with pytest.raises(ValidationError, match="length"):
-        Path(np.zeros((2, 2)), True, -1.0)
+        Route(np.zeros((2, 2)), True, -1.0)
     with pytest.raises(dataclasses.FrozenInstanceError):
         grid.cell = 1.0  # type: ignore[misc]
 

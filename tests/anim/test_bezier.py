@@ -19,7 +19,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from armatura.anim.bezier import HANDLE_MODES, auto_handles, evaluate_bezier
+from armatura.anim.curves.bezier import HANDLE_MODES, auto_handles, evaluate_bezier
 from armatura.errors import ValidationError
 
 FPS = ref.FPS

@@ -16,7 +16,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from armatura.anim.easing import EASINGS, FAMILIES, blender_easing, ease
+from armatura.anim.curves.easing import EASINGS, FAMILIES, blender_easing, ease
 from armatura.errors import ValidationError
 
 FPS = ref.FPS

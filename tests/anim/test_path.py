@@ -13,9 +13,9 @@ from hypothesis.extra import numpy as hnp
 from scipy.integrate import quad, quad_vec
 
 from armatura.anim import evaluate
-from armatura.anim.path import (
+from armatura.anim.paths import (
     ArcLengthTable,
-    Path,
+    SplinePath,
     arc_length_table,
     at_distance,
     distance,
@@ -99,7 +99,7 @@ def loop_the_loop(drift: float = 0.0) -> np.ndarray:
     return np.concatenate([before, loop, after])
 
 
-def quad_length(path: Path, a: float = 0.0, b: float | None = None) -> float:
+def quad_length(path: SplinePath, a: float = 0.0, b: float | None = None) -> float:
     """Arc length by scipy's adaptive quadrature, segment by segment."""
     b = float(path.segments) if b is None else b
     edges = np.unique(np.clip(np.concatenate([[a, b], np.arange(path.segments + 1)]), a, b))
@@ -138,7 +138,7 @@ def assert_orthonormal(q: np.ndarray) -> None:
 @pytest.mark.parametrize("alpha", [0.0, 0.5, 1.0])
 def test_catmull_rom_matches_barry_goldman_pyramid(alpha: float) -> None:
     pts = RNG.normal(size=(6, 3)) * np.array([1.0, 3.0, 0.2])
-    path = Path("catmull_rom", pts, alpha=alpha)
+    path = SplinePath("catmull_rom", pts, alpha=alpha)
     s = np.linspace(0.0, 1.0, 21)
     for i in range(1, 4):  # inner segments have four real neighbours
         want = barry_goldman(pts[i - 1 : i + 3], alpha, s)
@@ -147,7 +147,7 @@ def test_catmull_rom_matches_barry_goldman_pyramid(alpha: float) -> None:
 
 def test_catmull_rom_ends_use_reflected_phantom_points() -> None:
     pts = RNG.normal(size=(4, 3))
-    path = Path("catmull_rom", pts)
+    path = SplinePath("catmull_rom", pts)
     s = np.linspace(0.0, 1.0, 11)
     first = np.stack([2 * pts[0] - pts[1], pts[0], pts[1], pts[2]])
     np.testing.assert_allclose(position(path, s), barry_goldman(first, 0.5, s), atol=1e-12)
@@ -159,7 +159,7 @@ def test_centripetal_catmull_rom_through_circle_points_follows_the_circle() -> N
     for n in (8, 16, 32):
         th = np.linspace(0.0, 2 * np.pi, n, endpoint=False)
         pts = np.stack([r * np.cos(th), np.full(n, 0.5), r * np.sin(th)], axis=-1)
-        path = Path("catmull_rom", pts, closed=True)
+        path = SplinePath("catmull_rom", pts, closed=True)
         x = position(path, np.linspace(0.0, n, 4001))
         radial = np.abs(np.hypot(x[:, 0], x[:, 2]) / r - 1.0)
         np.testing.assert_allclose(x[:, 1], 0.5, atol=1e-14)
@@ -170,7 +170,7 @@ def test_centripetal_catmull_rom_through_circle_points_follows_the_circle() -> N
 
 def test_bspline_matches_hand_evaluated_basis() -> None:
     pts = RNG.normal(size=(7, 3))
-    path = Path("bspline", pts)
+    path = SplinePath("bspline", pts)
     t = np.linspace(0.0, 1.0, 13)[:, None]
     basis = [
         (1 - t) ** 3 / 6,
@@ -196,7 +196,7 @@ def test_bspline_matches_hand_evaluated_basis() -> None:
 
 def test_bspline_clamped_starts_and_ends_at_the_end_points() -> None:
     pts = RNG.normal(size=(5, 3))
-    path = Path("bspline", pts, clamped=True)
+    path = SplinePath("bspline", pts, clamped=True)
     assert path.segments == 4
     np.testing.assert_allclose(position(path, [0.0, 4.0]), pts[[0, -1]], atol=1e-14)
     np.testing.assert_allclose(tangent(path, 0.0), pts[1] - pts[0], atol=1e-14)
@@ -205,7 +205,7 @@ def test_bspline_clamped_starts_and_ends_at_the_end_points() -> None:
 
 def test_closed_bspline_is_c2_across_the_seam() -> None:
     pts = RNG.normal(size=(5, 3))
-    path = Path("bspline", pts, closed=True)
+    path = SplinePath("bspline", pts, closed=True)
     eps = 1e-9
     for f in (position, tangent, second_derivative):
         np.testing.assert_allclose(f(path, 5.0 - eps), f(path, eps), atol=1e-7)
@@ -214,7 +214,7 @@ def test_closed_bspline_is_c2_across_the_seam() -> None:
 
 def test_bezier_chain_matches_de_casteljau() -> None:
     pts = RNG.normal(size=(10, 3))
-    path = Path("bezier", pts)
+    path = SplinePath("bezier", pts)
     assert path.segments == 3
     t = np.linspace(0.0, 1.0, 17)
     for i in range(3):
@@ -233,7 +233,7 @@ def test_bezier_chain_matches_de_casteljau() -> None:
 
 @pytest.mark.parametrize("kind", ["catmull_rom", "bspline"])
 def test_derivatives_match_finite_differences(kind: str) -> None:
-    path = Path(kind, UNEVEN[:8] if kind == "bspline" else S_CURVE)
+    path = SplinePath(kind, UNEVEN[:8] if kind == "bspline" else S_CURVE)
     u = np.linspace(0.05, path.segments - 0.05, 57) + 0.013  # away from segment joins
     u = u[np.abs(u - np.round(u)) > 2e-3]
     h = 1e-5
@@ -246,25 +246,27 @@ def test_derivatives_match_finite_differences(kind: str) -> None:
 def test_moving_control_points_evaluate_in_one_call() -> None:
     frames = 6
     pts = S_CURVE[None] + RNG.normal(size=(frames, 1, 3)) + np.linspace(0, 1, 7)[None, :, None]
-    path = Path("catmull_rom", pts)
+    path = SplinePath("catmull_rom", pts)
     u = np.linspace(0.0, path.segments, frames)
     got = position(path, u)  # one u per frame's path
     assert got.shape == (frames, 3)
     for k in range(frames):
-        np.testing.assert_allclose(got[k], position(Path("catmull_rom", pts[k]), u[k]), atol=1e-14)
-    every = Path("catmull_rom", pts[:, None])  # batch (T, 1): every path at every u
+        np.testing.assert_allclose(
+            got[k], position(SplinePath("catmull_rom", pts[k]), u[k]), atol=1e-14
+        )
+    every = SplinePath("catmull_rom", pts[:, None])  # batch (T, 1): every path at every u
     grid = np.linspace(0.0, 6.0, 11)
     assert position(every, grid).shape == (frames, 11, 3)
     np.testing.assert_allclose(
-        position(every, grid)[2], position(Path("catmull_rom", pts[2]), grid), atol=1e-14
+        position(every, grid)[2], position(SplinePath("catmull_rom", pts[2]), grid), atol=1e-14
     )
     assert length(path).shape == (frames,)
 
 
 def test_parameters_clamp_on_open_and_wrap_on_closed_paths() -> None:
-    open_path = Path("catmull_rom", S_CURVE)
+    open_path = SplinePath("catmull_rom", S_CURVE)
     np.testing.assert_allclose(position(open_path, [-3.0, 99.0]), S_CURVE[[0, -1]], atol=1e-14)
-    closed = Path("catmull_rom", S_CURVE, closed=True)
+    closed = SplinePath("catmull_rom", S_CURVE, closed=True)
     assert closed.segments == 7
     np.testing.assert_allclose(position(closed, 7.0), S_CURVE[0], atol=1e-14)
     np.testing.assert_allclose(
@@ -285,7 +287,7 @@ def extent(pts: np.ndarray) -> float:
 @given(points_strategy, st.sampled_from([0.0, 0.5, 1.0]), st.booleans())
 def test_catmull_rom_interpolates_its_control_points(pts, alpha, closed) -> None:
     assume(extent(pts) > 1e-3 and (not closed or len(pts) >= 3))
-    path = Path("catmull_rom", pts, alpha=alpha, closed=closed)
+    path = SplinePath("catmull_rom", pts, alpha=alpha, closed=closed)
     got = position(path, np.arange(len(pts)))
     assert np.all(np.isfinite(position(path, np.linspace(0, path.segments, 50))))
     np.testing.assert_allclose(got, pts, atol=1e-12 * (1 + np.abs(pts).max()))
@@ -299,7 +301,7 @@ def test_catmull_rom_interpolates_its_control_points(pts, alpha, closed) -> None
 )
 def test_bezier_chain_passes_through_segment_ends(pts) -> None:
     assume(extent(pts) > 1e-3)
-    path = Path("bezier", pts)
+    path = SplinePath("bezier", pts)
     np.testing.assert_allclose(position(path, np.arange(path.segments + 1)), pts[::3], atol=1e-12)
 
 
@@ -311,7 +313,7 @@ def test_helix_length_matches_closed_form() -> None:
     want = turns * np.sqrt((2 * np.pi * r) ** 2 + h**2)
     errors = []
     for per_turn in (32, 64):
-        got = float(length(Path("catmull_rom", helix_points(turns, per_turn, r, h))))
+        got = float(length(SplinePath("catmull_rom", helix_points(turns, per_turn, r, h))))
         errors.append(abs(got / want - 1))
     assert errors[1] < 1e-5  # the spline is within 1e-5 of the helix it samples
     assert errors[0] / errors[1] > 8  # and converges to it
@@ -329,12 +331,12 @@ def test_helix_length_matches_closed_form() -> None:
     ],
 )
 def test_length_matches_scipy_quad(kind: str, points: np.ndarray, options: dict) -> None:
-    path = Path(kind, points, **options)
+    path = SplinePath(kind, points, **options)
     np.testing.assert_allclose(length(path), quad_length(path), rtol=1e-11)
 
 
 def test_at_distance_inverts_arc_length_against_scipy_quad() -> None:
-    path = Path("catmull_rom", UNEVEN)
+    path = SplinePath("catmull_rom", UNEVEN)
     total = float(length(path))
     s = np.array([0.0, 1e-3, 0.37, 2.5, 0.5 * total, total - 1e-4, total])
     u = parameter_at_distance(path, s)
@@ -345,7 +347,7 @@ def test_at_distance_inverts_arc_length_against_scipy_quad() -> None:
 
 
 def test_arc_length_table_can_be_reused() -> None:
-    path = Path("bspline", UNEVEN, closed=True)
+    path = SplinePath("bspline", UNEVEN, closed=True)
     table = arc_length_table(path)
     assert isinstance(table, ArcLengthTable)
     assert table.parameters[0] == 0 and table.parameters[-1] == path.segments
@@ -359,7 +361,7 @@ def test_arc_length_table_can_be_reused() -> None:
 @given(points_strategy, st.sampled_from(["catmull_rom", "bspline"]))
 def test_arc_length_increases_monotonically(pts, kind) -> None:
     assume(extent(pts) > 1e-3)
-    path = Path(kind, pts, clamped=kind == "bspline")
+    path = SplinePath(kind, pts, clamped=kind == "bspline")
     s = distance(path, np.linspace(0.0, path.segments, 301))
     total = float(length(path))
     assert s[0] == 0.0
@@ -373,7 +375,7 @@ def test_at_distance_of_length_is_the_end_point(pts, kind) -> None:
     if kind == "bezier":
         pts = np.concatenate([pts, pts[::-1] + 1.0])[:4]
     assume(extent(pts) > 1e-3)
-    path = Path(kind, pts, clamped=kind == "bspline")
+    path = SplinePath(kind, pts, clamped=kind == "bspline")
     total = length(path)
     np.testing.assert_allclose(at_distance(path, total), pts[-1], atol=1e-12 * (1 + extent(pts)))
     np.testing.assert_allclose(at_distance(path, 0.0), pts[0], atol=1e-12 * (1 + extent(pts)))
@@ -384,11 +386,11 @@ def test_at_distance_of_length_is_the_end_point(pts, kind) -> None:
 # --- timed motion ---------------------------------------------------------------------------
 
 CONSTANT_SPEED_PATHS = {
-    "helix": Path("catmull_rom", helix_points(3, 12, r=2.0, h=0.9)),
-    "s_curve_sharp_turns": Path("catmull_rom", S_CURVE),
-    "uneven_centripetal": Path("catmull_rom", UNEVEN),
-    "uneven_uniform": Path("catmull_rom", UNEVEN, alpha=0.0),
-    "uneven_bspline": Path("bspline", UNEVEN),
+    "helix": SplinePath("catmull_rom", helix_points(3, 12, r=2.0, h=0.9)),
+    "s_curve_sharp_turns": SplinePath("catmull_rom", S_CURVE),
+    "uneven_centripetal": SplinePath("catmull_rom", UNEVEN),
+    "uneven_uniform": SplinePath("catmull_rom", UNEVEN, alpha=0.0),
+    "uneven_bspline": SplinePath("bspline", UNEVEN),
 }
 
 
@@ -427,7 +429,7 @@ def test_constant_speed_by_finite_differences(name: str) -> None:
 
 
 def test_duration_and_profiles_reach_the_end_on_time() -> None:
-    path = Path("catmull_rom", S_CURVE)
+    path = SplinePath("catmull_rom", S_CURVE)
     total = float(length(path))
     times = np.linspace(0.0, 4.0, 401)
     for profile in ("linear", "ease_in_out", "ease_in", "ease_out"):
@@ -443,7 +445,7 @@ def test_duration_and_profiles_reach_the_end_on_time() -> None:
 
 
 def test_velocity_matches_finite_differences_of_positions() -> None:
-    path = Path("bspline", UNEVEN)
+    path = SplinePath("bspline", UNEVEN)
     times = np.linspace(0.5, 2.5, 9)
     h = 1e-6
     m = sample_motion(path, times, duration=3.0, profile="ease_in_out")
@@ -455,7 +457,7 @@ def test_velocity_matches_finite_differences_of_positions() -> None:
 
 
 def test_callable_profile_maps_normalized_time_to_distance() -> None:
-    path = Path("catmull_rom", S_CURVE)
+    path = SplinePath("catmull_rom", S_CURVE)
     total = float(length(path))
     m = sample_motion(path, [0.0, 1.0, 2.0], duration=2.0, profile=np.sqrt)
     np.testing.assert_allclose(m.distance, [0.0, np.sqrt(0.5) * total, total], rtol=1e-12)
@@ -464,7 +466,7 @@ def test_callable_profile_maps_normalized_time_to_distance() -> None:
 
 
 def test_times_outside_the_motion_clamp_loop_or_pingpong() -> None:
-    path = Path("bspline", UNEVEN[:6], closed=True)
+    path = SplinePath("bspline", UNEVEN[:6], closed=True)
     d = 3.0
     clamp = sample_motion(path, [-1.0, 5.0], duration=d)
     np.testing.assert_allclose(clamp.position, position(path, [0.0, path.segments]), atol=1e-12)
@@ -479,11 +481,11 @@ def test_times_outside_the_motion_clamp_loop_or_pingpong() -> None:
 def test_moving_path_motion_uses_each_frames_path() -> None:
     frames = 5
     pts = S_CURVE[None] * np.linspace(1.0, 2.0, frames)[:, None, None]
-    path = Path("catmull_rom", pts)
+    path = SplinePath("catmull_rom", pts)
     times = np.linspace(0.0, 1.0, frames)
     m = sample_motion(path, times, duration=1.0)
     for k in range(frames):
-        one = sample_motion(Path("catmull_rom", pts[k]), times[k], duration=1.0)
+        one = sample_motion(SplinePath("catmull_rom", pts[k]), times[k], duration=1.0)
         np.testing.assert_allclose(m.position[k], one.position, atol=1e-12)
 
 
@@ -492,7 +494,7 @@ def test_moving_path_motion_uses_each_frames_path() -> None:
 
 @pytest.mark.parametrize("forward", ["+z", "-z"])
 def test_parallel_frames_are_orthonormal_and_face_the_tangent(forward: str) -> None:
-    path = Path("catmull_rom", helix_points(2, 10))
+    path = SplinePath("catmull_rom", helix_points(2, 10))
     u = np.linspace(0.0, path.segments, 500)
     q = orientation(path, u, forward=forward)
     assert_orthonormal(q)
@@ -514,7 +516,7 @@ def test_frames_are_orthonormal_and_continuous_on_random_paths(wobble, turn_to, 
     # steps heading roughly along +Z (never reversing, never coincident), then turned anywhere
     steps = quat.rotate(turn_to, wobble + np.array([0.0, 0.0, 5.0]))
     pts = np.concatenate([np.zeros((1, 3)), np.cumsum(steps, axis=0)])
-    path = Path("catmull_rom", pts)
+    path = SplinePath("catmull_rom", pts)
     u = np.linspace(0.0, path.segments, 400)
     q = orientation(path, u, method=method)
     assert_orthonormal(q)
@@ -550,7 +552,7 @@ def test_parallel_transport_on_exact_helix_twists_by_minus_torsion() -> None:
 
 def test_parallel_transport_has_zero_twist_on_a_planar_curve() -> None:
     level = S_CURVE * np.array([1.0, 0.0, 1.0])  # in the ground plane
-    path = Path("catmull_rom", level)
+    path = SplinePath("catmull_rom", level)
     q = orientation(path, np.linspace(0.0, path.segments, 300))
     _, y, _ = axes(q)
     np.testing.assert_allclose(y, np.broadcast_to(UP, y.shape), atol=1e-12)
@@ -558,14 +560,14 @@ def test_parallel_transport_has_zero_twist_on_a_planar_curve() -> None:
     n = unit(np.array([1.0, 2.0, -0.5]))
     e1 = unit(np.cross(n, [1.0, 0.0, 0.0]))
     e2 = np.cross(n, e1)
-    tilted = Path("bspline", S_CURVE[:, :1] * e1 + S_CURVE[:, 2:] * e2, clamped=True)
+    tilted = SplinePath("bspline", S_CURVE[:, :1] * e1 + S_CURVE[:, 2:] * e2, clamped=True)
     _, y, _ = axes(orientation(tilted, np.linspace(0.0, tilted.segments, 300), up=n))
     np.testing.assert_allclose(y, np.broadcast_to(n, y.shape), atol=1e-12)
 
 
 @pytest.mark.parametrize("drift", [0.0, 1.0, 4.0])
 def test_loop_the_loop_frames_never_flip(drift: float) -> None:
-    path = Path("catmull_rom", loop_the_loop(drift))
+    path = SplinePath("catmull_rom", loop_the_loop(drift))
     motion = sample_motion(path, np.linspace(0.0, 10.0, 1201), duration=10.0)
     heading = unit(tangent(path, motion.parameter))
     turn = angles(heading[1:], heading[:-1])
@@ -593,7 +595,7 @@ def test_loop_the_loop_frames_never_flip(drift: float) -> None:
 
 
 def test_look_ahead_aims_at_the_point_ahead_and_keeps_world_up() -> None:
-    path = Path("catmull_rom", helix_points(2, 10, r=4.0, h=1.0))
+    path = SplinePath("catmull_rom", helix_points(2, 10, r=4.0, h=1.0))
     u = np.linspace(0.0, path.segments, 200)
     q = orientation(path, u, method="look_ahead", ahead=1.5, forward="-z")
     assert_orthonormal(q)
@@ -612,7 +614,7 @@ def test_look_ahead_aims_at_the_point_ahead_and_keeps_world_up() -> None:
 
 
 def test_look_ahead_default_distance_and_closed_paths_wrap() -> None:
-    path = Path("bspline", S_CURVE, closed=True)
+    path = SplinePath("bspline", S_CURVE, closed=True)
     total = float(length(path))
     q = orientation(path, [0.0], method="look_ahead")
     _, _, z = axes(q)
@@ -624,7 +626,7 @@ def test_look_ahead_default_distance_and_closed_paths_wrap() -> None:
 
 
 def test_forward_minus_z_is_a_half_turn_about_up() -> None:
-    path = Path("catmull_rom", UNEVEN)
+    path = SplinePath("catmull_rom", UNEVEN)
     u = np.linspace(0, path.segments, 50)
     plus = orientation(path, u)
     minus = orientation(path, u, forward="-z")
@@ -637,7 +639,7 @@ def test_forward_minus_z_is_a_half_turn_about_up() -> None:
 def test_frames_of_moving_paths_run_along_time() -> None:
     frames = 30
     pts = loop_the_loop()[None] + np.linspace(0.0, 1.0, frames)[:, None, None] * UP
-    path = Path("catmull_rom", pts)
+    path = SplinePath("catmull_rom", pts)
     motion = sample_motion(path, np.linspace(0.0, 3.0, frames), duration=3.0)
     for method in ("parallel", "look_ahead"):
         q = orientation(path, motion.parameter, method=method)
@@ -654,7 +656,7 @@ def test_catmull_rom_coincident_control_points(alpha: float) -> None:
         [[0, 0, 0], [0, 0, 0], [1, 0, 0], [1, 0, 0], [2, 1, 0], [2, 1, 0], [2, 1, 0], [3, 0, 1]],
         dtype=float,
     )
-    path = Path("catmull_rom", pts, alpha=alpha)
+    path = SplinePath("catmull_rom", pts, alpha=alpha)
     u = np.linspace(0.0, path.segments, 701)
     for f in (position, tangent, second_derivative):
         assert np.all(np.isfinite(f(path, u)))
@@ -672,14 +674,16 @@ def test_coincident_points_nearly_and_exactly_agree() -> None:
     near[2, 0] += 1e-12
     u = np.linspace(0, 3, 31)
     np.testing.assert_allclose(
-        position(Path("catmull_rom", near), u), position(Path("catmull_rom", pts), u), atol=1e-5
+        position(SplinePath("catmull_rom", near), u),
+        position(SplinePath("catmull_rom", pts), u),
+        atol=1e-5,
     )
 
 
 @pytest.mark.parametrize("up", [(0, 1, 0), (1, 0, 0), (0.3, -2, 5), (0, 0, -1)])
 def test_straight_line_frames_are_stable_for_any_up(up: tuple[float, float, float]) -> None:
     a, b = np.array([1.0, 2.0, 3.0]), np.array([4.0, -1.0, 0.5])
-    path = Path("catmull_rom", np.linspace(a, b, 5))
+    path = SplinePath("catmull_rom", np.linspace(a, b, 5))
     u = np.linspace(0.0, 4.0, 101)
     direction = unit(b - a)
     for method in ("parallel", "look_ahead"):
@@ -693,7 +697,7 @@ def test_straight_line_frames_are_stable_for_any_up(up: tuple[float, float, floa
 
 def test_tangent_parallel_to_up() -> None:
     # a vertical line: no up is defined by the path; frames are finite, level-independent, stable
-    path = Path("catmull_rom", [[0, 0, 0], [0, 1, 0], [0, 3, 0]])
+    path = SplinePath("catmull_rom", [[0, 0, 0], [0, 1, 0], [0, 3, 0]])
     u = np.linspace(0.0, 2.0, 21)
     for method in ("parallel", "look_ahead"):
         q = orientation(path, u, method=method)
@@ -703,7 +707,7 @@ def test_tangent_parallel_to_up() -> None:
         np.testing.assert_allclose(y, np.broadcast_to(y[0], y.shape), atol=1e-12)
         np.testing.assert_allclose(y[0], [0.0, 0.0, 1.0], atol=1e-12)  # documented fallback
     # straight up, then over to level flight along +Z: up comes out as world up
-    climb = Path("catmull_rom", [[0, 0, 0], [0, 1, 0], [0, 2, 0], [0, 3, 1], [0, 3, 3]])
+    climb = SplinePath("catmull_rom", [[0, 0, 0], [0, 1, 0], [0, 2, 0], [0, 3, 1], [0, 3, 3]])
     u = np.linspace(0.0, 4.0, 81)
     for method in ("parallel", "look_ahead"):
         q = orientation(climb, u, method=method, ahead=0.1)
@@ -725,7 +729,7 @@ def test_transport_frames_with_zero_tangents_take_a_neighbours() -> None:
 
 
 def test_path_clip_drives_translation_and_rotation() -> None:
-    path = Path("catmull_rom", loop_the_loop())
+    path = SplinePath("catmull_rom", loop_the_loop())
     times = np.arange(0.0, 3.0 + 1e-9, 1 / 60)
     clip = path_clip(
         path, times, target="camera", speed=12.0, orientation="look_ahead", forward="-z", name="fly"
@@ -745,7 +749,7 @@ def test_path_clip_drives_translation_and_rotation() -> None:
 def test_path_clip_with_moving_control_points() -> None:
     times = np.linspace(0.0, 2.0, 121)
     pts = S_CURVE[None] + np.sin(times)[:, None, None] * UP
-    clip = path_clip(Path("catmull_rom", pts), times, target="hips", duration=2.0)
+    clip = path_clip(SplinePath("catmull_rom", pts), times, target="hips", duration=2.0)
     rotation = clip.channel("hips", "rotation")
     assert rotation is not None and rotation.track.values.shape == (121, 4)
 
@@ -767,22 +771,31 @@ def test_path_clip_with_moving_control_points() -> None:
 )
 def test_too_few_control_points(kind: str, count: int, options: dict) -> None:
     with pytest.raises(ValidationError, match=f"got {count}"):
-        Path(kind, RNG.normal(size=(count, 3)), **options)
+        SplinePath(kind, RNG.normal(size=(count, 3)), **options)
 
 
 @pytest.mark.parametrize(
     ("make", "match"),
     [
-        (lambda: Path("spline", S_CURVE), "kind: expected one of catmull_rom, bspline, bezier"),
-        (lambda: Path("bspline", S_CURVE[:, :2]), r"expected shape \(..., 3\), got \(7, 2\)"),
-        (lambda: Path("bspline", S_CURVE[0]), r"expected shape \(..., K, 3\), got \(3,\)"),
-        (lambda: Path("bspline", np.where(S_CURVE == 4, np.nan, S_CURVE)), "expected finite"),
-        (lambda: Path("bspline", np.ones((5, 3))), "non-zero length, got all 5 control points"),
-        (lambda: Path("catmull_rom", S_CURVE, alpha=2.0), r"alpha: expected .* \[0, 1\], got 2"),
-        (lambda: Path("catmull_rom", S_CURVE, alpha="half"), "alpha: expected a number"),
-        (lambda: Path("bezier", UNEVEN, closed=True), "closed: expected closed=False"),
-        (lambda: Path("bspline", S_CURVE, closed=True, clamped=True), "no ends"),
-        (lambda: Path("catmull_rom", S_CURVE, clamped=True), "'bspline' only"),
+        (
+            lambda: SplinePath("spline", S_CURVE),
+            "kind: expected one of catmull_rom, bspline, bezier",
+        ),
+        (lambda: SplinePath("bspline", S_CURVE[:, :2]), r"expected shape \(..., 3\), got \(7, 2\)"),
+        (lambda: SplinePath("bspline", S_CURVE[0]), r"expected shape \(..., K, 3\), got \(3,\)"),
+        (lambda: SplinePath("bspline", np.where(S_CURVE == 4, np.nan, S_CURVE)), "expected finite"),
+        (
+            lambda: SplinePath("bspline", np.ones((5, 3))),
+            "non-zero length, got all 5 control points",
+        ),
+        (
+            lambda: SplinePath("catmull_rom", S_CURVE, alpha=2.0),
+            r"alpha: expected .* \[0, 1\], got 2",
+        ),
+        (lambda: SplinePath("catmull_rom", S_CURVE, alpha="half"), "alpha: expected a number"),
+        (lambda: SplinePath("bezier", UNEVEN, closed=True), "closed: expected closed=False"),
+        (lambda: SplinePath("bspline", S_CURVE, closed=True, clamped=True), "no ends"),
+        (lambda: SplinePath("catmull_rom", S_CURVE, clamped=True), "'bspline' only"),
     ],
 )
 def test_bad_paths(make, match: str) -> None:
@@ -793,10 +806,10 @@ def test_bad_paths(make, match: str) -> None:
 def test_zero_length_path_in_a_batch_names_the_item() -> None:
     pts = np.stack([S_CURVE, np.zeros_like(S_CURVE)])
     with pytest.raises(ValidationError, match=r"batch item \(1,\)"):
-        Path("catmull_rom", pts)
+        SplinePath("catmull_rom", pts)
 
 
-PATH = Path("catmull_rom", S_CURVE)
+PATH = SplinePath("catmull_rom", S_CURVE)
 
 
 @pytest.mark.parametrize(
@@ -813,14 +826,14 @@ PATH = Path("catmull_rom", S_CURVE)
         (lambda: sample_motion(PATH, [0.0], speed=1, profile=lambda t: 2 * t), r"in \[0, 1\]"),
         (lambda: sample_motion(PATH, [np.nan], speed=1), "times: expected finite"),
         (lambda: sample_motion(PATH, [0.0], speed=1, extrapolation="wrap"), "extrapolation"),
-        (lambda: sample_motion("path", [0.0], speed=1), "expected a Path, got str"),
+        (lambda: sample_motion("path", [0.0], speed=1), "expected a SplinePath, got str"),
         (lambda: position(PATH, [np.inf]), "u: expected finite"),
         (
-            lambda: position(Path("bspline", UNEVEN[None].repeat(3, 0)), [0, 1]),
+            lambda: position(SplinePath("bspline", UNEVEN[None].repeat(3, 0)), [0, 1]),
             "broadcasts with the path batch shape",
         ),
         (lambda: at_distance(PATH, [np.nan]), "s: expected finite"),
-        (lambda: length(S_CURVE), "expected a Path or ArcLengthTable, got ndarray"),
+        (lambda: length(S_CURVE), "expected a SplinePath or ArcLengthTable, got ndarray"),
         (lambda: orientation(PATH, [0, 1], method="frenet"), "method: expected"),
         (lambda: orientation(PATH, [0, 1], forward="+y"), "forward: expected '\\+z' or '-z'"),
         (lambda: orientation(PATH, [0, 1], up=(0, 0, 0)), "up: expected a non-zero vector"),
@@ -832,7 +845,7 @@ PATH = Path("catmull_rom", S_CURVE)
         (lambda: path_clip(PATH, [0.0, 1.0], target="cam", speed=1, orientation="up"), "orient"),
         (
             lambda: path_clip(
-                Path("bspline", UNEVEN[None].repeat(3, 0)), [0.0, 1.0], target="c", speed=1
+                SplinePath("bspline", UNEVEN[None].repeat(3, 0)), [0.0, 1.0], target="c", speed=1
             ),
             "one per time",
         ),
@@ -846,7 +859,10 @@ def test_bad_arguments(call, match: str) -> None:
 
 
 def test_messages_say_expected_and_got() -> None:
-    for bad in (lambda: Path("bezier", np.ones((2, 3))), lambda: sample_motion(PATH, 0, speed=-1)):
+    for bad in (
+        lambda: SplinePath("bezier", np.ones((2, 3))),
+        lambda: sample_motion(PATH, 0, speed=-1),
+    ):
         with pytest.raises(ValidationError) as info:
             bad()
         assert "expected" in str(info.value) or "needs" in str(info.value)

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -15,14 +13,9 @@ from armatura.anim.reduce import Reduction, reduce_clip
 from armatura.errors import ValidationError
 from armatura.io import bvh
 from armatura.skeleton import Skeleton
+from assets import TEST_DATA
 
-WALK = (
-    Path(__file__).resolve().parents[3]
-    / "shared"
-    / "data"
-    / "bvh"
-    / "cmu_131_01_start_walk_stop.bvh"
-)
+WALK = TEST_DATA / "bvh" / "cmu_131_01_start_walk_stop.bvh"
 CMU_TO_METERS = 0.056444
 
 

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
@@ -19,14 +17,9 @@ from armatura.anim.track import Track
 from armatura.math import quat
 from armatura.skeleton.fk import model_positions
 from armatura.skeleton.skeleton import Skeleton
+from assets import TEST_DATA
 
-CMU = (
-    Path(__file__).resolve().parents[2].parent
-    / "shared"
-    / "data"
-    / "bvh"
-    / "cmu_131_01_start_walk_stop.bvh"
-)
+CMU = TEST_DATA / "bvh" / "cmu_131_01_start_walk_stop.bvh"
 UP = np.array([0.0, 1.0, 0.0])
 
 

@@ -10,7 +10,8 @@ from hypothesis import strategies as st
 from scipy.interpolate import CubicHermiteSpline
 from scipy.spatial.transform import Rotation, Slerp
 
-from armatura.anim import Channel, Clip, Track, evaluate, sample, tangents
+from armatura.anim import Channel, Clip, Track, evaluate, sample
+from armatura.anim.curves import tangents
 from armatura.errors import ValidationError
 from armatura.skeleton import Skeleton
 

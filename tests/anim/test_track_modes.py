@@ -8,8 +8,8 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from armatura.anim import Channel, Clip, Track, evaluate, sample
-from armatura.anim.bezier import auto_handles, evaluate_bezier
-from armatura.anim.easing import ease
+from armatura.anim.curves.bezier import auto_handles, evaluate_bezier
+from armatura.anim.curves.easing import ease
 from armatura.errors import ValidationError
 from armatura.skeleton import Skeleton
 

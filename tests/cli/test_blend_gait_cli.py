@@ -12,9 +12,10 @@ import numpy as np
 from armatura.anim import sample
 from armatura.io import bvh
 from armatura.skeleton import local_to_model
+from assets import TEST_DATA
 from cli_run import run_cli
 
-DATA = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "bvh"
+DATA = TEST_DATA / "bvh"
 WALK = DATA / "cmu_131_01_start_walk_stop.bvh"
 HOP = DATA / "cmu_131_03_start_hop_stop.bvh"
 BOXING = DATA / "Boxing_Toes.bvh"

@@ -10,10 +10,11 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation, Slerp
 
+from assets import TEST_DATA
 from cli_run import run_cli as run
 
 ROOT = Path(__file__).resolve().parents[2]
-DATA = ROOT.parent / "shared" / "data" / "bvh"
+DATA = TEST_DATA / "bvh"
 WALK = DATA / "cmu_131_01_start_walk_stop.bvh"
 
 

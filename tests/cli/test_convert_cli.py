@@ -9,11 +9,12 @@ import pytest
 
 from armatura.cli.main import main
 from armatura.io import bvh
-from armatura.io.gltf_read import read
+from armatura.io.gltf.reader import read
+from assets import TEST_DATA
 from cli_run import run_cli
 
 ROOT = Path(__file__).resolve().parents[2]
-SHARED = ROOT.parent / "shared" / "data"
+SHARED = TEST_DATA
 WALK = SHARED / "bvh" / "cmu_131_01_start_walk_stop.bvh"
 FOX = SHARED / "gltf" / "Fox" / "Fox.glb"
 

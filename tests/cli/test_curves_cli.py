@@ -8,10 +8,11 @@ from pathlib import Path
 import pytest
 from PIL import Image
 
+from assets import TEST_DATA
 from cli_run import run_cli
 
 ROOT = Path(__file__).resolve().parents[2]
-WALK = ROOT.parent / "shared" / "data" / "bvh" / "cmu_131_01_start_walk_stop.bvh"
+WALK = TEST_DATA / "bvh" / "cmu_131_01_start_walk_stop.bvh"
 
 
 def run(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:

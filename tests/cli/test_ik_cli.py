@@ -14,12 +14,13 @@ from armatura.anim.clip import Clip
 from armatura.anim.sample import sample
 from armatura.cli.ik import parse_chain, parse_frames, parse_target
 from armatura.errors import ValidationError
-from armatura.io import bvh, clip_json, gltf_read
+from armatura.io import bvh, clip_json, gltf
 from armatura.skeleton import Skeleton, local_to_model
+from assets import TEST_DATA
 from cli_run import run_cli as run
 
 ROOT = Path(__file__).resolve().parents[2]
-WALK = ROOT.parent / "shared" / "data" / "bvh" / "cmu_131_01_start_walk_stop.bvh"
+WALK = TEST_DATA / "bvh" / "cmu_131_01_start_walk_stop.bvh"
 CHAIN = ("LeftShoulder", "LeftElbow", "LeftWrist")  # lhand sits on LeftWrist (zero length)
 FRAMES = (0, 10, 20)
 
@@ -233,8 +234,8 @@ def test_parse_chain(walk: bvh.Bvh) -> None:
 
 def test_ik_solve_gltf_to_bvh(tmp_path: Path) -> None:
     """A glTF clip: frame k is the k-th key time; the BVH is the layout `convert` writes."""
-    fox = ROOT.parent / "shared" / "data" / "gltf" / "Fox" / "Fox.glb"
-    asset = gltf_read.read(fox)
+    fox = TEST_DATA / "gltf" / "Fox" / "Fox.glb"
+    asset = gltf.read(fox)
     skeleton, clip = asset.skeleton, asset.clips[0]
     names = skeleton.names
     pos = _positions(skeleton, clip, np.zeros(1))[0]

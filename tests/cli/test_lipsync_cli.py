@@ -17,13 +17,14 @@ import pytest
 from pygltflib import GLTF2
 
 from armatura.face.visemes import OCULUS_ARKIT, PHONEME_VISEME
-from armatura.io.gltf_model import Asset, Mesh, MorphTarget, Primitive
-from armatura.io.gltf_write import write
+from armatura.io.gltf.writer import write
+from armatura.scene.model import Asset, Mesh, MorphTarget, Primitive
 from armatura.skeleton import Skeleton
+from assets import TEST_DATA
 from cli_run import run_cli
 
 SENTENCE = "Hello there, welcome to the lab"
-DATA = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "gltf"
+DATA = TEST_DATA / "gltf"
 FPS = 30
 
 

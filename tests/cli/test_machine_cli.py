@@ -11,14 +11,15 @@ import numpy as np
 import pytest
 
 from armatura.anim import sample
+from armatura.app.machine import run_machine
 from armatura.errors import ParseError
 from armatura.io import bvh
-from armatura.render.machine_job import run_machine
+from assets import TEST_DATA
 from cli_run import run_cli
 
 ROOT = Path(__file__).resolve().parents[2]
 LADDER = ROOT / "src" / "armatura" / "data" / "locomotion.toml"
-DATA = ROOT.parent / "shared" / "data" / "bvh"
+DATA = TEST_DATA / "bvh"
 
 SCRIPT = """time,speed,crouch
 0,0,false

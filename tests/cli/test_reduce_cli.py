@@ -14,10 +14,11 @@ from armatura.cli import reduce as reduce_command
 from armatura.cli.main import main
 from armatura.io import bvh, clip_json
 from armatura.skeleton import local_to_model
+from assets import TEST_DATA
 from cli_run import run_cli as run
 
 ROOT = Path(__file__).resolve().parents[2]
-WALK = ROOT.parent / "shared" / "data" / "bvh" / "cmu_131_01_start_walk_stop.bvh"
+WALK = TEST_DATA / "bvh" / "cmu_131_01_start_walk_stop.bvh"
 SCALE = "0.056444"
 
 

@@ -9,8 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from assets import TEST_DATA
+
 ROOT = Path(__file__).resolve().parents[2]
-DATA = ROOT.parent / "shared" / "data" / "gltf"
+DATA = TEST_DATA / "gltf"
 FOX = DATA / "Fox" / "Fox.glb"
 sys.path.insert(0, str(ROOT / "tests" / "io"))
 from gltf_fixtures.reference import Raw, Scene  # noqa: E402
@@ -127,7 +129,7 @@ def _all_vertices(capsys: pytest.CaptureFixture[str], path: Path) -> list[dict]:
 
 
 def test_vertices_on_bvh_is_an_error(capsys: pytest.CaptureFixture[str]) -> None:
-    bvh = ROOT.parent / "shared" / "data" / "bvh" / "cmu_131_01_start_walk_stop.bvh"
+    bvh = TEST_DATA / "bvh" / "cmu_131_01_start_walk_stop.bvh"
     code, _, err = in_process(capsys, "sample", str(bvh), "--at", "0", "--vertices", "1")
     assert code == 1 and "--vertices: BVH files have no meshes" in err
 

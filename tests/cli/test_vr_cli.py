@@ -14,9 +14,10 @@ import pytest
 from armatura.anim import sample
 from armatura.io import bvh
 from armatura.skeleton import local_to_model
+from assets import TEST_DATA
 from cli_run import run_cli
 
-DATA = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "bvh"
+DATA = TEST_DATA / "bvh"
 WALK = DATA / "cmu_131_01_start_walk_stop.bvh"
 CMU_TO_METERS = 0.056444  # CMU's units: inches / 0.45 (their documentation)
 
@@ -147,7 +148,7 @@ def test_solve_drives_a_users_gltf_avatar(
     done = run_cli("vr", "solve", str(traced), "--avatar", str(avatar), "-o", str(out))
     assert done.returncode == 0, done.stderr
     assert "avatar: avatar.glb" in done.stdout
-    from armatura.io.gltf_read import read
+    from armatura.io.gltf.reader import read
 
     got = read(out)
     assert len(got.meshes) == 1 and len(got.skins) == 1  # the avatar's own body is kept

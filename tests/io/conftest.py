@@ -7,13 +7,15 @@ from pathlib import Path
 
 import pytest
 
-DATA = Path(__file__).resolve().parents[3] / "shared" / "data" / "bvh"
+from assets import TEST_DATA
+
+DATA = TEST_DATA / "bvh"
 REAL_FILES = sorted(DATA.glob("*.bvh"))
 
 
 @pytest.fixture(params=REAL_FILES, ids=[p.name for p in REAL_FILES])
 def real_file(request: pytest.FixtureRequest) -> Path:
-    """Each real BVH file in ../shared/data/bvh (skipped when the data are absent)."""
+    """Each real BVH file in tests/data/bvh."""
     path: Path = request.param
     return path
 

@@ -20,8 +20,9 @@ from armatura.anim import Channel, Clip, Track, sample
 from armatura.errors import ArmaturaError, ArmaturaWarning, ParseError, ValidationError
 from armatura.io import bvh
 from armatura.skeleton import Skeleton, local_to_model
+from assets import TEST_DATA
 
-DATA = Path(__file__).resolve().parents[3] / "shared" / "data" / "bvh"
+DATA = TEST_DATA / "bvh"
 REAL_FILES = sorted(DATA.glob("*.bvh"))
 MakeBvh = Callable[..., Path]
 needs_data = pytest.mark.skipif(not REAL_FILES, reason=f"no BVH files in {DATA}")

@@ -25,14 +25,9 @@ from armatura.errors import (
 )
 from armatura.io import bvh, clip_json
 from armatura.skeleton import Skeleton
+from assets import TEST_DATA
 
-WALK = (
-    Path(__file__).resolve().parents[3]
-    / "shared"
-    / "data"
-    / "bvh"
-    / "cmu_131_01_start_walk_stop.bvh"
-)
+WALK = TEST_DATA / "bvh" / "cmu_131_01_start_walk_stop.bvh"
 
 
 def assert_same(a: Clip, b: Clip) -> None:

@@ -19,8 +19,8 @@ import pytest
 from gltf_fixtures.builder import glb_bytes, small, write_gltf
 
 from armatura.errors import ParseError, UnsupportedError
-from armatura.io.gltf_json import UnsupportedExtensionError
-from armatura.io.gltf_read import read
+from armatura.io.gltf.document import UnsupportedExtensionError
+from armatura.io.gltf.reader import read
 
 Doc = dict[str, Any]
 Mutation = Callable[[Doc, bytearray], None]

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from armatura.errors import ValidationError
-from armatura.io.gltf_model import Asset, Mesh, Primitive
-from armatura.io.gltf_read import read
-from armatura.io.gltf_write import encode, write
+from armatura.io.gltf.reader import read
+from armatura.io.gltf.writer import encode, write
+from armatura.scene.model import Asset, Mesh, Primitive
 from armatura.skeleton import Skeleton
 
 TRIANGLE = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])

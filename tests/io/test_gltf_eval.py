@@ -19,14 +19,15 @@ from gltf_fixtures.builder import Builder, small, write_gltf
 from gltf_fixtures.reference import Raw, Scene, interpolate
 
 from armatura.errors import ArmaturaWarning, ValidationError
-from armatura.io.gltf_eval import (
+from armatura.io.gltf.reader import read
+from armatura.scene.evaluate import (
     deformable_primitives,
     deformed_positions,
     pose_asset,
 )
-from armatura.io.gltf_read import read
+from assets import TEST_DATA
 
-DATA = Path(__file__).resolve().parents[3] / "shared" / "data" / "gltf"
+DATA = TEST_DATA / "gltf"
 ASSETS = sorted(p for p in DATA.glob("*/*") if p.suffix in (".gltf", ".glb"))
 INTERPOLATION = DATA / "InterpolationTest" / "InterpolationTest.gltf"
 

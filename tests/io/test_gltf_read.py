@@ -17,17 +17,18 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from armatura.errors import ArmaturaWarning
-from armatura.io.gltf_accessors import (
+from armatura.io.gltf.accessors import (
     FLOAT,
     INDEX,
     Accessors,
 )
-from armatura.io.gltf_buffers import load_buffers, load_views
-from armatura.io.gltf_json import Ref
-from armatura.io.gltf_read import read
+from armatura.io.gltf.buffers import load_buffers, load_views
+from armatura.io.gltf.document import Ref
+from armatura.io.gltf.reader import read
 from armatura.math import transform
+from assets import TEST_DATA
 
-DATA = Path(__file__).resolve().parents[3] / "shared" / "data" / "gltf"
+DATA = TEST_DATA / "gltf"
 ASSETS = sorted(p for p in DATA.glob("*/*") if p.suffix in (".gltf", ".glb"))
 ALL_KINDS = frozenset((c, n) for c in (5120, 5121, 5122, 5123, 5125, 5126) for n in (False, True))
 

@@ -8,9 +8,9 @@ from typing import Any
 
 import numpy as np
 
-from armatura.io.gltf_model import Asset, Mesh, MorphTarget, Primitive
-from armatura.io.gltf_read import read
-from armatura.io.gltf_write import encode, write
+from armatura.io.gltf.reader import read
+from armatura.io.gltf.writer import encode, write
+from armatura.scene.model import Asset, Mesh, MorphTarget, Primitive
 from armatura.skeleton import Skeleton
 
 

@@ -20,17 +20,18 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from armatura.anim import Channel, Clip, Track, sample
-from armatura.anim.bezier import auto_handles
+from armatura.anim.curves.bezier import auto_handles
 from armatura.errors import ArmaturaWarning, ValidationError
-from armatura.io.gltf_eval import deformable_primitives, deformed_positions, pose_asset
-from armatura.io.gltf_model import Asset, Mesh, MorphTarget, Primitive, Skin
-from armatura.io.gltf_read import read
-from armatura.io.gltf_write import encode, write
-from armatura.io.gltf_write_buffer import normalized_weights
+from armatura.io.gltf.packing import normalized_weights
+from armatura.io.gltf.reader import read
+from armatura.io.gltf.writer import encode, write
 from armatura.math import quat
+from armatura.scene.evaluate import deformable_primitives, deformed_positions, pose_asset
+from armatura.scene.model import Asset, Mesh, MorphTarget, Primitive, Skin
 from armatura.skeleton import Pose, Skeleton, local_to_model
+from assets import TEST_DATA
 
-DATA = Path(__file__).resolve().parents[3] / "shared" / "data" / "gltf"
+DATA = TEST_DATA / "gltf"
 ASSETS = sorted(p for p in DATA.glob("*/*") if p.suffix in (".gltf", ".glb"))
 SYNTHETIC = ("synthetic.glb", "synthetic.gltf", "synthetic_external.gltf", "nested.glb")
 WRITTEN = [f"{p.stem}{ext}" for p in ASSETS for ext in (".glb", ".gltf")] + list(SYNTHETIC)

@@ -17,8 +17,9 @@ from armatura.math.euler import from_euler
 from armatura.render import curves
 from armatura.render.curves import Series, channel_series, plot_channels
 from armatura.render.joint_curves import plot_bvh_joint
+from assets import TEST_DATA
 
-WALK = Path(__file__).resolve().parents[3] / "shared" / "data" / "bvh"
+WALK = TEST_DATA / "bvh"
 WALK = WALK / "cmu_131_01_start_walk_stop.bvh"
 RED, GREEN, BLUE = (0xD6, 0x27, 0x28), (0x2C, 0xA0, 0x2C), (0x1F, 0x77, 0xB4)
 
@@ -177,7 +178,7 @@ def test_cubicspline_curve_shows_its_true_shape() -> None:
 
 
 def test_bezier_curve_shows_its_true_shape() -> None:
-    pytest.importorskip("armatura.anim.bezier")
+    pytest.importorskip("armatura.anim.curves.bezier")
     handles = np.array([[[-1 / 3, 0.0], [1 / 3, 0.0]], [[2 / 3, 1.0], [4 / 3, 1.0]]])
     track = Track([0.0, 1.0], [[0.0], [1.0]], "bezier", handles=handles[..., None])
     series = channel_series(Channel("Face", "weights", track), [0.0, 0.25, 0.5, 1.0])

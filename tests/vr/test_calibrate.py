@@ -11,17 +11,16 @@ from __future__ import annotations
 
 import math
 import warnings
-from pathlib import Path
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from armatura.app.units import CMU_TO_METERS
 from armatura.errors import ValidationError
 from armatura.io import bvh
 from armatura.motion.humanoid import humanoid_skeleton
-from armatura.render.demo import CMU_TO_METERS
 from armatura.skeleton import Skeleton
 from armatura.vr.calibrate import (
     Body,
@@ -31,8 +30,9 @@ from armatura.vr.calibrate import (
     scale_avatar,
 )
 from armatura.vr.rig import rig_from_skeleton
+from assets import TEST_DATA
 
-DATA = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "bvh"
+DATA = TEST_DATA / "bvh"
 
 
 @pytest.fixture(scope="module")

@@ -6,8 +6,6 @@ undoes."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
@@ -17,8 +15,9 @@ from armatura.io import bvh
 from armatura.skeleton import local_to_model
 from armatura.vr.evaluate import body_parts, evaluate
 from armatura.vr.rig import rig_from_skeleton
+from assets import TEST_DATA
 
-DATA = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "bvh"
+DATA = TEST_DATA / "bvh"
 CMU = ("cmu_131_01_start_walk_stop", "cmu_131_03_start_hop_stop", "cmu_01_01_forward_jumps")
 CMU_TO_METERS = 0.056444
 

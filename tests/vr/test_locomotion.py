@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import itertools
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,13 +11,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from armatura.anim.sample import sample
+from armatura.app.units import CMU_TO_METERS
 from armatura.errors import ValidationError
 from armatura.io import bvh
-from armatura.render.demo import CMU_TO_METERS
 from armatura.skeleton.fk import local_to_model
 from armatura.vr.locomotion import Footsteps, StepParams, plan_footsteps
+from assets import TEST_DATA
 
-DATA = Path(__file__).resolve().parents[2].parent / "shared" / "data"
+DATA = TEST_DATA
 WALK = DATA / "bvh" / "cmu_131_01_start_walk_stop.bvh"
 OFFSETS = np.array([[0.1, 0.0, 0.0], [-0.1, 0.0, 0.0]])
 ANKLE = 0.08

@@ -6,7 +6,6 @@ References: the joint names of each file, typed in from the files' HIERARCHY sec
 from __future__ import annotations
 
 import warnings
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,8 +15,9 @@ from armatura.io import bvh
 from armatura.motion.humanoid import humanoid_skeleton
 from armatura.skeleton import Skeleton
 from armatura.vr.rig import AvatarRig, Limb, rig_from_skeleton
+from assets import TEST_DATA
 
-DATA = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "bvh"
+DATA = TEST_DATA / "bvh"
 
 
 def _read(name: str) -> Skeleton:

@@ -7,23 +7,22 @@ frame shifts for latency, and measured statistics for noise and dropout.
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
 from armatura.anim.sample import sample
+from armatura.app.units import CMU_TO_METERS
 from armatura.errors import ValidationError
 from armatura.io import bvh
 from armatura.motion.humanoid import humanoid_skeleton
-from armatura.render.demo import CMU_TO_METERS
 from armatura.skeleton.fk import local_to_model
 from armatura.skeleton.pose import Pose
 from armatura.skeleton.skeleton import Skeleton
 from armatura.vr.simulate import DeviceOffsets, find_joint, head_and_hands, trace_from_motion
+from assets import TEST_DATA
 
-DATA = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "bvh"
+DATA = TEST_DATA / "bvh"
 WALK = DATA / "cmu_131_01_start_walk_stop.bvh"
 
 

@@ -9,17 +9,16 @@ points at an unreachable target; the low-pass step response ``1 - (1 - a)^n``).
 from __future__ import annotations
 
 import warnings
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from armatura.anim import sample
+from armatura.app.units import CMU_TO_METERS
 from armatura.errors import ValidationError
 from armatura.io import bvh
 from armatura.math import quat
 from armatura.motion.humanoid import humanoid_skeleton
-from armatura.render.demo import CMU_TO_METERS
 from armatura.skeleton import Skeleton, local_to_model
 from armatura.vr.locomotion import Footsteps
 from armatura.vr.rig import AvatarRig, rig_from_skeleton
@@ -28,8 +27,9 @@ from armatura.vr.solver import SolverParams, solve
 from armatura.vr.solver_filters import blend_rotations, smooth
 from armatura.vr.solver_limbs import reach_twist
 from armatura.vr.trace import Trace
+from assets import TEST_DATA
 
-DATA = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "bvh"
+DATA = TEST_DATA / "bvh"
 
 
 class Walk:
@@ -362,7 +362,7 @@ def test_boxing_trunk_follows_the_reach() -> None:
     """Boxing_Toes (another skeleton, centimeters): the trunk posture keeps the shoulders with
     the punches. Before it: upper-body MPJPE 6.0 cm, largest elbow-angle step 56 degrees
     against the capture's 17 (arms snapping straight at targets left out of reach)."""
-    from armatura.io.convert import guess_units
+    from armatura.app.units import guess_units
     from armatura.vr.evaluate import evaluate
 
     path = DATA / "Boxing_Toes.bvh"

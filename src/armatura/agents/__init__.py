@@ -8,7 +8,7 @@ from armatura.agents.bodies import CrowdBodies, crowd_bodies
 from armatura.agents.crowd import CrowdParams, CrowdState, preferred_velocities, step
 from armatura.agents.navigation import NavGrid, Walkable, Waypoints, follow
 from armatura.agents.obstacles import Obstacles
-from armatura.agents.pathfind import Path, Paths, plan_path, plan_paths
+from armatura.agents.pathfind import Route, Routes, plan_path, plan_paths
 from armatura.agents.run import CrowdRun, Separation, run, separations
 from armatura.agents.scenarios import SCENARIOS, Player, Scenario, scenario
 from armatura.agents.social import Zones, group_velocities, intrusions, personal_space_velocity
@@ -24,9 +24,9 @@ __all__ = [
     "LookLimits",
     "NavGrid",
     "Obstacles",
-    "Path",
-    "Paths",
     "Player",
+    "Route",
+    "Routes",
     "Scenario",
     "Separation",
     "Walkable",

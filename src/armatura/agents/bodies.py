@@ -36,12 +36,12 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
+from armatura._checks import Float, as_float
 from armatura.anim.blend import blend
 from armatura.anim.clip import Clip
 from armatura.anim.sample import sample
 from armatura.errors import ValidationError
 from armatura.math import quat
-from armatura.math._checks import Float, as_float
 from armatura.motion.gait import generate_gait
 from armatura.motion.gait_params import GaitParams
 from armatura.motion.humanoid import find_chain, humanoid_skeleton

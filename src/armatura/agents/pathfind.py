@@ -1,4 +1,4 @@
-"""Paths across a walkable area: A* on the navigation grid, then string pulling.
+"""Routes across a walkable area: A* on the navigation grid, then string pulling.
 
 The grid is a :class:`~armatura.agents.navigation.NavGrid` (cells whose centre keeps ``radius``
 from every wall). Moves are 8-connected without cutting corners (a diagonal step needs both
@@ -37,18 +37,18 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 
+from armatura._checks import Float, as_float
 from armatura.agents.navigation import NavGrid, Walkable, Waypoints
 from armatura.errors import ValidationError
-from armatura.math._checks import Float, as_float
 
-__all__ = ["Path", "Paths", "plan_path", "plan_paths"]
+__all__ = ["Route", "Routes", "plan_path", "plan_paths"]
 
 Index = NDArray[np.intp]
 _SQRT2 = math.sqrt(2.0)
 
 
 @dataclass(frozen=True, slots=True)
-class Path:
+class Route:
     """One agent's path: ``points (K, 2)``, whether the goal is ``reachable``, its ``length``."""
 
     points: Float
@@ -67,7 +67,7 @@ class Path:
 
 
 @dataclass(frozen=True, slots=True)
-class Paths:
+class Routes:
     """Many agents' paths: ``points (N, K, 2)`` padded with each agent's last point,
     ``counts (N,)``, ``reachable (N,)``, ``lengths (N,)``."""
 
@@ -91,9 +91,9 @@ class Paths:
         object.__setattr__(self, "reachable", np.asarray(self.reachable, dtype=bool))
         object.__setattr__(self, "lengths", np.asarray(self.lengths, dtype=np.float64))
 
-    def path(self, i: int) -> Path:
+    def path(self, i: int) -> Route:
         """Agent ``i``'s path on its own."""
-        return Path(
+        return Route(
             self.points[i, : self.counts[i]], bool(self.reachable[i]), float(self.lengths[i])
         )
 
@@ -297,12 +297,12 @@ def _finish(
     goals: Float,
     reachable: NDArray[np.bool_],
     smooth: bool,
-) -> Paths:
+) -> Routes:
     pts, counts = _endpoints(grid, raw, counts, starts, goals, reachable)
     if smooth:
         pts, counts = _string_pull(grid.walkable, pts, counts, grid.radius)
     lengths = np.linalg.norm(np.diff(pts, axis=1), axis=-1).sum(axis=1)
-    return Paths(pts, counts, reachable, lengths)
+    return Routes(pts, counts, reachable, lengths)
 
 
 def plan_path(
@@ -313,7 +313,7 @@ def plan_path(
     radius: float | None = None,
     cell: float | None = None,
     smooth: bool = True,
-) -> Path:
+) -> Route:
     """A* from ``start (2,)`` to ``goal (2,)``, then string pulling (``smooth=False``: grid path).
 
     ``radius`` (default 0.25 m) and ``cell`` (default 0.1 m) rasterize a Walkable; with a NavGrid
@@ -323,7 +323,7 @@ def plan_path(
     s = _points(np.reshape(as_float(start, "start"), (1, -1)), "start", 1)
     g = _points(np.reshape(as_float(goal, "goal"), (1, -1)), "goal", 1)
     if not np.any(grid.free):
-        return Path(s, False, 0.0)
+        return Route(s, False, 0.0)
     s_cell = _snap(grid, s)
     t_cell, reachable = _targets(grid, s_cell, g)
     cells = _astar(grid.free, int(s_cell[0]), int(t_cell[0]))
@@ -339,8 +339,8 @@ def plan_paths(
     radius: float | None = None,
     cell: float | None = None,
     smooth: bool = True,
-) -> Paths:
-    """Paths for ``N`` agents from ``starts (N, 2)`` to ``goals (N, 2)``.
+) -> Routes:
+    """Routes for ``N`` agents from ``starts (N, 2)`` to ``goals (N, 2)``.
 
     One Dijkstra per distinct goal cell (plus one per distinct fallback cell for unreachable
     goals); agents then descend the predecessor tree together. Options as in :func:`plan_path`.
@@ -349,9 +349,9 @@ def plan_paths(
     s = _points(starts, "starts")
     g = _points(goals, "goals", len(s))
     if len(s) == 0:
-        return Paths(np.zeros((0, 1, 2)), np.zeros(0, np.intp), np.zeros(0, bool), np.zeros(0))
+        return Routes(np.zeros((0, 1, 2)), np.zeros(0, np.intp), np.zeros(0, bool), np.zeros(0))
     if not np.any(grid.free):
-        return Paths(
+        return Routes(
             s[:, None, :], np.ones(len(s), np.intp), np.zeros(len(s), bool), np.zeros(len(s))
         )
     s_cells = _snap(grid, s)

@@ -37,8 +37,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
+from armatura._checks import Float, as_float
 from armatura.errors import ValidationError
-from armatura.math._checks import Float, as_float
 
 __all__ = [
     "ZONE_NAMES",

@@ -8,7 +8,7 @@ from armatura.anim.blend import (
     joint_mask,
     mask_blend,
 )
-from armatura.anim.clip import Channel, Clip, Path
+from armatura.anim.clip import Channel, ChannelPath, Clip
 from armatura.anim.interp import EXTRAPOLATIONS, Extrapolation, evaluate, wrap_time
 from armatura.anim.sample import sample, sample_weights
 from armatura.anim.track import Interpolation, Track, locate
@@ -16,10 +16,10 @@ from armatura.anim.track import Interpolation, Track, locate
 __all__ = [
     "EXTRAPOLATIONS",
     "Channel",
+    "ChannelPath",
     "Clip",
     "Extrapolation",
     "Interpolation",
-    "Path",
     "Track",
     "additive_delta",
     "apply_additive",

@@ -23,10 +23,10 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import ArrayLike
 
-from armatura.anim.easing import ease
+from armatura._checks import Float, as_float, broadcast
+from armatura.anim.curves.easing import ease
 from armatura.errors import ArmaturaWarning, ValidationError
 from armatura.math import quat
-from armatura.math._checks import Float, as_float, broadcast
 from armatura.skeleton.pose import Pose
 from armatura.skeleton.skeleton import Skeleton
 
@@ -41,7 +41,7 @@ __all__ = [
 ]
 
 CURVES: tuple[str, ...] = ("smoothstep", "linear")
-"""Crossfade curves besides the :mod:`armatura.anim.easing` names."""
+"""Crossfade curves besides the :mod:`armatura.anim.curves.easing` names."""
 
 _SUM_TOLERANCE = 1e-9
 
@@ -131,7 +131,8 @@ def _curve(curve: str, alpha: Float) -> Float:
         return ease(curve, alpha)
     except ValidationError:
         raise ValidationError(
-            f"curve: expected 'smoothstep', 'linear' or an armatura.anim.easing name, got {curve!r}"
+            "curve: expected 'smoothstep', 'linear' or an armatura.anim.curves.easing name, "
+            f"got {curve!r}"
         ) from None
 
 
@@ -142,7 +143,7 @@ def crossfade(
 
     ``t`` is seconds since the fade started, one per batch item (e.g. ``(T,)`` for ``T``
     frames); it broadcasts against the poses' batch shapes. ``curve`` is ``"smoothstep"``
-    (``3 x^2 - 2 x^3``), ``"linear"`` or any :mod:`armatura.anim.easing` name. The ends are
+    (``3 x^2 - 2 x^3``), ``"linear"`` or any :mod:`armatura.anim.curves.easing` name. The ends are
     exact: ``a`` itself before the fade and ``b`` itself after it.
     """
     _check_same_joints("crossfade", [a, b])

@@ -8,10 +8,10 @@ from typing import Literal, get_args
 from armatura.anim.track import Track
 from armatura.errors import ValidationError
 
-__all__ = ["Channel", "Clip", "Path"]
+__all__ = ["Channel", "ChannelPath", "Clip"]
 
-Path = Literal["translation", "rotation", "scale", "weights"]
-PATHS: tuple[str, ...] = get_args(Path)
+ChannelPath = Literal["translation", "rotation", "scale", "weights"]
+PATHS: tuple[str, ...] = get_args(ChannelPath)
 _ELEMENT = {"translation": (3,), "rotation": (4,), "scale": (3,)}
 
 
@@ -20,7 +20,7 @@ class Channel:
     """One animated property: ``track`` drives ``path`` of the joint (or node) ``target``."""
 
     target: str
-    path: Path
+    path: ChannelPath
     track: Track
 
     def __post_init__(self) -> None:
@@ -79,7 +79,7 @@ class Clip:
         """Names of the animated targets, in channel order, without repeats."""
         return tuple(dict.fromkeys(c.target for c in self.channels))
 
-    def channel(self, target: str, path: Path) -> Channel | None:
+    def channel(self, target: str, path: ChannelPath) -> Channel | None:
         for c in self.channels:
             if c.target == target and c.path == path:
                 return c

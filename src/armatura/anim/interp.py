@@ -26,11 +26,11 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike
 
+from armatura._checks import Float, as_float
 from armatura.anim.polynomial import cubic_coefficients, evaluate_polynomial, linear_coefficients
 from armatura.anim.track import Track, locate
 from armatura.errors import ValidationError
 from armatura.math import quat
-from armatura.math._checks import Float, as_float
 
 __all__ = ["EXTRAPOLATIONS", "Extrapolation", "evaluate", "wrap_time"]
 
@@ -72,7 +72,7 @@ def wrap_time(t: ArrayLike, start: float, end: float, mode: str = "clamp") -> Fl
 
 
 def _ease(track: Track, k: np.ndarray, alpha: Float) -> Float:
-    from armatura.anim.easing import ease
+    from armatura.anim.curves.easing import ease
 
     assert track.easing is not None  # checked by the caller
     names = np.array([n or "" for n in track.easing], dtype=object)[k]
@@ -110,12 +110,12 @@ def _interpolate(
         out = _polynomial(track, coefficients, k, alpha)
         return quat.normalize(out) if rotation else out
     if mode == "bezier":
-        from armatura.anim.bezier import evaluate_bezier
+        from armatura.anim.curves.bezier import evaluate_bezier
 
         assert track.handles is not None
         out = evaluate_bezier(track.times, v, track.handles, np.clip(t, track.start, track.end))
         return quat.normalize(out) if rotation else out
-    from armatura.anim.rotation_spline import control_rotvecs, evaluate_rotation_spline
+    from armatura.anim.curves.rotation_spline import control_rotvecs, evaluate_rotation_spline
 
     return evaluate_rotation_spline(track.times, v, k, alpha, control_rotvecs(track.times, v))
 
@@ -134,7 +134,7 @@ def _end_slopes(track: Track, rotation: bool) -> tuple[Float, Float]:
         return zero, zero
     if rotation:
         if track.interpolation == "rotation_spline":
-            from armatura.anim.rotation_spline import angular_velocities
+            from armatura.anim.curves.rotation_spline import angular_velocities
 
             vel = angular_velocities(times, v)
             return vel[0], vel[-1]

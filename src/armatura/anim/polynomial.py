@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from armatura.math._checks import Float
+from armatura._checks import Float
 
 __all__ = ["cubic_coefficients", "evaluate_polynomial", "linear_coefficients"]
 

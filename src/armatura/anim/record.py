@@ -11,10 +11,10 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
+from armatura._checks import as_float
 from armatura.anim.clip import Channel, Clip
 from armatura.anim.track import Track
 from armatura.errors import ValidationError
-from armatura.math._checks import as_float
 from armatura.skeleton.pose import Pose
 from armatura.skeleton.skeleton import Skeleton
 

@@ -21,13 +21,13 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from armatura._checks import Float, as_float
 from armatura.anim.clip import Channel, Clip
 from armatura.anim.interp import evaluate
 from armatura.anim.sample import sample
 from armatura.anim.track import Track
 from armatura.errors import ValidationError
 from armatura.math import quat
-from armatura.math._checks import Float, as_float
 from armatura.skeleton.fk import local_to_model
 from armatura.skeleton.pose import Pose
 from armatura.skeleton.skeleton import Skeleton

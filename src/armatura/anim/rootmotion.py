@@ -12,12 +12,12 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
+from armatura._checks import Float, as_float
 from armatura.anim.clip import Channel, Clip
 from armatura.anim.sample import sample
 from armatura.anim.track import Track
 from armatura.errors import ValidationError
 from armatura.math import quat
-from armatura.math._checks import Float, as_float
 from armatura.skeleton.skeleton import Skeleton
 
 __all__ = ["RootMotion", "apply_root_motion", "extract_root_motion", "remove_root_motion"]

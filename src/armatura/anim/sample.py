@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
+from armatura._checks import as_float
 from armatura.anim.clip import Clip
 from armatura.anim.interp import Extrapolation, evaluate, wrap_time
 from armatura.anim.track import locate
 from armatura.errors import ValidationError
-from armatura.math._checks import as_float
 from armatura.skeleton.pose import Pose
 from armatura.skeleton.skeleton import Skeleton
 

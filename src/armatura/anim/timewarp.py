@@ -20,8 +20,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
+from armatura._checks import Float, as_float
 from armatura.errors import ValidationError
-from armatura.math._checks import Float, as_float
 
 __all__ = ["Events", "phase", "playback", "sync_times"]
 

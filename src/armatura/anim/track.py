@@ -8,15 +8,15 @@ Interpolations:
 - ``step``: hold the previous key (glTF STEP).
 - ``linear``: lerp, or slerp on the short arc for rotations (glTF LINEAR). With ``easing``
   (one name per segment, ``None`` for plain), the segment fraction goes through that easing
-  curve first (:mod:`armatura.anim.easing`).
+  curve first (:mod:`armatura.anim.curves.easing`).
 - ``cubicspline``: glTF CUBICSPLINE, ``values (K, 3, ...)`` = in-tangent, value, out-tangent;
   tangents are time derivatives. Cubic Hermite, Catmull-Rom, cardinal and Kochanek-Bartels
-  tracks are built as this (:mod:`armatura.anim.tangents`).
+  tracks are built as this (:mod:`armatura.anim.curves.tangents`).
 - ``bezier``: Blender F-curve keys with 2-D handles ``handles (K, 2, 2, ...)``:
   ``handles[k, 0]`` is key ``k``'s left handle, ``handles[k, 1]`` its right one, each as
-  ``(time, value)`` per component (:mod:`armatura.anim.bezier`).
+  ``(time, value)`` per component (:mod:`armatura.anim.curves.bezier`).
 - ``rotation_spline``: a C1 quaternion spline through rotation keys (cumulative cubic form,
-  :mod:`armatura.anim.rotation_spline`); only for rotation channels.
+  :mod:`armatura.anim.curves.rotation_spline`); only for rotation channels.
 """
 
 from __future__ import annotations
@@ -27,8 +27,8 @@ from typing import Literal, get_args
 import numpy as np
 from numpy.typing import ArrayLike
 
+from armatura._checks import Float, as_float
 from armatura.errors import ValidationError
-from armatura.math._checks import Float, as_float
 
 __all__ = ["Interpolation", "Track", "locate"]
 
@@ -100,7 +100,7 @@ class Track:
         if self.handles is None:
             raise ValidationError(
                 "handles: bezier tracks need handles (K, 2, 2, ...); "
-                "armatura.anim.bezier.auto_handles computes Blender's automatic ones"
+                "armatura.anim.curves.bezier.auto_handles computes Blender's automatic ones"
             )
         handles = as_float(self.handles, "handles")
         want = (times.size, 2, 2, *values.shape[1:])
@@ -114,7 +114,7 @@ class Track:
     def _check_easing(self, times: Float) -> None:
         if self.easing is None:
             return
-        from armatura.anim.easing import EASINGS
+        from armatura.anim.curves.easing import EASINGS
 
         easing = tuple(self.easing)
         if self.interpolation != "linear":

@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from armatura.io.blend_files import blend_files
+from armatura.app.blend import blend_files
 
 
 def blend(

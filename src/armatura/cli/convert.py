@@ -11,7 +11,7 @@ from typing import Annotated
 
 import typer
 
-from armatura.io.convert import convert as run_convert
+from armatura.app.convert import convert as run_convert
 
 
 def convert(

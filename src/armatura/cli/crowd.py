@@ -31,7 +31,7 @@ def crowd(
     ] = 50,
     seed: Annotated[int, typer.Option(help="Seed of behaviours and gaze.")] = 0,
 ) -> None:
-    from armatura.render.crowd_job import run_crowd  # the heavy layers load only when used
+    from armatura.app.crowd import run_crowd  # the heavy layers load only when used
 
     with Progress(transient=True) as bar:
         tasks: dict[str, TaskID] = {}

@@ -8,7 +8,8 @@ from typing import Annotated
 import typer
 from rich.progress import Progress, TaskID
 
-from armatura.render.demo import CMU_TO_METERS, run_demo
+from armatura.app.demo import run_demo
+from armatura.app.units import CMU_TO_METERS
 
 
 def demo(

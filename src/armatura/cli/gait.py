@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from armatura.render.gait_job import parse_emotions, run_gait
+from armatura.app.gait import parse_emotions, run_gait
 
 
 def gait(

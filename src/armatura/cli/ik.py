@@ -5,7 +5,7 @@
 ``k`` at ``k * frame_time``; glTF: the ``k``-th distinct key time of the first clip, or the
 rest pose at 0 s when there is none), solves the chain toward the target (model space, file
 units) at each of them, and writes the whole motion, sampled at every frame, with the solved
-joints' rotations replaced at those frames. ``bench`` runs :mod:`armatura.ikbench`.
+joints' rotations replaced at those frames. ``bench`` runs :mod:`armatura.app.ik_bench`.
 """
 
 from __future__ import annotations
@@ -25,9 +25,12 @@ from rich.console import Console
 from rich.table import Table
 from typer.core import TyperGroup
 
+from armatura._checks import Float
 from armatura.anim.clip import Channel, Clip
 from armatura.anim.sample import sample
 from armatura.anim.track import Track
+from armatura.app.convert import asset_to_bvh
+from armatura.app.ik_bench import Comparison, compare
 from armatura.errors import ParseError, ValidationError
 from armatura.ik.ccd import ccd
 from armatura.ik.fabrik import fabrik
@@ -36,11 +39,8 @@ from armatura.ik.limits import Limits
 from armatura.ik.presets import humanoid_limits
 from armatura.ik.result import IKResult
 from armatura.ik.two_bone import two_bone
-from armatura.ikbench import Comparison, compare
-from armatura.io import bvh, clip_json, gltf_read
-from armatura.io.convert import asset_to_bvh
-from armatura.io.gltf_model import Asset
-from armatura.math._checks import Float
+from armatura.io import bvh, clip_json, gltf
+from armatura.scene.model import Asset
 from armatura.skeleton import Pose, Skeleton
 
 _OUTPUTS = (".bvh", ".json")
@@ -95,7 +95,7 @@ def _load(file: Path) -> _Motion:
         times = np.arange(data.frame_count, dtype=np.float64) * data.frame_time
         return _Motion(data.skeleton, data.clip, times, data.channels, data.frame_time)
     if suffix in _GLTF:
-        asset = gltf_read.read(file)
+        asset = gltf.read(file)
         clip = asset.clips[0] if asset.clips else Clip(asset.name or file.stem, ())
         keys = [c.track.times for c in clip.channels if c.path != "weights"]
         times = np.unique(np.concatenate(keys)) if keys else np.zeros(1)

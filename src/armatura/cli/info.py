@@ -11,7 +11,7 @@ from rich.console import Console
 from rich.markup import escape
 from rich.tree import Tree
 
-from armatura.io.report import describe
+from armatura.app.report import describe
 
 
 def _bvh(d: dict[str, Any], console: Console) -> None:

@@ -8,7 +8,7 @@ from typing import Annotated
 import typer
 from rich.progress import Progress
 
-from armatura.render.lipsync_job import run_lipsync
+from armatura.app.lipsync import run_lipsync
 
 
 def lipsync(

@@ -8,7 +8,7 @@ from typing import Annotated
 
 import typer
 
-from armatura.render.machine_job import run_machine
+from armatura.app.machine import run_machine
 
 
 def machine(

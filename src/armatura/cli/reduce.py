@@ -20,9 +20,9 @@ from rich.console import Console
 from rich.progress import Progress, TaskID
 
 from armatura.anim.reduce import reduce_clip
+from armatura.app.units import units_hint
 from armatura.errors import ParseError, ValidationError
 from armatura.io import bvh, clip_json
-from armatura.io.report import units_guess
 from armatura.skeleton.fk import model_positions
 
 _OUTPUTS = (".json", ".bvh")
@@ -124,5 +124,5 @@ def reduce(
     typer.echo(
         f"{file.name}: keys {result.keys_before} -> {result.keys_after} "
         f"({result.ratio:.2f}x fewer, {interpolation.value}), max error {result.max_error:.3g} "
-        f"<= {tol:g} ({units}, {units_guess(height)}); wrote {out}{note}"
+        f"<= {tol:g} ({units}, {units_hint(height)}); wrote {out}{note}"
     )

@@ -8,8 +8,8 @@ from typing import Annotated, Literal
 
 import typer
 
+from armatura.app.report import sample_report
 from armatura.errors import ValidationError
-from armatura.io.report import sample_report
 
 
 def parse_times(text: str) -> list[float]:

@@ -9,7 +9,7 @@ from typing import Annotated
 import typer
 from rich.progress import Progress
 
-from armatura.render.vr_job import run_eval, run_solve, run_trace
+from armatura.app.vr import run_eval, run_solve, run_trace
 
 app = typer.Typer(
     no_args_is_help=True,

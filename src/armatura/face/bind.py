@@ -23,11 +23,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from armatura._checks import Float
 from armatura.errors import ValidationError
 from armatura.face.arkit import ARKIT_BLENDSHAPES
 from armatura.face.tracks import FaceTracks
 from armatura.face.visemes import SET_NAMES, VISEME_SETS, VisemeSet, arkit_pose
-from armatura.math._checks import Float
 
 __all__ = ["Binding", "bind", "target_key"]
 

@@ -29,9 +29,9 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy import optimize, special
 
+from armatura._checks import Float, as_float
 from armatura.errors import ValidationError
 from armatura.face.tracks import FaceTracks, frame_times
-from armatura.math._checks import Float, as_float
 
 __all__ = ["BLINK_CHANNELS", "blink_curve", "blink_times", "blinks"]
 

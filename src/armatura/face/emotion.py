@@ -43,10 +43,10 @@ from types import MappingProxyType
 import numpy as np
 from numpy.typing import ArrayLike
 
+from armatura._checks import Float, as_float
 from armatura.errors import ValidationError
 from armatura.face.arkit import ARKIT_BLENDSHAPES
 from armatura.face.tracks import FaceTracks
-from armatura.math._checks import Float, as_float
 
 __all__ = [
     "AU_ARKIT",

@@ -13,10 +13,10 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
+from armatura._checks import as_float, as_quat
 from armatura.errors import ValidationError
 from armatura.face.tracks import FaceTracks
 from armatura.math import quat
-from armatura.math._checks import as_float, as_quat
 
 __all__ = ["FULL_SCALE", "eye_look_tracks"]
 

@@ -40,9 +40,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from armatura._checks import Float, as_float, as_quat, as_vec3, broadcast
 from armatura.errors import ValidationError
 from armatura.math import quat
-from armatura.math._checks import Float, as_float, as_quat, as_vec3, broadcast
 
 __all__ = ["EyeLimits", "Gaze", "gaze", "look_at", "saccade_duration"]
 

@@ -45,6 +45,7 @@ from types import MappingProxyType
 import numpy as np
 from numpy.typing import ArrayLike
 
+from armatura._checks import Float, as_float
 from armatura.errors import ValidationError
 from armatura.face.timings import SILENCE, Timings
 from armatura.face.tracks import FaceTracks, frame_times
@@ -56,7 +57,6 @@ from armatura.face.visemes import (
     VisemeSet,
     convert,
 )
-from armatura.math._checks import Float, as_float
 
 __all__ = [
     "DOMINANCE",

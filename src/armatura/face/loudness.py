@@ -32,9 +32,9 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy import signal
 
+from armatura._checks import Float, as_float
 from armatura.errors import ValidationError
 from armatura.face.tracks import FaceTracks, frame_times
-from armatura.math._checks import Float, as_float
 
 __all__ = ["jaw_from_loudness"]
 

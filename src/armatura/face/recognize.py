@@ -29,9 +29,9 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy import signal
 
+from armatura._checks import as_float
 from armatura.errors import UnsupportedError, ValidationError
 from armatura.face.timings import SILENCE, Timings
-from armatura.math._checks import as_float
 
 __all__ = ["recognize_phonemes"]
 

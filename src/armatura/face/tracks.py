@@ -14,8 +14,8 @@ from typing import Literal
 
 import numpy as np
 
+from armatura._checks import Float, as_float
 from armatura.errors import ValidationError
-from armatura.math._checks import Float, as_float
 
 __all__ = ["FaceTracks", "combine", "frame_times"]
 

@@ -20,11 +20,11 @@ from itertools import pairwise
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from armatura._checks import Float, as_float, broadcast
 from armatura.errors import ValidationError
 from armatura.ik.limits import JointLimit, Limits, project
 from armatura.ik.result import IKResult
 from armatura.math import quat
-from armatura.math._checks import Float, as_float, broadcast
 from armatura.skeleton import Pose, Skeleton, local_to_model
 
 __all__ = [

@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike
 
+from armatura._checks import Float, as_float
 from armatura.errors import ValidationError
 from armatura.ik.ccd import descend, unfold
 from armatura.ik.chain import (
@@ -41,7 +42,6 @@ from armatura.ik.chain import (
 from armatura.ik.reconstruct import aim_chain
 from armatura.ik.result import IKResult
 from armatura.math import quat
-from armatura.math._checks import Float, as_float
 from armatura.skeleton import Pose, Skeleton
 
 if TYPE_CHECKING:

@@ -19,6 +19,7 @@ from collections.abc import Mapping
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from armatura._checks import Float, broadcast
 from armatura.errors import ValidationError
 from armatura.ik.chain import (
     Joint,
@@ -36,7 +37,6 @@ from armatura.ik.chain import (
 from armatura.ik.limits import Limits
 from armatura.ik.result import IKResult
 from armatura.math import quat
-from armatura.math._checks import Float, broadcast
 from armatura.skeleton import Pose, Skeleton
 
 __all__ = ["fabrik_tree"]

@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from armatura._checks import Float
 from armatura.errors import ValidationError
 from armatura.ik.ccd import descend, unfold
 from armatura.ik.chain import (
@@ -34,7 +35,6 @@ from armatura.ik.chain import (
 )
 from armatura.ik.result import IKResult
 from armatura.math import quat
-from armatura.math._checks import Float
 from armatura.skeleton import Pose, Skeleton
 
 if TYPE_CHECKING:

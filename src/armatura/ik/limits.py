@@ -36,9 +36,9 @@ from typing import Literal, get_args
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from armatura._checks import Float, as_quat
 from armatura.errors import ValidationError
 from armatura.math import quat
-from armatura.math._checks import Float, as_quat
 
 __all__ = ["JointKind", "JointLimit", "Limits", "default_ref", "project", "violation"]
 

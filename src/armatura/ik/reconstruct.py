@@ -17,10 +17,10 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import ArrayLike
 
+from armatura._checks import Float, as_float, broadcast
 from armatura.errors import ValidationError
 from armatura.ik.chain import Constraint, Joint, Linkage, aim, as_batch, linkage, resolve_chain
 from armatura.math import quat
-from armatura.math._checks import Float, as_float, broadcast
 from armatura.skeleton import Pose, Skeleton
 
 __all__ = ["positions_to_rotations"]

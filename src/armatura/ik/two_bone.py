@@ -12,11 +12,11 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from armatura._checks import Float, as_vec3, broadcast
 from armatura.errors import ValidationError
 from armatura.ik.limits import Limits, project
 from armatura.ik.result import IKResult
 from armatura.math import quat
-from armatura.math._checks import Float, as_vec3, broadcast
 from armatura.skeleton import Pose, Skeleton, local_to_model
 
 __all__ = ["soft_distance", "two_bone"]

@@ -36,11 +36,11 @@ from typing import Any
 
 import numpy as np
 
+from armatura._checks import Float
 from armatura.anim.clip import PATHS, Channel, Clip
 from armatura.anim.track import INTERPOLATIONS, Track
 from armatura.errors import ArmaturaWarning, ParseError, UnsupportedError, ValidationError
 from armatura.io.files import read_bytes, write_bytes
-from armatura.math._checks import Float
 from armatura.skeleton.pose import Pose
 from armatura.skeleton.skeleton import Skeleton
 

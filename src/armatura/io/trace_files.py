@@ -39,7 +39,7 @@ from typing import Any, TypeGuard
 import numpy as np
 
 from armatura.errors import ParseError, ValidationError
-from armatura.io.bvh_tokens import NUMBER, show
+from armatura.io.bvh.tokens import NUMBER, show
 from armatura.io.files import decode_text, parse_json, read_bytes, write_bytes
 from armatura.vr.trace import DEVICES, Trace
 

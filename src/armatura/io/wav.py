@@ -31,9 +31,9 @@ import warnings
 
 import numpy as np
 
+from armatura._checks import Float
 from armatura.errors import ArmaturaWarning, ParseError, UnsupportedError
 from armatura.io.files import read_bytes
-from armatura.math._checks import Float
 
 __all__ = ["read_wav"]
 

@@ -32,8 +32,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
+from armatura._checks import Float, as_float, as_quat
 from armatura.errors import ValidationError
-from armatura.math._checks import Float, as_float, as_quat
 from armatura.math.quat import canonical
 
 __all__ = ["as_euler", "from_euler"]

@@ -8,9 +8,9 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
+from armatura._checks import Float, as_float, as_quat, as_vec3, broadcast
 from armatura.errors import ValidationError
 from armatura.math import quat
-from armatura.math._checks import Float, as_float, as_quat, as_vec3, broadcast
 
 __all__ = [
     "compose",

@@ -12,9 +12,9 @@ import warnings
 import numpy as np
 from numpy.typing import ArrayLike
 
+from armatura._checks import Float, as_float
 from armatura.errors import ArmaturaWarning, ValidationError
 from armatura.math import transform
-from armatura.math._checks import Float, as_float
 
 __all__ = ["apply_morph", "bake_pose", "target_from_meshes"]
 

@@ -11,11 +11,11 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from armatura._checks import Float
 from armatura.anim import Channel, Clip, Track
 from armatura.errors import ValidationError
 from armatura.ik.two_bone import two_bone
 from armatura.math import quat
-from armatura.math._checks import Float
 from armatura.motion.gait_params import RUN_SPEED, GaitParams, ResolvedGait
 from armatura.motion.humanoid import find_chain, joints_named, model_rotations, pre_rotate
 from armatura.skeleton import Pose, Skeleton, local_to_model, model_positions

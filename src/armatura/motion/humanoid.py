@@ -6,9 +6,9 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from armatura._checks import Float
 from armatura.errors import ValidationError
 from armatura.math import quat
-from armatura.math._checks import Float
 from armatura.skeleton import Skeleton
 
 __all__ = ["find_chain", "humanoid_skeleton", "joints_named", "model_rotations", "pre_rotate"]

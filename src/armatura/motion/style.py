@@ -13,10 +13,10 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from armatura.anim import Channel, Clip, Path, Track, sample, sample_weights
+from armatura._checks import Float
+from armatura.anim import Channel, ChannelPath, Clip, Track, sample, sample_weights
 from armatura.errors import ValidationError
 from armatura.math import quat
-from armatura.math._checks import Float
 from armatura.motion.gait import GaitParams
 from armatura.motion.humanoid import joints_named, pre_rotate
 from armatura.skeleton import Skeleton, model_positions
@@ -207,7 +207,10 @@ def apply_style(
     touched = _posture(skeleton, rot, e)
     times = start + (u - start) / e.tempo
     channels = []
-    arrays: tuple[tuple[Path, Float], ...] = (("translation", translation), ("rotation", rot))
+    arrays: tuple[tuple[ChannelPath, Float], ...] = (
+        ("translation", translation),
+        ("rotation", rot),
+    )
     for j, joint in enumerate(skeleton.names):
         for path, values in arrays:
             if (joint, path) in animated or (path == "rotation" and j in touched):

@@ -15,8 +15,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike
 
+from armatura._checks import Float, check_positions, check_size
 from armatura.errors import ValidationError
-from armatura.render._checks import Float, check_positions, check_size
 
 __all__ = ["Camera", "clip_near", "fit_camera"]
 

@@ -27,8 +27,8 @@ from typing import Any, cast
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from armatura._checks import Float, check_size
 from armatura.errors import ValidationError
-from armatura.render._checks import Float, check_size
 from armatura.render._mpl import (
     EllipseCollection,
     LineCollection,

@@ -22,12 +22,12 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike
 
+from armatura._checks import Float, check_size
 from armatura.anim.clip import Channel
+from armatura.anim.curves.tangents import align_hemispheres
 from armatura.anim.interp import evaluate
-from armatura.anim.tangents import align_hemispheres
 from armatura.errors import ValidationError
 from armatura.math.euler import as_euler
-from armatura.render._checks import Float, check_size
 from armatura.render._mpl import DPI, agg_figure, canvas_rgb
 from armatura.render.encode import write_png
 

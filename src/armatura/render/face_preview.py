@@ -20,10 +20,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from armatura._checks import check_size
 from armatura.errors import ValidationError
 from armatura.face.head import REGION_COLORS, Head
 from armatura.math import quat
-from armatura.render._checks import check_size
 from armatura.render.camera import Camera
 from armatura.render.mesh_preview import framing_camera, mesh_frames
 from armatura.render.preview import BACKGROUND

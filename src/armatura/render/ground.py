@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 
-from armatura.render._checks import Float
+from armatura._checks import Float
 
 __all__ = ["ground_grid", "nice_step"]
 

@@ -12,7 +12,7 @@ from pathlib import Path
 
 from armatura.errors import ValidationError
 from armatura.io.bvh import Bvh
-from armatura.io.bvh_write import euler_order as pad_order
+from armatura.io.bvh.writer import euler_order as pad_order
 from armatura.render.curves import plot_channels
 
 __all__ = ["plot_bvh_joint"]

@@ -23,15 +23,15 @@ from typing import Any, cast
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from armatura.errors import ValidationError
-from armatura.render import encode
-from armatura.render._checks import (
+from armatura._checks import (
     Float,
     check_names,
     check_parents,
     check_positions,
     check_size,
 )
+from armatura.errors import ValidationError
+from armatura.render import encode
 from armatura.render._mpl import DPI, LineCollection, agg_figure, canvas_rgb, to_rgba, to_rgba_array
 from armatura.render.camera import Camera, clip_near, fit_camera
 from armatura.render.ground import ground_grid

@@ -18,9 +18,9 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from armatura._checks import check_size
 from armatura.errors import ArmaturaWarning, ValidationError
 from armatura.render import encode
-from armatura.render._checks import check_size
 
 __all__ = ["SUFFIXES", "Encoder", "write_frames"]
 

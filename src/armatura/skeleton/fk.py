@@ -7,9 +7,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from armatura._checks import Float, as_float
 from armatura.errors import ValidationError
 from armatura.math import transform
-from armatura.math._checks import Float, as_float
 from armatura.skeleton.pose import Pose
 from armatura.skeleton.skeleton import Skeleton
 

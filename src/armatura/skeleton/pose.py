@@ -8,9 +8,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from armatura._checks import Float, as_float
 from armatura.errors import ValidationError
 from armatura.math import quat
-from armatura.math._checks import Float, as_float
 
 __all__ = ["Pose"]
 

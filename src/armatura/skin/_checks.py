@@ -17,8 +17,8 @@ import numpy as np
 import scipy.sparse
 from numpy.typing import ArrayLike, NDArray
 
+from armatura._checks import Float, as_float
 from armatura.errors import ArmaturaWarning, ValidationError
-from armatura.math._checks import Float, as_float
 
 #: glTF 2.0, "Skinned Mesh Attributes": the validator's threshold on ``|sum - 1|`` is 2e-7
 #: times the number of non-zero weights of the vertex

@@ -17,9 +17,9 @@ from typing import Literal, overload
 import numpy as np
 from numpy.typing import ArrayLike
 
+from armatura._checks import Float
 from armatura.errors import ValidationError
 from armatura.math import quat
-from armatura.math._checks import Float
 from armatura.skin._checks import (
     batch_major,
     blend,

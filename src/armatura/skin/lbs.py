@@ -16,8 +16,8 @@ import numpy as np
 import scipy.sparse
 from numpy.typing import ArrayLike
 
+from armatura._checks import Float
 from armatura.errors import ValidationError
-from armatura.math._checks import Float
 from armatura.skin._checks import (
     batch_major,
     batch_shape,

@@ -14,8 +14,8 @@ import warnings
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from armatura._checks import Float, as_float
 from armatura.errors import ArmaturaWarning, ValidationError
-from armatura.math._checks import Float, as_float
 from armatura.skeleton import check_parents
 from armatura.skin._checks import (
     GLTF_WEIGHT_TOLERANCE,

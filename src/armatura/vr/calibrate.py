@@ -32,8 +32,8 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike
 
+from armatura._checks import Float
 from armatura.errors import ValidationError
-from armatura.math._checks import Float
 from armatura.skeleton import Pose, Skeleton, model_positions
 from armatura.vr.rig import AvatarRig
 

@@ -44,9 +44,9 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from armatura._checks import Float, as_float
 from armatura.errors import ValidationError
 from armatura.math import quat
-from armatura.math._checks import Float, as_float
 
 __all__ = ["Derivative", "latency_estimate", "one_euro", "one_euro_quat"]
 

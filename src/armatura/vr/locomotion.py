@@ -57,8 +57,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
+from armatura._checks import Float, as_float
 from armatura.errors import ValidationError
-from armatura.math._checks import Float, as_float
 from armatura.vr.gait_phase import cue_interval
 
 __all__ = ["Footsteps", "StepParams", "plan_footsteps"]

@@ -36,9 +36,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from armatura._checks import Float, as_float
 from armatura.errors import ValidationError
 from armatura.math import quat
-from armatura.math._checks import Float, as_float
 from armatura.skeleton.skeleton import Skeleton
 from armatura.vr.trace import DEVICES, Trace, evaluate
 

@@ -62,9 +62,9 @@ from dataclasses import dataclass, fields
 import numpy as np
 from numpy.typing import NDArray
 
+from armatura._checks import Float
 from armatura.errors import ValidationError
 from armatura.math import quat
-from armatura.math._checks import Float
 from armatura.skeleton import Skeleton, local_to_model
 from armatura.vr.calibrate import Body, scale_avatar
 from armatura.vr.locomotion import Footsteps

@@ -9,8 +9,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.signal import lfilter
 
+from armatura._checks import Float
 from armatura.math import quat
-from armatura.math._checks import Float
 
 __all__ = ["blend_rotations", "power", "smooth"]
 

@@ -13,11 +13,11 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
+from armatura._checks import Float
 from armatura.errors import ValidationError
 from armatura.ik.result import IKResult
 from armatura.ik.two_bone import two_bone
 from armatura.math import quat
-from armatura.math._checks import Float
 from armatura.skeleton import Pose, Skeleton
 from armatura.vr.locomotion import Footsteps, plan_footsteps
 from armatura.vr.rig import AvatarRig, Limb

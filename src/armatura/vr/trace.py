@@ -24,9 +24,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from armatura._checks import Float, as_float
 from armatura.errors import ArmaturaWarning, ValidationError
 from armatura.math import quat
-from armatura.math._checks import Float, as_float
 
 __all__ = ["DEVICES", "Trace", "device_index", "evaluate", "resample"]
 

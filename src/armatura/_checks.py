@@ -1,0 +1,144 @@
+"""The one set of argument checks and array types of every package (the door where caller
+input is validated): messages say which argument, what was expected and what came in.
+
+Arrays: :data:`Float`, :func:`as_float`, :func:`as_quat`, :func:`as_vec3`, :func:`broadcast`.
+Numbers: :func:`positive`. Poses and figures: :func:`check_positions`, :func:`check_parents`,
+:func:`check_names`. Pictures and files: :func:`check_size`, :func:`check_suffix`.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from armatura.errors import ValidationError
+
+Float = NDArray[np.float64]
+
+
+def as_float(x: ArrayLike, name: str, trailing: tuple[int, ...] = ()) -> Float:
+    """``x`` as a float64 array whose last axes are ``trailing``; ValidationError otherwise."""
+    try:
+        arr = np.asarray(x, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ValidationError(
+            f"{name}: expected an array of numbers, got {type(x).__name__}"
+        ) from exc
+    n = len(trailing)
+    if n and (arr.ndim < n or arr.shape[arr.ndim - n :] != trailing):
+        want = "(..., " + ", ".join(str(t) for t in trailing) + ")"
+        raise ValidationError(f"{name}: expected shape {want}, got {arr.shape}")
+    return arr
+
+
+def as_quat(q: ArrayLike, name: str = "quat") -> Float:
+    return as_float(q, name, (4,))
+
+
+def as_vec3(v: ArrayLike, name: str = "vector") -> Float:
+    return as_float(v, name, (3,))
+
+
+def broadcast(name: str, *arrays: Any) -> tuple[int, ...]:
+    """The broadcast batch shape of ``arrays`` (already without their element axes)."""
+    try:
+        return tuple(np.broadcast_shapes(*(np.shape(a) for a in arrays)))
+    except ValueError as exc:
+        shapes = ", ".join(str(np.shape(a)) for a in arrays)
+        raise ValidationError(f"{name}: batch shapes do not broadcast: {shapes}") from exc
+
+
+def positive(value: object, name: str) -> float:
+    """``value`` as a positive finite float; ValidationError naming ``name`` otherwise."""
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        raise ValidationError(f"{name}: expected a positive number, got {value!r}")
+    out = float(value)
+    if not (math.isfinite(out) and out > 0):
+        raise ValidationError(f"{name}: expected a positive finite number, got {out}")
+    return out
+
+
+def check_positions(positions: ArrayLike) -> Float:
+    """Joint positions ``(F >= 1, J >= 1, 3)`` as finite float64."""
+    try:
+        arr = np.asarray(positions, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        kind = type(positions).__name__
+        raise ValidationError(f"positions: expected an array of numbers, got {kind}") from exc
+    if arr.ndim != 3 or arr.shape[2] != 3 or arr.shape[0] < 1 or arr.shape[1] < 1:
+        raise ValidationError(f"positions: expected shape (F >= 1, J >= 1, 3), got {arr.shape}")
+    bad = ~np.isfinite(arr)
+    if bad.any():
+        frame, joint, _ = np.argwhere(bad)[0]
+        value = arr[frame, joint].tolist()
+        raise ValidationError(
+            f"positions: expected finite values, got {value} at frame {frame}, joint {joint}"
+        )
+    return arr
+
+
+def check_parents(parents: ArrayLike, joints: int) -> NDArray[np.int32]:
+    """``parents (J,)`` integers with ``-1 <= parents[j] < j``."""
+    arr = np.asarray(parents)
+    if arr.dtype.kind not in "iu":
+        raise ValidationError(f"parents: expected an integer array, got dtype {arr.dtype}")
+    if arr.shape != (joints,):
+        raise ValidationError(
+            f"parents: expected shape ({joints},) to match positions' {joints} joints, "
+            f"got {arr.shape}"
+        )
+    bad = np.flatnonzero((arr < -1) | (arr >= np.arange(joints)))
+    if bad.size:
+        j = int(bad[0])
+        raise ValidationError(
+            f"parents[{j}]: expected -1 or a joint index below {j}, got {int(arr[j])}"
+        )
+    return arr.astype(np.int32)
+
+
+def check_size(size: Any) -> tuple[int, int]:
+    """An image size ``(width, height)`` of integers in ``[8, 8192]``."""
+    try:
+        width, height = (int(v) for v in size)
+        ok = (width, height) == tuple(size) and 8 <= width <= 8192 and 8 <= height <= 8192
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        raise ValidationError(f"size: expected (width, height) integers in [8, 8192], got {size!r}")
+    return width, height
+
+
+def check_names(names: Sequence[str] | None, joints: int) -> tuple[str, ...] | None:
+    """``None`` or one string per joint."""
+    if names is None:
+        return None
+    if (
+        not isinstance(names, Sequence)
+        or isinstance(names, str)
+        or not all(isinstance(n, str) for n in names)
+    ):
+        raise ValidationError(f"names: expected a sequence of {joints} strings, got {names!r}")
+    if len(names) != joints:
+        raise ValidationError(f"names: expected {joints} names (one per joint), got {len(names)}")
+    return tuple(names)
+
+
+def check_suffix(
+    path: str | os.PathLike[str] | None, suffixes: tuple[str, ...], flag: str
+) -> Path | None:
+    """``path`` as a Path (None stays None); ValidationError naming ``flag`` unless its suffix
+    (any case) is one of ``suffixes``."""
+    if path is None:
+        return None
+    p = Path(path)
+    if p.suffix.lower() not in suffixes:
+        raise ValidationError(
+            f"{flag} {p}: expected a {' or '.join(suffixes)} file, got {p.suffix!r}"
+        )
+    return p

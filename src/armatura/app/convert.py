@@ -1,0 +1,185 @@
+"""Conversion between BVH and glTF: :func:`convert` and the two halves it is built from.
+
+- :func:`bvh_to_asset`: a BVH motion as a glTF :class:`~armatura.scene.model.Asset`. Every
+  joint, End Sites included, is a node (so the last bones show) and a joint of one skin; a
+  generated capsule body (:mod:`armatura.scene.body`) hangs on that skin from a root node
+  ``body``; the clip's tracks (linear, i.e. slerp for rotations) become LINEAR channels.
+- :func:`asset_to_bvh`: joints and one clip of an Asset, as a BVH layout ready for
+  :func:`armatura.io.bvh.write`, sampled at a fixed frame rate, with notes on what BVH cannot
+  carry (scale keys, morph weights, meshes, further clips).
+
+**Units.** glTF is in meters. A BVH going to glTF is scaled by ``--scale`` when given, else by
+a rule on its rest height ``h`` (the Y extent of the rest joints, as ``armatura info`` shows):
+``1 <= h <= 2.5`` meters (x1); ``15 <= h <= 40`` CMU cgspeed units, inches / 0.45 (x0.056444);
+``40 < h <= 100`` inches (x0.0254); ``100 < h <= 250`` centimeters (x0.01); anything else is
+left unscaled, with a note asking for ``--scale``. A glTF going to BVH is written in meters
+(times ``--scale``). Conventions: docs/conventions.md; user guide: docs/gltf.md.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import os
+import warnings
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+from armatura._checks import positive
+from armatura.anim.clip import Clip
+from armatura.app.units import Units, guess_units
+from armatura.errors import ArmaturaWarning, ValidationError
+from armatura.io import bvh, gltf
+from armatura.io.bvh.from_asset import BvhExport, asset_to_bvh
+from armatura.scene.model import Asset
+from armatura.scene.motion_asset import motion_to_asset
+
+__all__ = [
+    "BvhExport",
+    "Conversion",
+    "asset_to_bvh",
+    "bvh_to_asset",
+    "convert",
+]
+
+_FORMATS = {".bvh": "BVH", ".glb": "GLB", ".gltf": "glTF"}
+
+
+def bvh_to_asset(data: bvh.Bvh, *, scale: float = 1.0, body: bool = True) -> Asset:
+    """``data`` (a loaded BVH) as an Asset, lengths times ``scale`` (see the module docstring).
+
+    Node ``j`` is joint ``j``; with ``body`` a last root node carries the skinned capsule body.
+    """
+    if not isinstance(data, bvh.Bvh):
+        raise ValidationError(f"data: expected a Bvh, got {type(data).__name__}")
+    return motion_to_asset(data.skeleton, data.clip, scale=scale, body=body)
+
+
+@dataclass(frozen=True, slots=True)
+class Conversion:
+    """What :func:`convert` did; :meth:`summary` is what ``armatura convert`` prints."""
+
+    source: Path
+    target: Path
+    units: Units
+    joints: int
+    end_sites: int
+    clips: tuple[tuple[str, float, int], ...]  # name, duration (s), keys or frames
+    notes: tuple[str, ...]
+    body_vertices: int = 0
+
+    def summary(self) -> list[str]:
+        kinds = f"{_kind(self.source)} -> {_kind(self.target)}"
+        ends = f" ({self.end_sites} End Sites)" if self.end_sites else ""
+        lines = [
+            f"{self.source.name} -> {self.target} ({kinds})",
+            f"units: {self.units}",
+            f"joints: {self.joints}{ends}",
+        ]
+        if self.body_vertices:
+            lines.append(f"body: generated capsules, {self.body_vertices} vertices, 4 influences")
+        lines += [f"clip {name!r}: {d:.6g} s, {n} frames" for name, d, n in self.clips]
+        lines += [f"note: {n}" for n in self.notes] or ["dropped: nothing"]
+        return lines
+
+
+@contextlib.contextmanager
+def _warnings_to(notes: list[str]) -> Iterator[None]:
+    """ArmaturaWarnings raised inside the block become notes (the summary prints them)."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", ArmaturaWarning)
+        yield
+    for w in caught:
+        if issubclass(w.category, ArmaturaWarning):
+            notes.append(str(w.message))
+        else:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+
+
+def _kind(path: Path) -> str:
+    kind = _FORMATS.get(path.suffix.lower())
+    if kind is None:
+        raise ValidationError(
+            f"{path}: unsupported file type {path.suffix or '(none)'!r}; expected .bvh, .glb "
+            "or .gltf"
+        )
+    return kind
+
+
+def _frames(clip: Clip) -> int:
+    return max((c.track.key_count for c in clip.channels), default=0)
+
+
+def _pick(clips: tuple[Clip, ...], key: str | None) -> tuple[Clip, ...]:
+    if key is None:
+        return clips
+    for i, c in enumerate(clips):
+        if key in (c.name, str(i)):
+            return (c,)
+    names = ", ".join(f"{i} {c.name!r}" for i, c in enumerate(clips)) or "none"
+    raise ValidationError(f"--clip: no clip {key!r}; this file has {names}")
+
+
+def convert(
+    source: str | os.PathLike[str],
+    target: str | os.PathLike[str],
+    *,
+    scale: float | None = None,
+    clip: str | None = None,
+    joints_from: str | None = None,
+    fps: float | None = None,
+    body: bool = True,
+) -> Conversion:
+    """Convert ``source`` to ``target`` (BVH -> glTF/GLB, glTF/GLB -> BVH or glTF/GLB).
+
+    ``scale`` overrides the unit rule; ``clip`` picks a clip by name or index; ``joints_from``
+    (``"skin"`` or ``"nodes"``) chooses the BVH joints of a glTF; ``fps`` is the BVH frame
+    rate, or the rate at which tracks glTF cannot hold are baked. ``body=False`` leaves the
+    generated body out of a BVH -> glTF conversion. Warnings of the readers and notes of the
+    writer (baked tracks, dropped features) end up in ``Conversion.notes``.
+    """
+    src, dst = Path(source), Path(target)
+    kind_in, kind_out = _kind(src), _kind(dst)
+    if joints_from is not None and kind_out != "BVH":
+        raise ValidationError("--from: only applies when writing BVH")
+    if kind_in == "BVH" and kind_out == "BVH":
+        raise ValidationError("BVH -> BVH: nothing to convert; expected a .glb or .gltf side")
+    rate = 30.0 if fps is None else positive(fps, "fps")
+    notes: list[str] = []
+    if kind_in == "BVH":
+        with _warnings_to(notes):
+            data = bvh.read(src)
+        units = (
+            guess_units(data.skeleton)
+            if scale is None
+            else Units(positive(scale, "scale"), "--scale")
+        )
+        _pick((data.clip,), clip)
+        asset = bvh_to_asset(data, scale=units.scale, body=body)
+        gltf.write(dst, asset, bake_rate=rate, report=notes.append)
+        vertices = asset.meshes[0].primitives[0].vertex_count if asset.meshes else 0
+        ends = sum(data.end_site)
+        clips = tuple((c.name, c.duration, data.frame_count) for c in asset.clips)
+        return Conversion(src, dst, units, len(data.skeleton), ends, clips, tuple(notes), vertices)
+    with _warnings_to(notes):
+        asset = gltf.read(src)
+    if kind_out != "BVH":
+        if scale is not None:
+            raise ValidationError("--scale: applies to BVH input or BVH output only")
+        asset = dataclasses.replace(asset, clips=_pick(asset.clips, clip))
+        gltf.write(dst, asset, bake_rate=rate, report=notes.append)
+        clips = tuple((c.name, c.duration, _frames(c)) for c in asset.clips)
+        units = Units(1.0, "glTF meters, unchanged")
+        joints = len({int(j) for skin in asset.skins for j in skin.joints})
+        return Conversion(src, dst, units, joints, 0, clips, tuple(notes))
+    factor = 1.0 if scale is None else positive(scale, "scale")
+    export = asset_to_bvh(asset, clip=clip, joints_from=joints_from, scale=factor, fps=fps)
+    bvh.write(
+        dst, export.skeleton, export.clip, channels=export.channels, frame_time=export.frame_time
+    )
+    units = Units(factor, "--scale" if scale is not None else "glTF meters -> BVH meters")
+    frames = round(export.clip.end / export.frame_time) + 1
+    clips = ((export.clip.name, export.clip.end, frames),)
+    ends = sum(1 for c in export.channels if not c)
+    return Conversion(src, dst, units, len(export.skeleton), ends, clips, export.notes)

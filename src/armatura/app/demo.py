@@ -1,0 +1,80 @@
+"""The main job, ``armatura demo``: bundled motion capture in, moving previews out."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from armatura.anim.sample import sample
+from armatura.app.convert import bvh_to_asset
+from armatura.app.units import CMU_TO_METERS
+from armatura.io import bvh, gltf
+from armatura.render.preview import write_preview
+from armatura.skeleton.fk import local_to_model
+
+__all__ = ["DemoResult", "bundled_motion", "run_demo"]
+
+
+Progress = Callable[[str, int, int], None]
+
+
+@dataclass(frozen=True, slots=True)
+class DemoResult:
+    gif: Path
+    mp4: Path
+    glb: Path
+    frames: int
+    fps: float
+    source: str
+
+
+def bundled_motion() -> Path:
+    """Path of the CMU walk that ships in the package (credits: armatura/data/CREDITS.md)."""
+    return Path(str(resources.files("armatura.data").joinpath("walk.bvh")))
+
+
+def run_demo(
+    out_dir: str | os.PathLike[str] = "armatura-demo",
+    *,
+    fps: float = 30.0,
+    size: tuple[int, int] = (480, 480),
+    progress: Progress | None = None,
+) -> DemoResult:
+    """Load the bundled walk in meters, sample it at ``fps`` and write ``walk.gif`` and
+    ``walk.mp4`` previews and ``walk.glb`` (the motion on a generated skinned body, for any
+    glTF viewer or Blender)."""
+    source = bundled_motion()
+    data = bvh.read(source, scale=CMU_TO_METERS)
+    clip, skeleton = data.clip, data.skeleton
+    times = np.arange(clip.start, clip.end + 1e-9, 1.0 / fps)
+    positions = local_to_model(skeleton, sample(clip, skeleton, times))[..., :3, 3]
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for suffix in (".gif", ".mp4"):
+        target = out / f"walk{suffix}"
+
+        def tick(done: int, total: int, _name: str = target.name) -> None:
+            if progress is not None:
+                progress(_name, done, total)
+
+        paths.append(
+            write_preview(
+                target,
+                positions,
+                skeleton.parents,
+                fps=fps,
+                size=size,
+                title="CMU 131_01 start-walk-stop",
+                names=skeleton.names,
+                progress=tick,
+            )
+        )
+    notes: list[str] = []  # what glTF cannot carry as is; the demo's motion bakes nothing
+    glb = gltf.write(out / "walk.glb", bvh_to_asset(data), report=notes.append)
+    return DemoResult(paths[0], paths[1], glb, len(times), fps, source.name)

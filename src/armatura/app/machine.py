@@ -1,0 +1,217 @@
+"""``armatura machine FILE --script inputs.csv -o out.glb``: drive a state machine by a
+timeline of parameters and write the motion.
+
+Clips come from the machine file's optional ``[clips]`` table, one entry per clip name:
+``walk = "walk.bvh"`` (a BVH path, relative to the machine file; all files must share one
+skeleton) or ``walk = { gait = { speed = 1.4 } }`` (a procedural in-place gait on the standard
+humanoid; ``speed = 0`` is standing still; ``speed = 0, crouch = true`` is, until a crouch
+generator exists, a slow flat shuffle). A machine file
+without a ``[clips]`` table (like the shipped locomotion ladder) gets procedural defaults for
+the names it uses: ``idle``, ``walk``, ``run``, ``sprint``, ``crouch``.
+
+The script is a CSV with a header: ``time`` and one column per parameter (numbers, or
+``true``/``false``). Parameters are held from one row to the next (step), sampled at ``fps``.
+A column named after an emotion (``sad``, ``angry``, ``happy``, ``afraid``) is a style
+intensity in [0, 1] over time: the machine runs once on the plain clips and once on each
+emotion's styled clips (:func:`armatura.motion.apply_style`), and the frames blend by those
+intensities, so emotion is a live parameter of the machine.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+import tomllib
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from armatura.anim.blend import blend
+from armatura.anim.clip import Channel, Clip
+from armatura.anim.record import record
+from armatura.anim.statemachine import Machine, load_machine, run
+from armatura.anim.track import Track
+from armatura.app.units import guess_units
+from armatura.errors import ParseError, ValidationError
+from armatura.io import bvh, gltf
+from armatura.motion import GaitParams, apply_style, generate_gait, humanoid_skeleton
+from armatura.motion.style import EMOTIONS
+from armatura.scene.motion_asset import motion_to_asset
+from armatura.skeleton.skeleton import Skeleton
+
+__all__ = ["read_script", "run_machine"]
+
+DEFAULT_CLIPS: dict[str, dict[str, Any]] = {
+    "idle": {"gait": {"speed": 0.0}},
+    "walk": {"gait": {"speed": 1.4}},
+    "run": {"gait": {"speed": 3.5}},
+    "sprint": {"gait": {"speed": 6.0}},
+    "crouch": {"gait": {"speed": 0.0, "crouch": True}},
+}
+
+
+def read_script(path: str | os.PathLike[str]) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """``(times (K,), {parameter: (K,) values})`` from a CSV timeline; errors name the line."""
+    p = Path(path)
+    try:
+        rows = list(csv.reader(p.read_text(encoding="utf-8").splitlines()))
+    except FileNotFoundError:
+        raise ParseError(p, "no such file") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise ParseError(p, f"cannot read the file ({e})") from None
+    if not rows or [h.strip() for h in rows[0]][:1] != ["time"]:
+        raise ParseError(p, "expected a header line starting with 'time'", line=1)
+    header = [h.strip() for h in rows[0]]
+    times: list[float] = []
+    values: dict[str, list[float]] = {h: [] for h in header[1:]}
+    for n, row in enumerate(rows[1:], start=2):
+        if not any(c.strip() for c in row):
+            continue
+        if len(row) != len(header):
+            raise ParseError(p, f"expected {len(header)} values, got {len(row)}", line=n)
+        for name, cell in zip(header, row, strict=True):
+            text = cell.strip().lower()
+            number = {"true": 1.0, "false": 0.0}.get(text)
+            if number is None:
+                try:
+                    number = float(text)
+                except ValueError:
+                    raise ParseError(
+                        p, f"{name}: expected a number or true/false, got {cell!r}", line=n
+                    ) from None
+            if not math.isfinite(number):
+                raise ParseError(p, f"{name}: expected a finite number, got {cell!r}", line=n)
+            (times if name == "time" else values[name]).append(number)
+        if len(times) > 1 and times[-1] < times[-2]:
+            raise ParseError(p, f"time {times[-1]} is before the previous row's", line=n)
+    if not times:
+        raise ParseError(p, "expected at least one row of parameters")
+    return np.asarray(times), {k: np.asarray(v) for k, v in values.items()}
+
+
+def _crouch_pose(skeleton: Skeleton, clip: Clip) -> Clip:
+    """Stand-in for a crouch until a crouch generator exists: a slow, flat in-place shuffle
+    (0.5 m/s, no bounce), distinct from idle so transitions show."""
+    params = GaitParams(speed=0.5, in_place=True, bounce=0.0)
+    return generate_gait(skeleton, params, duration=1.0, fps=30, name=clip.name)
+
+
+def _procedural(skeleton: Skeleton, name: str, spec: dict[str, Any], pointer: str) -> Clip:
+    gait = spec.get("gait")
+    if not isinstance(gait, dict):
+        raise ValidationError(f"{pointer}: expected a BVH path or {{ gait = {{ speed = ... }} }}")
+    speed = float(gait.get("speed", 1.4))
+    if speed <= 0.0:  # standing: the rest pose held for a second (crouched: a slow shuffle)
+        if gait.get("crouch"):
+            return _crouch_pose(skeleton, Clip(name, ()))
+        rest = skeleton.rest
+        times = np.array([0.0, 1.0])
+        return Clip(
+            name,
+            tuple(
+                Channel(j, "rotation", Track(times, np.stack([rest.rotation[i]] * 2)))
+                for i, j in enumerate(skeleton.names)
+            ),
+        )
+    return generate_gait(
+        skeleton, GaitParams(speed=speed, in_place=True), duration=2.0, fps=30, name=name
+    )
+
+
+def _clips(path: Path, machine: Machine) -> tuple[Skeleton, dict[str, Clip], float]:
+    """Skeleton, clips by name, and the length scale to meters."""
+    table = (
+        tomllib.loads(path.read_text(encoding="utf-8")).get("clips")
+        if path.suffix.lower() == ".toml"
+        else None
+    )
+    wanted = sorted({c for s in machine.states for c in s.clips} | set(table or {}))
+    specs: dict[str, Any] = (
+        dict(table)
+        if table
+        else {n: DEFAULT_CLIPS.get(n, {"gait": {"speed": 1.4}}) for n in wanted}
+    )
+    files = {n: s for n, s in specs.items() if isinstance(s, str)}
+    if files:
+        loaded = {n: bvh.read(path.parent / f) for n, f in files.items()}
+        first = next(iter(loaded.values()))
+        for n, data in loaded.items():
+            if data.skeleton.names != first.skeleton.names:
+                raise ParseError(
+                    path,
+                    f"clip {n!r}: its skeleton differs from the other clips'",
+                    pointer=f"/clips/{n}",
+                )
+        skeleton = first.skeleton
+        scale = guess_units(skeleton).scale
+        clips = {n: d.clip for n, d in loaded.items()}
+    else:
+        skeleton, scale, clips = humanoid_skeleton(), 1.0, {}
+    for n, spec in specs.items():
+        if n not in clips:
+            if files:
+                raise ParseError(
+                    path,
+                    f"clip {n!r}: procedural clips need the standard humanoid; give a BVH path",
+                    pointer=f"/clips/{n}",
+                )
+            clips[n] = _procedural(skeleton, n, spec, f"/clips/{n}")
+    return skeleton, clips, scale
+
+
+def run_machine(
+    machine_path: str | os.PathLike[str],
+    script_path: str | os.PathLike[str],
+    output: str | os.PathLike[str],
+    *,
+    fps: float = 30.0,
+) -> tuple[Path, list[str]]:
+    """Run the machine over the script and write ``output`` (.glb / .gltf / .bvh).
+
+    Returns the path and the state of every frame."""
+    out = Path(output)
+    if out.suffix.lower() not in (".glb", ".gltf", ".bvh"):
+        raise ValidationError(f"{out}: expected a .glb, .gltf or .bvh output, got {out.suffix!r}")
+    if not (math.isfinite(fps) and fps > 0):
+        raise ValidationError(f"--fps: expected a positive frame rate, got {fps}")
+    path = Path(machine_path)
+    machine = load_machine(path)
+    skeleton, clips, scale = _clips(path, machine)
+    key_times, columns = read_script(script_path)
+    times = np.arange(0.0, key_times[-1] + 1e-9, 1.0 / fps)
+    row = np.clip(np.searchsorted(key_times, times, side="right") - 1, 0, key_times.size - 1)
+    params: dict[str, np.ndarray] = {}
+    styles: dict[str, np.ndarray] = {}
+    for name, values in columns.items():
+        if name in EMOTIONS and name != "neutral" and name not in machine.defaults():
+            intensity = values[row]
+            if np.any((intensity < 0) | (intensity > 1)):
+                raise ParseError(
+                    Path(script_path), f"{name}: intensities must be in [0, 1]", line=1
+                )
+            styles[name] = intensity
+            continue
+        default = machine.defaults().get(name)
+        if default is None:
+            raise ParseError(Path(script_path), f"unknown parameter {name!r}", line=1)
+        held = values[row]
+        params[name] = held.astype(bool) if isinstance(default, bool) else held
+    pose, states = run(machine, clips, skeleton, (times, params))
+    if styles:
+        total = sum(styles.values())
+        if np.any(total > 1 + 1e-9):
+            raise ParseError(Path(script_path), "emotion intensities sum to more than 1", line=1)
+        poses, weights = [pose], [1.0 - total]
+        for emotion, intensity in styles.items():
+            styled = {n: apply_style(c, skeleton, emotion, 1.0) for n, c in clips.items()}
+            poses.append(run(machine, styled, skeleton, (times, params))[0])
+            weights.append(intensity)
+        pose = blend(poses, np.stack(weights, axis=-1))
+    clip = record(path.stem, skeleton, times, pose)
+    if out.suffix.lower() == ".bvh":
+        bvh.write(out, skeleton, clip, frame_time=1.0 / fps)
+    else:
+        gltf.write(out, motion_to_asset(skeleton, clip, scale=scale), report=lambda _n: None)
+    return out, states

@@ -1,0 +1,232 @@
+"""``armatura vr trace | solve | eval``: the three-point avatar from files to files.
+
+- :func:`run_trace`: a BVH capture (scaled to meters) to the headset and controller trace a
+  user moving like it would produce (CSV or JSON, :mod:`armatura.io.trace_files`), with device
+  offsets, noise, latency and dropouts.
+- :func:`run_solve`: a trace to an animated avatar (glTF with a skinned body, or BVH): the
+  built-in humanoid sized from the headset's height, or the user's avatar (BVH or glTF; its
+  joints found by name); optional one-euro smoothing first, and a preview with the trackers.
+- :func:`run_eval`: a BVH capture against the solve of its own trace
+  (:func:`armatura.vr.evaluate.evaluate`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from armatura._checks import check_suffix
+from armatura.anim.record import record
+from armatura.anim.sample import sample
+from armatura.app.units import guess_units
+from armatura.errors import ValidationError
+from armatura.io import bvh, gltf
+from armatura.io.trace_files import read_trace, write_trace
+from armatura.motion import humanoid_skeleton
+from armatura.render.preview import write_preview
+from armatura.scene.model import Asset
+from armatura.scene.motion_asset import motion_to_asset
+from armatura.skeleton import Skeleton, local_to_model
+from armatura.skeleton.fk import model_to_local
+from armatura.vr.calibrate import DRILLIS_CONTINI, calibrate_from_height, scale_avatar
+from armatura.vr.evaluate import Evaluation, evaluate
+from armatura.vr.rig import rig_from_skeleton
+from armatura.vr.simulate import DeviceOffsets, trace_from_motion
+from armatura.vr.smoothing import Smoothing, smooth_trace
+from armatura.vr.solver import AvatarPose, solve
+from armatura.vr.trace import Trace
+
+__all__ = ["Capture", "SolveResult", "load_capture", "run_eval", "run_solve", "run_trace"]
+
+Progress = Callable[[int, int], None]
+_TRACES = (".csv", ".json")
+_MOTIONS = (".glb", ".gltf", ".bvh")
+
+
+@dataclass(frozen=True, slots=True)
+class Capture:
+    """A BVH capture in meters: skeleton, model-space matrices ``(T, J, 4, 4)``, times."""
+
+    path: Path
+    skeleton: Skeleton
+    world: np.ndarray
+    times: np.ndarray
+    scale: float
+    units: str
+
+
+def load_capture(path: str | os.PathLike[str], *, scale: float | None = None) -> Capture:
+    """Read a BVH and scale it to meters (``scale=None``: guessed from its height)."""
+    p = Path(path)
+    if p.suffix.lower() != ".bvh":
+        raise ValidationError(f"{p}: expected a .bvh motion capture file, got {p.suffix!r}")
+    raw = bvh.read(p)
+    if scale is None:
+        units = guess_units(raw.skeleton)
+        factor, why = units.scale, str(units)
+    else:
+        if not (np.isfinite(scale) and scale > 0):
+            raise ValidationError(f"--scale: expected a positive number, got {scale}")
+        factor, why = float(scale), f"scale {scale:g} (given)"
+    data = bvh.read(p, scale=factor) if factor != 1.0 else raw
+    times = np.arange(data.frame_count) * data.frame_time
+    world = local_to_model(data.skeleton, sample(data.clip, data.skeleton, times))
+    return Capture(p, data.skeleton, world, times, factor, why)
+
+
+def run_trace(
+    source: str | os.PathLike[str],
+    output: str | os.PathLike[str],
+    *,
+    scale: float | None = None,
+    noise: float = 0.0,
+    latency: float = 0.0,
+    dropout: float = 0.0,
+    seed: int = 0,
+) -> tuple[Path, Capture, Trace]:
+    """Write the trace of ``source`` (a BVH) to ``output`` (.csv or .json)."""
+    out = Path(output)
+    check_suffix(out, _TRACES, "-o")
+    capture = load_capture(source, scale=scale)
+    trace = trace_from_motion(
+        capture.skeleton, capture.world, capture.times, offsets=DeviceOffsets(), noise=noise,
+        latency=latency, dropout=dropout, rng=np.random.default_rng(seed),
+    )  # fmt: skip
+    return write_trace(out, trace), capture, trace
+
+
+@dataclass(frozen=True, slots=True)
+class SolveResult:
+    """What :func:`run_solve` did."""
+
+    output: Path
+    preview: Path | None
+    avatar: str
+    height: float
+    frames: int
+    lost: float
+    pose: AvatarPose
+
+
+def _avatar(
+    path: Path | None, trace: Trace, height: float | None, arm_span: float | None
+) -> tuple[Skeleton, str, float, Asset | None]:
+    """The avatar skeleton: the user's (BVH or glTF), or the humanoid sized to the user (the
+    given height, else the headset's standing height; the given arm span, else proportional)."""
+    if path is None:
+        if height is None:
+            valid = trace.valid[:, 0]
+            eye = float(np.percentile(trace.positions[valid, 0, 1], 90))  # standing
+            height = eye / DRILLIS_CONTINI["eye"]
+            if not 0.8 <= height <= 2.5:
+                raise ValidationError(
+                    f"trace: the headset's standing height {eye:.2f} m gives a body "
+                    f"{height:.2f} m tall; expected 0.8 to 2.5 m (is the trace in meters, +Y "
+                    "up?); give --height"
+                )
+        if not (np.isfinite(height) and 0.5 <= height <= 3.0):
+            raise ValidationError(f"--height: expected meters in 0.5..3, got {height:g}")
+        if arm_span is not None and not (np.isfinite(arm_span) and 0.4 <= arm_span <= 3.5):
+            raise ValidationError(f"--arm-span: expected meters in 0.4..3.5, got {arm_span:g}")
+        base = humanoid_skeleton(1.75)
+        body = calibrate_from_height(height, arm_span)
+        label = f"built-in humanoid, {height:.2f} m"
+        if arm_span is not None:
+            label += f", arm span {arm_span:.2f} m"
+        return scale_avatar(base, rig_from_skeleton(base), body), label, height, None
+    check_suffix(path, _MOTIONS, "--avatar")
+    asset = None
+    if path.suffix.lower() == ".bvh":
+        raw = bvh.read(path).skeleton
+        skeleton = bvh.read(path, scale=guess_units(raw).scale).skeleton
+    else:
+        asset = gltf.read(path)
+        skeleton = asset.skeleton
+    rest = local_to_model(skeleton)[:, :3, 3]
+    return skeleton, f"{path.name}", float(np.ptp(rest[:, 1])), asset
+
+
+def run_solve(
+    trace_path: str | os.PathLike[str],
+    output: str | os.PathLike[str],
+    *,
+    avatar: str | os.PathLike[str] | None = None,
+    height: float | None = None,
+    arm_span: float | None = None,
+    preview: str | os.PathLike[str] | None = None,
+    smooth: bool = True,
+    offsets: bool = True,
+    fps: float = 30.0,
+    progress: Progress | None = None,
+) -> SolveResult:
+    """Solve the avatar for a trace file and write it (.glb, .gltf or .bvh) (+ preview)."""
+    out = Path(output)
+    check_suffix(out, _MOTIONS, "-o")
+    if preview is not None:
+        check_suffix(Path(preview), (".gif", ".mp4"), "--preview")
+    trace = read_trace(trace_path)
+    skeleton, label, height, user = _avatar(
+        Path(avatar) if avatar is not None else None, trace, height, arm_span
+    )
+    seen = smooth_trace(trace, Smoothing()) if smooth else trace
+    device = DeviceOffsets() if offsets else DeviceOffsets.zero()
+    pose = solve(skeleton, seen, offsets=device)
+    local = model_to_local(pose.skeleton, pose.world)
+    clip = record("vr", pose.skeleton, pose.times, local)
+    if out.suffix.lower() == ".bvh":
+        bvh.write(out, pose.skeleton, clip, frame_time=1.0 / max(trace.fps, 1.0))
+    elif user is not None:  # the user's glTF avatar keeps its meshes and skins; the clip drives it
+        asset = dataclasses.replace(user, clips=(clip,))
+        gltf.write(out, asset, report=lambda _note: None)
+    else:
+        gltf.write(out, motion_to_asset(pose.skeleton, clip), report=lambda _note: None)
+    if preview is not None:
+        _preview(Path(preview), pose, trace, fps, progress)
+    lost = float(1.0 - trace.valid.mean())
+    return SolveResult(
+        out, Path(preview) if preview is not None else None, label, height, len(pose.times),
+        lost, pose,
+    )  # fmt: skip
+
+
+def _preview(
+    path: Path, pose: AvatarPose, trace: Trace, fps: float, progress: Progress | None
+) -> None:
+    """The solved body with the three trackers drawn, resampled to ``fps``."""
+    step = max(1, round(trace.fps / fps)) if trace.fps > fps else 1
+    joints = pose.world[::step, :, :3, 3]
+    markers = np.where(trace.valid[::step, :, None], trace.positions[::step], np.nan)
+    write_preview(
+        path, joints, pose.skeleton.parents, fps=min(fps, trace.fps), names=pose.skeleton.names,
+        markers=markers, progress=progress,
+    )  # fmt: skip
+
+
+def run_eval(
+    source: str | os.PathLike[str],
+    *,
+    scale: float | None = None,
+    noise: float = 0.0,
+    latency: float = 0.0,
+    dropout: float = 0.0,
+    seed: int = 0,
+    preview: str | os.PathLike[str] | None = None,
+    fps: float = 30.0,
+    progress: Progress | None = None,
+) -> tuple[Evaluation, Capture]:
+    """Evaluate the solver on a BVH capture (see :mod:`armatura.vr.evaluate`)."""
+    if preview is not None:
+        check_suffix(Path(preview), (".gif", ".mp4"), "--preview")
+    capture = load_capture(source, scale=scale)
+    result, pose, trace = evaluate(
+        capture.skeleton, capture.world, capture.times, noise=noise, latency=latency,
+        dropout=dropout, rng=np.random.default_rng(seed),
+    )  # fmt: skip
+    if preview is not None:
+        _preview(Path(preview), pose, trace, fps, progress)
+    return result, capture
