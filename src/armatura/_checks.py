@@ -1,9 +1,11 @@
 """The one set of argument checks and array types of every package (the door where caller
 input is validated): messages say which argument, what was expected and what came in.
 
-Arrays: :data:`Float`, :func:`as_float`, :func:`as_quat`, :func:`as_vec3`, :func:`broadcast`.
-Numbers: :func:`positive`. Poses and figures: :func:`check_positions`, :func:`check_parents`,
-:func:`check_names`. Pictures and files: :func:`check_size`, :func:`check_suffix`.
+Arrays: :data:`Float`, :func:`as_float`, :func:`finite`, :func:`as_quat`, :func:`as_vec3`,
+:func:`broadcast`. Numbers: :func:`positive` (arguments), :func:`number` (values of a parsed
+JSON or TOML document, named by their JSON pointer; :class:`PointerError`). Poses and
+figures: :func:`check_positions`, :func:`check_parents`, :func:`check_names`. Pictures and
+files: :func:`check_size`, :func:`check_suffix`.
 """
 
 from __future__ import annotations
@@ -12,7 +14,7 @@ import math
 import os
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, SupportsFloat, TypeGuard
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -37,6 +39,14 @@ def as_float(x: ArrayLike, name: str, trailing: tuple[int, ...] = ()) -> Float:
     return arr
 
 
+def finite(x: ArrayLike, name: str, trailing: tuple[int, ...] = ()) -> Float:
+    """:func:`as_float`, and every value finite; ValidationError naming ``name`` otherwise."""
+    arr = as_float(x, name, trailing)
+    if not np.all(np.isfinite(arr)):
+        raise ValidationError(f"{name}: expected finite numbers, got NaN or inf")
+    return arr
+
+
 def as_quat(q: ArrayLike, name: str = "quat") -> Float:
     return as_float(q, name, (4,))
 
@@ -54,13 +64,53 @@ def broadcast(name: str, *arrays: Any) -> tuple[int, ...]:
         raise ValidationError(f"{name}: batch shapes do not broadcast: {shapes}") from exc
 
 
-def positive(value: object, name: str) -> float:
-    """``value`` as a positive finite float; ValidationError naming ``name`` otherwise."""
-    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
-        raise ValidationError(f"{name}: expected a positive number, got {value!r}")
+def _is_number(value: object) -> TypeGuard[SupportsFloat]:
+    """A real number: Python or numpy, a 0-d numeric array too; not a bool."""
+    if isinstance(value, np.ndarray):
+        return value.ndim == 0 and value.dtype.kind in "iuf"
+    return not isinstance(value, bool) and isinstance(value, int | float | np.integer | np.floating)
+
+
+def positive(value: object, name: str, *, zero: bool = False) -> float:
+    """``value`` as a finite float ``> 0`` (``>= 0`` with ``zero=True``); ValidationError
+    naming ``name`` otherwise (a bool or a string is not a number)."""
+    want = "a number >= 0" if zero else "a positive number"
+    if not _is_number(value):
+        raise ValidationError(f"{name}: expected {want}, got {value!r}")
     out = float(value)
-    if not (math.isfinite(out) and out > 0):
-        raise ValidationError(f"{name}: expected a positive finite number, got {out}")
+    if not (math.isfinite(out) and (out >= 0.0 if zero else out > 0.0)):
+        want = "a number >= 0" if zero else "a positive finite number"
+        raise ValidationError(f"{name}: expected {want}, got {out}")
+    return out
+
+
+class PointerError(ValidationError):
+    """A bad value in a parsed JSON or TOML document: ``str(err)`` is ``pointer: message``.
+
+    Readers catch it and raise :class:`~armatura.errors.ParseError` naming the file, the
+    ``pointer`` and the ``message``.
+    """
+
+    def __init__(self, pointer: str, message: str) -> None:
+        super().__init__(f"{pointer}: {message}")
+        self.pointer, self.message = pointer, message
+
+
+def number(value: object, name: str, *, low: float | None = None, strict: bool = False) -> float:
+    """A finite JSON or TOML number (not a bool) ``>= low`` (``> low`` when ``strict``) as a
+    float; :class:`PointerError` with ``name`` (the value's JSON pointer) otherwise."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise PointerError(name, f"expected a finite number, got {value!r}")
+    try:
+        out = float(value)
+    except OverflowError:  # an integer too large for a float
+        out = math.inf
+    if not math.isfinite(out):
+        raise PointerError(name, f"expected a finite number, got {value!r}")
+    if low is not None and (value < low or (strict and value == low)):
+        raise PointerError(
+            name, f"expected a number {'>' if strict else '>='} {low:g}, got {value!r}"
+        )
     return out
 
 

@@ -18,17 +18,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import Delaunay, QhullError
 
-from armatura._checks import Float, as_float
+from armatura._checks import Float, finite
 from armatura.errors import ValidationError
 
 __all__ = ["BlendSpace1D", "BlendSpace2D"]
-
-
-def _finite(x: ArrayLike, name: str, trailing: tuple[int, ...] = ()) -> Float:
-    arr = as_float(x, name, trailing)
-    if not np.all(np.isfinite(arr)):
-        raise ValidationError(f"{name}: expected finite numbers, got NaN or inf")
-    return arr
 
 
 class BlendSpace1D:
@@ -37,7 +30,7 @@ class BlendSpace1D:
     samples: Float
 
     def __init__(self, samples: Sequence[float] | ArrayLike) -> None:
-        s = _finite(samples, "samples")
+        s = finite(samples, "samples")
         if s.ndim != 1 or s.size == 0:
             raise ValidationError(f"samples: expected shape (N,) with N >= 1, got {s.shape}")
         order = np.argsort(s, kind="stable")
@@ -54,7 +47,7 @@ class BlendSpace1D:
     def weights(self, x: ArrayLike) -> Float:
         """Weights ``(..., N)`` for queries ``x (...)``: linear between the two neighbouring
         samples, all weight on the nearest end sample outside ``[min, max]``."""
-        q = _finite(x, "x")
+        q = finite(x, "x")
         n = self.samples.size
         out = np.zeros((*q.shape, n))
         if n == 1:
@@ -77,7 +70,7 @@ class BlendSpace2D:
     points: Float
 
     def __init__(self, points: ArrayLike) -> None:
-        p = _finite(points, "points", (2,))
+        p = finite(points, "points", (2,))
         if p.ndim != 2 or p.shape[0] < 3:
             raise ValidationError(f"points: expected shape (N, 2) with N >= 3, got {p.shape}")
         if len(np.unique(p, axis=0)) != len(p):
@@ -99,7 +92,7 @@ class BlendSpace2D:
     def weights(self, xy: ArrayLike) -> Float:
         """Weights ``(..., N)`` for query points ``xy (..., 2)``: barycentric in the enclosing
         Delaunay triangle, or linear on the closest hull edge for a point outside the hull."""
-        q = _finite(xy, "xy", (2,))
+        q = finite(xy, "xy", (2,))
         batch = q.shape[:-1]
         flat = q.reshape(-1, 2)
         n = self.points.shape[0]

@@ -20,24 +20,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from armatura._checks import Float, as_float
+from armatura._checks import Float, finite, positive
 from armatura.errors import ValidationError
 
 __all__ = ["Events", "phase", "playback", "sync_times"]
-
-
-def _positive(value: float, name: str) -> float:
-    v = float(value)
-    if not math.isfinite(v) or v <= 0:
-        raise ValidationError(f"{name}: expected a finite number > 0, got {value}")
-    return v
-
-
-def _finite(x: ArrayLike, name: str) -> Float:
-    arr = as_float(x, name)
-    if not np.all(np.isfinite(arr)):
-        raise ValidationError(f"{name}: expected finite numbers, got NaN or inf")
-    return arr
 
 
 def _unit_interval(p: Float) -> Float:
@@ -54,9 +40,9 @@ def phase(times: ArrayLike, markers: ArrayLike, duration: float) -> Float:
     marker intervals (the last one wrapping round the loop) covers ``1 / M`` of the phase,
     linearly in time. With one marker the phase is ``(t - marker) / duration`` wrapped.
     """
-    duration = _positive(duration, "duration")
-    t = _finite(times, "times")
-    m = np.sort(np.mod(_finite(markers, "markers").ravel(), duration))
+    duration = positive(duration, "duration")
+    t = finite(times, "times")
+    m = np.sort(np.mod(finite(markers, "markers").ravel(), duration))
     if m.size == 0:
         raise ValidationError("markers: expected at least one marker time, got none")
     if np.any(np.diff(m) <= 0) or (m.size > 1 and m[0] + duration - m[-1] <= 0):
@@ -81,10 +67,10 @@ def sync_times(
     ``[0, duration)``). ``t`` and ``weight`` (in ``[0, 1]``) broadcast. For a weight that
     changes over time, integrate the blended rate instead (``playback(times, da / D)``).
     """
-    da = _positive(clip_a_duration, "clip_a_duration")
-    db = _positive(clip_b_duration, "clip_b_duration")
-    tt = _finite(t, "t")
-    w = _finite(weight, "weight")
+    da = positive(clip_a_duration, "clip_a_duration")
+    db = positive(clip_b_duration, "clip_b_duration")
+    tt = finite(t, "t")
+    w = finite(weight, "weight")
     if np.any(w < 0) or np.any(w > 1):
         raise ValidationError("weight: expected weights in [0, 1]")
     cycle = (1.0 - w) * da + w * db
@@ -100,8 +86,8 @@ def playback(times: ArrayLike, rate: ArrayLike, *, start: float = 0.0) -> Float:
     ``out[0] = start + rate[0] * times[0]`` and
     ``out[k] = out[k-1] + (rate[k-1] + rate[k]) / 2 * (times[k] - times[k-1])``.
     """
-    t = _finite(times, "times")
-    r = _finite(rate, "rate")
+    t = finite(times, "times")
+    r = finite(rate, "rate")
     start = float(start)
     if not math.isfinite(start):
         raise ValidationError(f"start: expected a finite number, got {start}")
@@ -136,12 +122,12 @@ class Events:
 
     def __post_init__(self) -> None:
         if self.duration is not None:
-            object.__setattr__(self, "duration", _positive(self.duration, "duration"))
+            object.__setattr__(self, "duration", positive(self.duration, "duration"))
         clean: dict[str, tuple[float, ...]] = {}
         for name, values in dict(self.times).items():
             if not isinstance(name, str) or not name:
                 raise ValidationError(f"times: event names must be non-empty strings, got {name!r}")
-            arr = _finite(values, f"times[{name!r}]").ravel()
+            arr = finite(values, f"times[{name!r}]").ravel()
             if self.duration is not None:
                 arr = np.mod(arr, self.duration)
             clean[name] = tuple(float(v) for v in np.sort(arr))

@@ -29,22 +29,13 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy import optimize, special
 
-from armatura._checks import Float, as_float
+from armatura._checks import Float, as_float, positive
 from armatura.errors import ValidationError
 from armatura.face.tracks import FaceTracks, frame_times
 
 __all__ = ["BLINK_CHANNELS", "blink_curve", "blink_times", "blinks"]
 
 BLINK_CHANNELS: tuple[str, str] = ("eyeBlinkLeft", "eyeBlinkRight")
-
-
-def _check_positive(value: float, name: str, *, allow_zero: bool = False) -> float:
-    v = float(value)
-    ok = np.isfinite(v) and (v >= 0.0 if allow_zero else v > 0.0)
-    if not ok:
-        want = "a number >= 0" if allow_zero else "a positive number"
-        raise ValidationError(f"{name}: expected {want}, got {value}")
-    return v
 
 
 def blink_curve(
@@ -55,9 +46,9 @@ def blink_curve(
     0 before the onset, a raised-cosine rise to 1 over ``closing`` s, 1 for ``hold`` s, a
     raised-cosine fall over ``opening`` s, then 0. Any shape of ``t_since_onset``.
     """
-    closing = _check_positive(closing, "closing")
-    hold = _check_positive(hold, "hold", allow_zero=True)
-    opening = _check_positive(opening, "opening")
+    closing = positive(closing, "closing")
+    hold = positive(hold, "hold", zero=True)
+    opening = positive(opening, "opening")
     t = as_float(t_since_onset, "t_since_onset")
     rise = 0.5 - 0.5 * np.cos(np.pi * np.clip(t / closing, 0.0, 1.0))
     fall = 0.5 + 0.5 * np.cos(np.pi * np.clip((t - closing - hold) / opening, 0.0, 1.0))
@@ -106,11 +97,11 @@ def blink_times(
     """
     if not isinstance(rng, np.random.Generator):
         raise ValidationError(f"rng: expected a numpy.random.Generator, got {type(rng).__name__}")
-    duration = _check_positive(duration, "duration", allow_zero=True)
-    low = _check_positive(min_interval, "min_interval")
-    high = _check_positive(max_interval, "max_interval")
-    mean = _check_positive(mean_interval, "mean_interval")
-    shape = _check_positive(shape, "shape")
+    duration = positive(duration, "duration", zero=True)
+    low = positive(min_interval, "min_interval")
+    high = positive(max_interval, "max_interval")
+    mean = positive(mean_interval, "mean_interval")
+    shape = positive(shape, "shape")
     if not low < high:
         raise ValidationError(
             f"max_interval: expected a number > min_interval ({low:g}), got {high:g}"
@@ -151,7 +142,7 @@ def blinks(
     lags the left by ``eye_offset`` seconds (0 to 0.05). Overlapping blinks (intervals shorter
     than a blink) take the larger closure.
     """
-    eye_offset = _check_positive(eye_offset, "eye_offset", allow_zero=True)
+    eye_offset = positive(eye_offset, "eye_offset", zero=True)
     if eye_offset > 0.05:
         raise ValidationError(f"eye_offset: expected a number in [0, 0.05] s, got {eye_offset}")
     times = frame_times(duration, fps)

@@ -45,7 +45,7 @@ from types import MappingProxyType
 import numpy as np
 from numpy.typing import ArrayLike
 
-from armatura._checks import Float, as_float
+from armatura._checks import Float, as_float, positive
 from armatura.errors import ValidationError
 from armatura.face.timings import SILENCE, Timings
 from armatura.face.tracks import FaceTracks, frame_times
@@ -110,17 +110,10 @@ def step_bound(
     coarticulation: float = COARTICULATION,
 ) -> float:
     """Largest change of any weight between frames ``1/fps`` apart (see module docstring)."""
-    _positive(fps, "fps")
-    _positive(smoothing, "smoothing")
+    positive(fps, "fps")
+    positive(smoothing, "smoothing")
     g = _unit(coarticulation, "coarticulation")
     return float(((1 - g) / smoothing + g / (2 * TAU_MIN)) / fps)
-
-
-def _positive(value: float, name: str) -> float:
-    x = float(value)
-    if not (np.isfinite(x) and x > 0):
-        raise ValidationError(f"{name}: expected a finite number > 0, got {value}")
-    return x
 
 
 def _unit(value: float, name: str) -> float:
@@ -192,7 +185,7 @@ def viseme_weights(
     if not np.all(np.isfinite(t)):
         raise ValidationError("times: expected finite times, got NaN or inf")
     s = _unit(strength, "strength")
-    width = _positive(smoothing, "smoothing")
+    width = positive(smoothing, "smoothing")
     g = _unit(coarticulation, "coarticulation")
     lead = float(anticipation)
     if not (np.isfinite(lead) and 0 <= lead <= width / 2):
@@ -259,7 +252,7 @@ def lipsync(
     Channels are all of ``VISEME_SETS[viseme_set]`` (silence included); the weights are
     :func:`viseme_weights` at :func:`~armatura.face.tracks.frame_times`.
     """
-    rate = _positive(fps, "fps")
+    rate = positive(fps, "fps")
     extra = float(tail)
     if not (np.isfinite(extra) and extra >= 0):
         raise ValidationError(f"tail: expected a finite number of seconds >= 0, got {tail}")

@@ -32,19 +32,11 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy import signal
 
-from armatura._checks import Float, as_float
+from armatura._checks import Float, as_float, positive
 from armatura.errors import ValidationError
 from armatura.face.tracks import FaceTracks, frame_times
 
 __all__ = ["jaw_from_loudness"]
-
-
-def _positive(value: float, name: str, *, zero: bool = False) -> float:
-    x = float(value)
-    if not np.isfinite(x) or x < 0 or (x == 0 and not zero):
-        want = "a number >= 0" if zero else "a positive number"
-        raise ValidationError(f"{name}: expected {want}, got {value!r}")
-    return x
 
 
 def _band_pass(x: Float, rate: float, band: tuple[float, float]) -> Float:
@@ -117,12 +109,12 @@ def jaw_from_loudness(
         raise ValidationError(f"samples: expected shape (N,) (mono), got {x.shape}")
     if not np.all(np.isfinite(x)):
         raise ValidationError("samples: expected finite numbers, got NaN or inf")
-    rate = _positive(rate, "rate")
-    fps = _positive(fps, "fps")
-    window = _positive(window, "window")
-    range_db = _positive(range_db, "range_db")
-    attack = _positive(attack, "attack", zero=True)
-    release = _positive(release, "release", zero=True)
+    rate = positive(rate, "rate")
+    fps = positive(fps, "fps")
+    window = positive(window, "window")
+    range_db = positive(range_db, "range_db")
+    attack = positive(attack, "attack", zero=True)
+    release = positive(release, "release", zero=True)
     if not np.isfinite(float(gate_db)):
         raise ValidationError(f"gate_db: expected a finite number, got {gate_db!r}")
     if not 0.0 < float(percentile) <= 100.0:

@@ -12,7 +12,7 @@ import warnings
 import numpy as np
 from numpy.typing import ArrayLike
 
-from armatura._checks import Float, as_float
+from armatura._checks import Float, as_float, finite
 from armatura.errors import ArmaturaWarning, ValidationError
 from armatura.math import transform
 
@@ -22,18 +22,12 @@ __all__ = ["apply_morph", "bake_pose", "target_from_meshes"]
 _WEIGHT_TOLERANCE = 2e-7
 
 
-def _finite(arr: Float, name: str) -> Float:
-    if not np.all(np.isfinite(arr)):
-        raise ValidationError(f"{name}: expected finite numbers, got NaN or inf")
-    return arr
-
-
 def _attribute(x: ArrayLike, name: str) -> Float:
     """A per-vertex attribute ``(V, C)``: positions, normals, texture coordinates..."""
     arr = as_float(x, name)
     if arr.ndim != 2:
         raise ValidationError(f"{name}: expected shape (V, C), e.g. (V, 3), got {arr.shape}")
-    return _finite(arr, name)
+    return finite(arr, name)
 
 
 def apply_morph(
@@ -54,13 +48,13 @@ def apply_morph(
     to zero stays zero, with an :class:`~armatura.errors.ArmaturaWarning`).
     """
     b = _attribute(base, "base")
-    d = _finite(as_float(deltas, "deltas"), "deltas")
+    d = finite(deltas, "deltas")
     if d.ndim != 3 or d.shape[1:] != b.shape:
         raise ValidationError(
             f"deltas: expected shape (M, {b.shape[0]}, {b.shape[1]}) (targets x base), "
             f"got {d.shape}"
         )
-    w = _finite(as_float(weights, "weights"), "weights")
+    w = finite(weights, "weights")
     if w.ndim < 1 or w.shape[-1] != d.shape[0]:
         raise ValidationError(
             f"weights: expected shape (..., {d.shape[0]}) (one per target), got {w.shape}"
@@ -87,7 +81,7 @@ def target_from_meshes(base: ArrayLike, shaped: ArrayLike) -> Float:
     """Morph deltas ``shaped - base``: ``base (V, C)``, ``shaped (..., V, C)`` (one sculpted
     mesh, or ``(M, V, C)`` for M targets) with the same vertices in the same order."""
     b = _attribute(base, "base")
-    s = _finite(as_float(shaped, "shaped"), "shaped")
+    s = finite(shaped, "shaped")
     if s.ndim < 2 or s.shape[-2:] != b.shape:
         raise ValidationError(
             f"shaped: expected shape (..., {b.shape[0]}, {b.shape[1]}) (as base), got {s.shape}"
@@ -115,12 +109,12 @@ def bake_pose(
         raise ValidationError(
             f"joints: expected integers of shape ({rest.shape[0]}, I), got {j.dtype} {j.shape}"
         )
-    w = _finite(as_float(weights, "weights"), "weights")
+    w = finite(weights, "weights")
     if w.shape != j.shape:
         raise ValidationError(f"weights: expected shape {j.shape} (as joints), got {w.shape}")
     if np.any(w < 0):
         raise ValidationError(f"weights: expected non-negative weights (glTF), got {w.min()}")
-    pal = _finite(as_float(palette, "palette", (4, 4)), "palette")
+    pal = finite(palette, "palette", (4, 4))
     if pal.ndim < 3:
         raise ValidationError(f"palette: expected shape (..., J, 4, 4), got {pal.shape}")
     if j.size and (j.min() < 0 or j.max() >= pal.shape[-3]):

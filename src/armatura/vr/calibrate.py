@@ -32,7 +32,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike
 
-from armatura._checks import Float
+from armatura._checks import Float, positive
 from armatura.errors import ValidationError
 from armatura.skeleton import Pose, Skeleton, model_positions
 from armatura.vr.rig import AvatarRig
@@ -105,15 +105,6 @@ class Body:
         return self.ankle_height + self.shin + self.thigh + self.torso
 
 
-def _positive(value: object, name: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
-        raise ValidationError(f"{name}: expected a positive number, got {value!r}")
-    v = float(value)
-    if not np.isfinite(v) or v <= 0.0:
-        raise ValidationError(f"{name}: expected a positive finite number, got {v}")
-    return v
-
-
 def _ratio_body(height: float, arm_scale: float = 1.0) -> Body:
     r = DRILLIS_CONTINI
     return Body(
@@ -135,11 +126,11 @@ def _ratio_body(height: float, arm_scale: float = 1.0) -> Body:
 def calibrate_from_height(height: float, arm_span: float | None = None) -> Body:
     """A body of standing ``height`` with Drillis-Contini proportions; a fingertip
     ``arm_span`` scales the shoulder width and arm segments together to match it."""
-    h = _positive(height, "height")
+    h = positive(height, "height")
     body = _ratio_body(h)
     if arm_span is None:
         return body
-    return _ratio_body(h, _positive(arm_span, "arm_span") / body.arm_span)
+    return _ratio_body(h, positive(arm_span, "arm_span") / body.arm_span)
 
 
 def _point(x: ArrayLike, name: str) -> Float:
