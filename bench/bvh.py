@@ -28,7 +28,7 @@ from _timing import Case, Config, Row, best_of, skipped
 __all__ = ["cases", "tiled_bvh"]
 
 GROUP = "bvh"
-DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "bvh"
+DATA = Path(__file__).resolve().parents[1] / "tests" / "data" / "bvh"
 TILE_SOURCE = "cmu_131_01_start_walk_stop.bvh"
 
 

@@ -25,7 +25,7 @@ from armatura.skeleton import Skeleton
 __all__ = ["cases"]
 
 GROUP = "reduce"
-WALK = Path(__file__).resolve().parents[2] / "shared" / "data" / "bvh"
+WALK = Path(__file__).resolve().parents[1] / "tests" / "data" / "bvh"
 WALK = WALK / "cmu_131_01_start_walk_stop.bvh"
 CMU_TO_METERS = 0.056444
 TOLERANCES = (1e-3, 1e-2)  # meters

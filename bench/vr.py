@@ -34,7 +34,7 @@ from armatura.vr.trace import Trace
 __all__ = ["cases"]
 
 GROUP = "vr"
-WALK = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "bvh"
+WALK = Path(__file__).resolve().parents[1] / "tests" / "data" / "bvh"
 WALK = WALK / "cmu_131_01_start_walk_stop.bvh"
 CMU_TO_METERS = 0.056444
 

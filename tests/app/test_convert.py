@@ -1,4 +1,4 @@
-"""BVH <-> glTF conversion, checked with the real tools: every BVH in ../shared/data/bvh goes
+"""BVH <-> glTF conversion, checked with the real tools: every BVH in tests/data/bvh goes
 to GLB and glTF, through the Khronos validator (one Node run) and into Blender (one run), whose
 joint world positions must match our own sampling after the unit scale."""
 
