@@ -3,10 +3,11 @@
 A block is a list of ``$ armatura ...`` commands (``\\`` continues a line), each followed by
 the lines it prints. The commands of a block run in order, as a user runs them (a subprocess),
 in a fresh folder holding the files the pages name: ``walk.bvh`` (the bundled CMU walk),
-``hop.bvh``, every BVH of ``tests/data/bvh`` by its name, ``Fox.glb``, ``locomotion.toml``, and every
-file a page defines in a fenced block whose info string names it (```` ```csv inputs.csv ````).
-Each shown line must match a printed line (stdout or stderr), in order; ``...`` in a shown line
-stands for any text. So a figure quoted in the guide is the figure the command prints today.
+``hop.bvh``, every BVH of ``tests/data/bvh`` by its name, ``Fox.glb``, ``locomotion.toml``, and
+every file a page defines in a fenced block whose info string names it
+(```` ```csv inputs.csv ````). Each shown line must match a printed line (stdout or stderr), in
+order; ``...`` in a shown line stands for any text. So a figure quoted in the guide is the
+figure the command prints today.
 """
 
 from __future__ import annotations
@@ -74,9 +75,7 @@ def _blocks() -> list[object]:
         for match in re.finditer(r"^```console\n(.*?)^```", text, re.S | re.M):
             first = text.count("\n", 0, match.start()) + 2
             commands = _commands(match.group(1), first)
-            params.append(
-                pytest.param(page.name, commands, files, id=f"{page.name}:{first}")
-            )
+            params.append(pytest.param(page.name, commands, files, id=f"{page.name}:{first}"))
     return params
 
 
