@@ -44,6 +44,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from armatura._checks import PointerError, number
 from armatura.errors import ParseError, ValidationError
 
 __all__ = [
@@ -159,12 +160,6 @@ class BehaviourMachine:
             raise ValidationError(f"machine: no state named {name!r}") from None
 
 
-class _Bad(Exception):
-    def __init__(self, pointer: str, message: str) -> None:
-        super().__init__(message)
-        self.pointer, self.message = pointer, message
-
-
 _NUMBER = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
 _COMPARE = re.compile(rf"([A-Za-z_]\w*)\s*(<=|>=|<|>)\s*({_NUMBER})")
 _FLAG = re.compile(r"(not\s+)?([A-Za-z_]\w*)")
@@ -175,19 +170,21 @@ def _atom(text: str, ptr: str) -> Atom:
     if m := _CHANCE.fullmatch(text):
         rate = float(m.group(1))
         if not math.isfinite(rate) or rate < 0:
-            raise _Bad(ptr, f"chance: expected a rate per second >= 0, got {m.group(1)}")
+            raise PointerError(ptr, f"chance: expected a rate per second >= 0, got {m.group(1)}")
         return Atom("chance", value=rate)
     if m := _COMPARE.fullmatch(text):
         if m.group(1) not in VARIABLES:
-            raise _Bad(ptr, f"unknown variable {m.group(1)!r} (known: {', '.join(VARIABLES)})")
+            raise PointerError(
+                ptr, f"unknown variable {m.group(1)!r} (known: {', '.join(VARIABLES)})"
+            )
         value = float(m.group(3))
         if not math.isfinite(value):
-            raise _Bad(ptr, f"{text!r}: expected a finite number")
+            raise PointerError(ptr, f"{text!r}: expected a finite number")
         return Atom("compare", name=m.group(1), op=m.group(2), value=value)
     if (m := _FLAG.fullmatch(text)) and m.group(2) in FLAGS:
         return Atom("flag", name=m.group(2), negate=m.group(1) is not None)
     hint = " ('or' is not supported: write two transitions)" if " or " in f" {text} " else ""
-    raise _Bad(
+    raise PointerError(
         ptr,
         f"unknown condition {text!r}{hint}; expected VARIABLE OP NUMBER ({', '.join(VARIABLES)}),"
         f" a flag ({', '.join(FLAGS)}) or 'chance RATE'",
@@ -198,117 +195,117 @@ def _conditions(value: object, ptr: str) -> tuple[tuple[Atom, ...], str]:
     if isinstance(value, list) and all(isinstance(v, str) for v in value):
         value = " and ".join(value)
     if not isinstance(value, str):
-        raise _Bad(ptr, f"expected a condition string, got {value!r}")
+        raise PointerError(ptr, f"expected a condition string, got {value!r}")
     parts = [p.strip() for p in re.split(r"\s+and\s+", value.strip())] if value.strip() else []
     if any(p == "" for p in parts):
-        raise _Bad(ptr, f"empty term in condition {value!r}")
+        raise PointerError(ptr, f"empty term in condition {value!r}")
     return tuple(_atom(p, ptr) for p in parts), value
-
-
-def _number(value: object, ptr: str, *, low: float = 0.0, strict: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise _Bad(ptr, f"expected a finite number, got {value!r}")
-    if value < low or (strict and value == low):
-        raise _Bad(ptr, f"expected a number {'>' if strict else '>='} {low:g}, got {value!r}")
-    return float(value)
 
 
 def _point(value: object, ptr: str) -> tuple[float, float]:
     if not isinstance(value, list | tuple) or len(value) != 2:
-        raise _Bad(ptr, f"expected a point [x, z], got {value!r}")
+        raise PointerError(ptr, f"expected a point [x, z], got {value!r}")
     return (
-        _number(value[0], f"{ptr}/0", low=-math.inf),
-        _number(value[1], f"{ptr}/1", low=-math.inf),
+        number(value[0], f"{ptr}/0"),
+        number(value[1], f"{ptr}/1"),
     )
 
 
 def _queue_points(spec: Mapping[str, Any], ptr: str) -> tuple[tuple[float, float], ...]:
     if ("points" in spec) == ("head" in spec):
-        raise _Bad(ptr, "queue: give either 'points' or 'head' (+ 'direction')")
+        raise PointerError(ptr, "queue: give either 'points' or 'head' (+ 'direction')")
     if "head" in spec:
         head = _point(spec["head"], f"{ptr}/head")
         d = _point(spec.get("direction", [0.0, -1.0]), f"{ptr}/direction")
         length = math.hypot(*d)
         if length == 0:
-            raise _Bad(f"{ptr}/direction", "queue: direction must not be zero")
+            raise PointerError(f"{ptr}/direction", "queue: direction must not be zero")
         return (head, (head[0] + d[0] / length, head[1] + d[1] / length))
     raw = spec["points"]
     if not isinstance(raw, list) or len(raw) < 2:
-        raise _Bad(f"{ptr}/points", f"queue: expected a list of >= 2 points, got {raw!r}")
+        raise PointerError(f"{ptr}/points", f"queue: expected a list of >= 2 points, got {raw!r}")
     points = tuple(_point(p, f"{ptr}/points/{i}") for i, p in enumerate(raw))
     for i in range(1, len(points)):
         if points[i] == points[i - 1]:
-            raise _Bad(f"{ptr}/points/{i}", "queue: consecutive points must differ")
+            raise PointerError(f"{ptr}/points/{i}", "queue: consecutive points must differ")
     return points
 
 
 def _state(name: str, spec: object, ptr: str) -> BehaviourSpec:
     if not isinstance(spec, Mapping):
-        raise _Bad(ptr, f"state {name!r}: expected a table, got {spec!r}")
+        raise PointerError(ptr, f"state {name!r}: expected a table, got {spec!r}")
     kind = spec.get("kind", name)
     if kind not in KINDS:
         where = f"{ptr}/kind" if "kind" in spec else ptr
-        raise _Bad(where, f"state {name!r}: unknown kind {kind!r} (known: {', '.join(KINDS)})")
+        raise PointerError(
+            where, f"state {name!r}: unknown kind {kind!r} (known: {', '.join(KINDS)})"
+        )
     allowed = ("kind", "speed_scale", *_KEYS[kind])
     for key in spec:
         if key not in allowed:
-            raise _Bad(
+            raise PointerError(
                 f"{ptr}/{key}", f"state {name!r}: {kind} takes no {key!r} ({', '.join(allowed)})"
             )
     out: dict[str, Any] = {
-        "speed_scale": _number(spec.get("speed_scale", 1.0), f"{ptr}/speed_scale")
+        "speed_scale": number(spec.get("speed_scale", 1.0), f"{ptr}/speed_scale", low=0.0)
     }
-    out["distance"] = _number(spec.get("distance", _DISTANCE.get(kind, 0.0)), f"{ptr}/distance")
+    out["distance"] = number(
+        spec.get("distance", _DISTANCE.get(kind, 0.0)), f"{ptr}/distance", low=0.0
+    )
     if kind == "wander":
-        out["radius"] = _number(spec.get("radius", 3.0), f"{ptr}/radius", strict=True)
+        out["radius"] = number(spec.get("radius", 3.0), f"{ptr}/radius", low=0.0, strict=True)
         if "center" in spec:
             out["center"] = _point(spec["center"], f"{ptr}/center")
     elif kind == "go_to":
         if "target" not in spec:
-            raise _Bad(f"{ptr}/target", f"state {name!r}: go_to needs a target [x, z]")
+            raise PointerError(f"{ptr}/target", f"state {name!r}: go_to needs a target [x, z]")
         out["target"] = _point(spec["target"], f"{ptr}/target")
     elif kind == "follow" and "leader" in spec:
         lead = spec["leader"]
         if isinstance(lead, bool) or not isinstance(lead, int) or lead < 0:
-            raise _Bad(f"{ptr}/leader", f"expected an agent index >= 0, got {lead!r}")
+            raise PointerError(f"{ptr}/leader", f"expected an agent index >= 0, got {lead!r}")
         out["leader"] = lead
     elif kind == "queue":
         out["points"] = _queue_points(spec, ptr)
-        out["spacing"] = _number(spec.get("spacing", 0.8), f"{ptr}/spacing", strict=True)
+        out["spacing"] = number(spec.get("spacing", 0.8), f"{ptr}/spacing", low=0.0, strict=True)
     return BehaviourSpec(name=name, kind=kind, **out)
 
 
 def _build(data: object) -> BehaviourMachine:
     if not isinstance(data, Mapping):
-        raise _Bad("", "expected a table")
+        raise PointerError("", "expected a table")
     for key in data:
         if key not in ("initial", "arrival_distance", "states", "transitions", "description"):
-            raise _Bad(f"/{key}", f"unknown key {key!r}")
+            raise PointerError(f"/{key}", f"unknown key {key!r}")
     raw = data.get("states")
     if not isinstance(raw, Mapping) or not raw:
-        raise _Bad("/states", "expected a table of at least one state")
+        raise PointerError("/states", "expected a table of at least one state")
     states = tuple(_state(str(k), v, f"/states/{k}") for k, v in raw.items())
     names = [s.name for s in states]
     initial = data.get("initial", names[0])
     if initial not in names:
-        raise _Bad("/initial", f"unknown initial state {initial!r} (states: {', '.join(names)})")
-    arrival = _number(data.get("arrival_distance", 0.3), "/arrival_distance", strict=True)
+        raise PointerError(
+            "/initial", f"unknown initial state {initial!r} (states: {', '.join(names)})"
+        )
+    arrival = number(data.get("arrival_distance", 0.3), "/arrival_distance", low=0.0, strict=True)
     raw_t = data.get("transitions", [])
     if not isinstance(raw_t, list):
-        raise _Bad("/transitions", "expected a list of transitions")
+        raise PointerError("/transitions", "expected a list of transitions")
     transitions = []
     for i, t in enumerate(raw_t):
         ptr = f"/transitions/{i}"
         if not isinstance(t, Mapping):
-            raise _Bad(ptr, f"expected a table, got {t!r}")
+            raise PointerError(ptr, f"expected a table, got {t!r}")
         for key in t:
             if key not in ("from", "to", "when"):
-                raise _Bad(f"{ptr}/{key}", f"unknown key {key!r} (from, to, when)")
+                raise PointerError(f"{ptr}/{key}", f"unknown key {key!r} (from, to, when)")
         source, target = t.get("from"), t.get("to")
         if source != "*" and source not in names:
-            raise _Bad(f"{ptr}/from", f"transition from unknown state {source!r}")
+            raise PointerError(f"{ptr}/from", f"transition from unknown state {source!r}")
         if target not in names:
-            raise _Bad(f"{ptr}/to", f"transition from {source!r} to missing state {target!r}")
+            raise PointerError(
+                f"{ptr}/to", f"transition from {source!r} to missing state {target!r}"
+            )
         atoms, text = _conditions(t.get("when", ""), f"{ptr}/when")
         src = -1 if source == "*" else names.index(str(source))
         transitions.append(BehaviourTransition(src, names.index(str(target)), atoms, text))
@@ -320,7 +317,7 @@ def parse_behaviours(data: Mapping[str, Any], *, source: str = "<behaviours>") -
     naming ``source`` and the JSON pointer of the offending value."""
     try:
         return _build(data)
-    except _Bad as e:
+    except PointerError as e:
         raise ParseError(source, e.message, pointer=e.pointer or "/") from None
 
 
@@ -337,16 +334,16 @@ def _toml_line(text: str, pointer: str) -> int | None:
     def split(key: str) -> tuple[str, ...]:
         return tuple(k.strip().strip("\"'") for k in key.split("."))
 
-    for number, line in enumerate(text.splitlines(), start=1):
+    for lineno, line in enumerate(text.splitlines(), start=1):
         if m := _HEADER.match(line):
             path = split(m.group(2))
             if m.group(1) == "[[":
                 counts[path] = counts.get(path, -1) + 1
                 path = (*path, str(counts[path]))
             table = path
-            lines.setdefault(table, number)
+            lines.setdefault(table, lineno)
         elif (m := _KEY.match(line)) and not line.lstrip().startswith("#"):
-            lines.setdefault((*table, *split(m.group(1))), number)
+            lines.setdefault((*table, *split(m.group(1))), lineno)
     parts = tuple(pointer.strip("/").split("/")) if pointer.strip("/") else ()
     for end in range(len(parts), 0, -1):
         if parts[:end] in lines:
@@ -375,6 +372,6 @@ def load_behaviours(path: str | os.PathLike[str]) -> BehaviourMachine:
         raise ParseError(p, str(e).split(" (at line")[0], line=line, col=col) from None
     try:
         return _build(data)
-    except _Bad as e:
+    except PointerError as e:
         line = None if is_json else _toml_line(text, e.pointer)
         raise ParseError(p, e.message, line=line, pointer=e.pointer or "/") from None

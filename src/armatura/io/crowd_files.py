@@ -51,6 +51,7 @@ from typing import Any
 
 import numpy as np
 
+from armatura._checks import PointerError, number
 from armatura.agents.crowd import CrowdParams, CrowdState
 from armatura.agents.run import CrowdRun
 from armatura.agents.scenarios import Player, Scenario
@@ -65,62 +66,51 @@ _TOP = {"duration", "dt", "eye_contact", "behaviours", "crowd", "agents", "spawn
 MAX_AGENTS = 100_000
 
 
-class _Bad(Exception):
-    def __init__(self, pointer: str, message: str) -> None:
-        self.pointer, self.message = pointer, message
-
-
-def _number(value: Any, pointer: str, *, low: float | None = None) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not np.isfinite(value):
-        raise _Bad(pointer, f"expected a number, got {value!r}")
-    if low is not None and value < low:
-        raise _Bad(pointer, f"expected a number >= {low:g}, got {value!r}")
-    return float(value)
-
-
 def _points(value: Any, pointer: str, *, count: int | None = None, minimum: int = 1) -> np.ndarray:
     if not isinstance(value, list) or not all(isinstance(p, list) and len(p) == 2 for p in value):
-        raise _Bad(pointer, f"expected a list of [x, z] pairs, got {value!r}")
+        raise PointerError(pointer, f"expected a list of [x, z] pairs, got {value!r}")
     out = np.array(
-        [[_number(c, f"{pointer}/{i}/{j}") for j, c in enumerate(p)] for i, p in enumerate(value)],
+        [[number(c, f"{pointer}/{i}/{j}") for j, c in enumerate(p)] for i, p in enumerate(value)],
         dtype=np.float64,
     ).reshape(-1, 2)
     if count is not None and len(out) != count:
-        raise _Bad(pointer, f"expected {count} [x, z] pairs, got {len(out)}")
+        raise PointerError(pointer, f"expected {count} [x, z] pairs, got {len(out)}")
     if len(out) < minimum:
-        raise _Bad(pointer, f"expected at least {minimum} [x, z] pairs, got {len(out)}")
+        raise PointerError(pointer, f"expected at least {minimum} [x, z] pairs, got {len(out)}")
     return out
 
 
 def _pair(value: Any, pointer: str) -> np.ndarray:
     if not isinstance(value, list) or len(value) != 2:
-        raise _Bad(pointer, f"expected [x, z], got {value!r}")
+        raise PointerError(pointer, f"expected [x, z], got {value!r}")
     return _points([value], pointer)[0]
 
 
 def _table_list(data: dict[str, Any], key: str) -> list[dict[str, Any]]:
     value = data.get(key, [])
     if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
-        raise _Bad(f"/{key}", f"expected [[{key}]] tables, got {type(value).__name__}")
+        raise PointerError(f"/{key}", f"expected [[{key}]] tables, got {type(value).__name__}")
     return value
 
 
 def _spawn(entry: dict[str, Any], pointer: str) -> tuple[np.ndarray, np.ndarray]:
     count = entry.get("count")
     if isinstance(count, bool) or not isinstance(count, int) or not 1 <= count <= MAX_AGENTS:
-        raise _Bad(f"{pointer}/count", f"expected an integer in 1..{MAX_AGENTS}, got {count!r}")
+        raise PointerError(
+            f"{pointer}/count", f"expected an integer in 1..{MAX_AGENTS}, got {count!r}"
+        )
     low, high = _points(entry.get("area"), f"{pointer}/area", count=2)
     if np.any(high <= low):
-        raise _Bad(f"{pointer}/area", "expected [min corner, max corner] with min < max")
-    radius = _number(entry.get("radius", 0.25), f"{pointer}/radius", low=1e-3)
-    rng = np.random.default_rng(int(_number(entry.get("seed", 0), f"{pointer}/seed")))
+        raise PointerError(f"{pointer}/area", "expected [min corner, max corner] with min < max")
+    radius = number(entry.get("radius", 0.25), f"{pointer}/radius", low=1e-3)
+    rng = np.random.default_rng(int(number(entry.get("seed", 0), f"{pointer}/seed")))
     size = high - low
     columns = max(1, int(np.ceil(np.sqrt(count * size[0] / size[1]))))
     rows = int(np.ceil(count / columns))
     cell = size / [columns, rows]
     room = float(cell.min()) - 2.2 * radius  # what is left between neighbours, with 10% margin
     if room < 0:
-        raise _Bad(
+        raise PointerError(
             pointer,
             f"{count} agents of radius {radius:g} m do not fit in the area "
             f"({size[0]:g} x {size[1]:g} m); enlarge it or spawn fewer",
@@ -135,18 +125,20 @@ def _spawn(entry: dict[str, Any], pointer: str) -> tuple[np.ndarray, np.ndarray]
         g_low, g_high = _points(entry["goal_area"], f"{pointer}/goal_area", count=2)
         goals = rng.uniform(g_low, g_high, (count, 2))
     else:
-        raise _Bad(pointer, "expected a goal = [x, z] or a goal_area")
+        raise PointerError(pointer, "expected a goal = [x, z] or a goal_area")
     return positions, goals
 
 
 def _scenario(data: dict[str, Any], path: Path) -> Scenario:
     unknown = sorted(set(data) - _TOP)
     if unknown:
-        raise _Bad(f"/{unknown[0]}", f"unknown key; expected one of {', '.join(sorted(_TOP))}")
+        raise PointerError(
+            f"/{unknown[0]}", f"unknown key; expected one of {', '.join(sorted(_TOP))}"
+        )
     if "duration" not in data:
-        raise _Bad("/duration", "missing: the run's length in seconds")
-    duration = _number(data["duration"], "/duration", low=1e-3)
-    dt = _number(data.get("dt", 0.05), "/dt", low=1e-4)
+        raise PointerError("/duration", "missing: the run's length in seconds")
+    duration = number(data["duration"], "/duration", low=1e-3)
+    dt = number(data.get("dt", 0.05), "/dt", low=1e-4)
     positions: list[np.ndarray] = []
     goals: list[np.ndarray] = []
     radii: list[np.ndarray] = []
@@ -156,19 +148,19 @@ def _scenario(data: dict[str, Any], path: Path) -> Scenario:
         ptr = f"/agents/{i}"
         positions.append(_pair(agent.get("position"), f"{ptr}/position")[None])
         goals.append(_pair(agent.get("goal", agent.get("position")), f"{ptr}/goal")[None])
-        radii.append(np.array([_number(agent.get("radius", 0.25), f"{ptr}/radius", low=1e-3)]))
-        speeds.append(np.array([_number(agent.get("speed", 1.3), f"{ptr}/speed", low=0.0)]))
-        groups.append(np.array([int(_number(agent.get("group", -1), f"{ptr}/group"))]))
+        radii.append(np.array([number(agent.get("radius", 0.25), f"{ptr}/radius", low=1e-3)]))
+        speeds.append(np.array([number(agent.get("speed", 1.3), f"{ptr}/speed", low=0.0)]))
+        groups.append(np.array([int(number(agent.get("group", -1), f"{ptr}/group"))]))
     for i, entry in enumerate(_table_list(data, "spawn")):
         ptr = f"/spawn/{i}"
         p, g = _spawn(entry, ptr)
         positions.append(p)
         goals.append(g)
-        radii.append(np.full(len(p), _number(entry.get("radius", 0.25), f"{ptr}/radius", low=1e-3)))
-        speeds.append(np.full(len(p), _number(entry.get("speed", 1.3), f"{ptr}/speed", low=0.0)))
-        groups.append(np.full(len(p), int(_number(entry.get("group", -1), f"{ptr}/group"))))
+        radii.append(np.full(len(p), number(entry.get("radius", 0.25), f"{ptr}/radius", low=1e-3)))
+        speeds.append(np.full(len(p), number(entry.get("speed", 1.3), f"{ptr}/speed", low=0.0)))
+        groups.append(np.full(len(p), int(number(entry.get("group", -1), f"{ptr}/group"))))
     if not positions:
-        raise _Bad("/agents", "expected at least one [[agents]] or [[spawn]] table")
+        raise PointerError("/agents", "expected at least one [[agents]] or [[spawn]] table")
     obstacles = tuple(
         _points(o.get("polygon"), f"/obstacles/{i}/polygon", minimum=3)
         for i, o in enumerate(_table_list(data, "obstacles"))
@@ -177,10 +169,10 @@ def _scenario(data: dict[str, Any], path: Path) -> Scenario:
     if "walkable" in data:
         w = data["walkable"]
         if not isinstance(w, dict):
-            raise _Bad("/walkable", "expected a [walkable] table")
+            raise PointerError("/walkable", "expected a [walkable] table")
         holes = w.get("holes", [])
         if not isinstance(holes, list):
-            raise _Bad("/walkable/holes", "expected a list of polygons")
+            raise PointerError("/walkable/holes", "expected a list of polygons")
         walkable = (
             _points(w.get("outer"), "/walkable/outer", minimum=3),
             tuple(_points(h, f"/walkable/holes/{i}", minimum=3) for i, h in enumerate(holes)),
@@ -189,30 +181,33 @@ def _scenario(data: dict[str, Any], path: Path) -> Scenario:
     if "player" in data:
         pl = data["player"]
         if not isinstance(pl, dict) or not isinstance(pl.get("path"), list):
-            raise _Bad("/player", "expected a [player] table with path = [[t, x, z], ...]")
+            raise PointerError("/player", "expected a [player] table with path = [[t, x, z], ...]")
         keys = pl["path"]
         if not all(isinstance(k, list) and len(k) == 3 for k in keys) or not keys:
-            raise _Bad("/player/path", "expected rows of [t, x, z]")
-        rows = np.array([[_number(v, f"/player/path/{i}/{j}") for j, v in enumerate(k)]
+            raise PointerError("/player/path", "expected rows of [t, x, z]")
+        rows = np.array([[number(v, f"/player/path/{i}/{j}") for j, v in enumerate(k)]
                          for i, k in enumerate(keys)])  # fmt: skip
         if np.any(np.diff(rows[:, 0]) <= 0):
-            raise _Bad("/player/path", "expected increasing times")
-        player = Player(rows, _number(pl.get("radius", 0.3), "/player/radius", low=1e-3))
+            raise PointerError("/player/path", "expected increasing times")
+        player = Player(rows, number(pl.get("radius", 0.3), "/player/radius", low=1e-3))
     behaviours = data.get("behaviours")
     if behaviours is not None:
         if not isinstance(behaviours, str):
-            raise _Bad("/behaviours", f"expected 'default' or a file name, got {behaviours!r}")
+            raise PointerError(
+                "/behaviours", f"expected 'default' or a file name, got {behaviours!r}"
+            )
         if behaviours != "default":
             behaviours = str((path.parent / behaviours).resolve())
             if not Path(behaviours).is_file():
-                raise _Bad("/behaviours", f"no such file: {behaviours}")
+                raise PointerError("/behaviours", f"no such file: {behaviours}")
     crowd = data.get("crowd", {})
     if not isinstance(crowd, dict):
-        raise _Bad("/crowd", "expected a [crowd] table")
+        raise PointerError("/crowd", "expected a [crowd] table")
     try:
         params = CrowdParams(**crowd)
     except TypeError as exc:
-        raise _Bad("/crowd", f"unknown setting ({exc})") from None
+        raise PointerError("/crowd", f"unknown setting ({exc})") from None
+    eye_contact = number(data.get("eye_contact", 0.3), "/eye_contact", low=0.0)
     try:
         state = CrowdState.create(
             np.concatenate(positions), np.concatenate(goals),
@@ -221,10 +216,10 @@ def _scenario(data: dict[str, Any], path: Path) -> Scenario:
         return Scenario(
             path.stem, state, duration, dt, obstacles, walkable, player,
             np.concatenate(groups).astype(np.int64), behaviours, params,
-            eye_contact=_number(data.get("eye_contact", 0.3), "/eye_contact", low=0.0),
+            eye_contact=eye_contact,
         )  # fmt: skip
     except ValidationError as exc:
-        raise _Bad("/", str(exc)) from None
+        raise PointerError("/", str(exc)) from None
 
 
 def read_scene(path: str | os.PathLike[str]) -> Scenario:
@@ -239,7 +234,7 @@ def read_scene(path: str | os.PathLike[str]) -> Scenario:
         raise ParseError(p, str(exc)) from None
     try:
         return _scenario(data, p)
-    except _Bad as exc:
+    except PointerError as exc:
         raise ParseError(p, exc.message, pointer=exc.pointer) from None
 
 

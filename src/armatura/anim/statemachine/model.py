@@ -28,6 +28,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
+from armatura._checks import PointerError, number
 from armatura.anim.statemachine.conditions import Condition, ConditionError, parse_condition
 from armatura.errors import ParseError, ValidationError
 
@@ -55,13 +56,6 @@ class Transition:
     exit_time: float | None = None
     duration: float = 0.25
     interruptible: bool = True
-
-
-class _DefinitionError(Exception):
-    def __init__(self, pointer: str, message: str) -> None:
-        super().__init__(message)
-        self.pointer = pointer
-        self.message = message
 
 
 @dataclass(frozen=True, slots=True)
@@ -100,61 +94,49 @@ class Machine:
         """Build and validate; errors are :class:`ValidationError` naming the JSON pointer."""
         try:
             return _build(data)
-        except _DefinitionError as e:
+        except PointerError as e:
             raise ValidationError(f"{e.pointer}: {e.message}") from None
-
-
-def _number(value: object, pointer: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise _DefinitionError(pointer, f"expected a number, got {value!r}")
-    return float(value)
 
 
 def _state(name: str, spec: object, params: Mapping[str, float | bool], ptr: str) -> State:
     if not isinstance(spec, Mapping):
-        raise _DefinitionError(ptr, f"state {name!r}: expected a table, got {spec!r}")
+        raise PointerError(ptr, f"state {name!r}: expected a table, got {spec!r}")
     if "clip" in spec:
         if not isinstance(spec["clip"], str) or not spec["clip"]:
-            raise _DefinitionError(f"{ptr}/clip", f"state {name!r}: clip must be a clip name")
+            raise PointerError(f"{ptr}/clip", f"state {name!r}: clip must be a clip name")
         return State(name, (spec["clip"],))
     if "blend" not in spec:
-        raise _DefinitionError(f"{ptr}/clip", f"state {name!r}: needs a 'clip' or a 'blend'")
+        raise PointerError(f"{ptr}/clip", f"state {name!r}: needs a 'clip' or a 'blend'")
     blend = spec["blend"]
     bptr = f"{ptr}/blend"
     if not isinstance(blend, Mapping):
-        raise _DefinitionError(bptr, f"state {name!r}: blend must be a table")
+        raise PointerError(bptr, f"state {name!r}: blend must be a table")
     parameter = blend.get("parameter")
     if parameter not in params:
-        raise _DefinitionError(
-            f"{bptr}/parameter", f"state {name!r}: unknown parameter {parameter!r}"
-        )
+        raise PointerError(f"{bptr}/parameter", f"state {name!r}: unknown parameter {parameter!r}")
     clips = blend.get("clips")
     if not isinstance(clips, list) or not clips or not all(isinstance(c, str) for c in clips):
-        raise _DefinitionError(f"{bptr}/clips", f"state {name!r}: expected a list of clip names")
+        raise PointerError(f"{bptr}/clips", f"state {name!r}: expected a list of clip names")
     thresholds = blend.get("thresholds")
     if not isinstance(thresholds, list) or len(thresholds) != len(clips):
-        raise _DefinitionError(
-            f"{bptr}/thresholds", f"state {name!r}: expected one threshold per clip"
-        )
-    values = tuple(_number(v, f"{bptr}/thresholds/{i}") for i, v in enumerate(thresholds))
+        raise PointerError(f"{bptr}/thresholds", f"state {name!r}: expected one threshold per clip")
+    values = tuple(number(v, f"{bptr}/thresholds/{i}") for i, v in enumerate(thresholds))
     if any(b <= a for a, b in itertools.pairwise(values)):
-        raise _DefinitionError(f"{bptr}/thresholds", f"state {name!r}: must increase")
+        raise PointerError(f"{bptr}/thresholds", f"state {name!r}: must increase")
     return State(name, tuple(clips), str(parameter), values)
 
 
 def _transition(spec: object, names: set[str], params: Mapping[str, Any], ptr: str) -> Transition:
     if not isinstance(spec, Mapping):
-        raise _DefinitionError(ptr, "expected a table")
+        raise PointerError(ptr, "expected a table")
     source = spec.get("from")
     target = spec.get("to")
     if source != "*" and source not in names:
-        raise _DefinitionError(f"{ptr}/from", f"transition from unknown state {source!r}")
+        raise PointerError(f"{ptr}/from", f"transition from unknown state {source!r}")
     if target is None or target == "":
-        raise _DefinitionError(f"{ptr}/to", f"transition from {source!r} goes nowhere (no 'to')")
+        raise PointerError(f"{ptr}/to", f"transition from {source!r} goes nowhere (no 'to')")
     if target not in names:
-        raise _DefinitionError(
-            f"{ptr}/to", f"transition from {source!r} to unknown state {target!r}"
-        )
+        raise PointerError(f"{ptr}/to", f"transition from {source!r} to unknown state {target!r}")
     text = spec.get("conditions", "")
     if isinstance(text, list):
         text = " and ".join(f"({t})" for t in text) if text else ""
@@ -164,25 +146,21 @@ def _transition(spec: object, names: set[str], params: Mapping[str, Any], ptr: s
         try:
             condition = parse_condition(text)
         except ConditionError as e:
-            raise _DefinitionError(
+            raise PointerError(
                 f"{ptr}/conditions", f"transition {source!r} -> {target!r}: {e}"
             ) from None
     for n in sorted(condition.names()):
         if n not in params:
-            raise _DefinitionError(
+            raise PointerError(
                 f"{ptr}/conditions", f"transition {source!r} -> {target!r}: unknown parameter {n!r}"
             )
     exit_time = spec.get("exit_time")
     if exit_time is not None:
-        exit_time = _number(exit_time, f"{ptr}/exit_time")
-    duration = _number(spec.get("duration", 0.25), f"{ptr}/duration")
-    if duration < 0:
-        raise _DefinitionError(f"{ptr}/duration", f"expected >= 0, got {duration}")
+        exit_time = number(exit_time, f"{ptr}/exit_time")
+    duration = number(spec.get("duration", 0.25), f"{ptr}/duration", low=0.0)
     interruptible = spec.get("interruptible", True)
     if not isinstance(interruptible, bool):
-        raise _DefinitionError(
-            f"{ptr}/interruptible", f"expected true or false, got {interruptible!r}"
-        )
+        raise PointerError(f"{ptr}/interruptible", f"expected true or false, got {interruptible!r}")
     return Transition(
         str(source), str(target), condition, str(text), exit_time, duration, interruptible
     )
@@ -194,20 +172,20 @@ def _build(
     """Validate ``data``; a nested ``machine`` state is flattened into ``group/child`` states
     that share the parent's parameters (``prefix`` is the JSON pointer of ``data``)."""
     if not isinstance(data, Mapping):
-        raise _DefinitionError(prefix, "expected a table")
+        raise PointerError(prefix, "expected a table")
     params: dict[str, float | bool] = {}
     if inherited is not None:
         if "parameters" in data:
-            raise _DefinitionError(
+            raise PointerError(
                 f"{prefix}/parameters", "a nested machine uses its parent's parameters"
             )
         params = dict(inherited)
     else:
         raw_params = data.get("parameters", {})
         if not isinstance(raw_params, Mapping):
-            raise _DefinitionError(f"{prefix}/parameters", "expected a table of name = default")
+            raise PointerError(f"{prefix}/parameters", "expected a table of name = default")
         for k, v in raw_params.items():
-            params[k] = v if isinstance(v, bool) else _number(v, f"{prefix}/parameters/{k}")
+            params[k] = v if isinstance(v, bool) else number(v, f"{prefix}/parameters/{k}")
     raw_states = data.get("states")
     items: list[tuple[str, object, str]] = []
     if isinstance(raw_states, Mapping):
@@ -216,21 +194,21 @@ def _build(
         for i, v in enumerate(raw_states):
             name = v.get("name") if isinstance(v, Mapping) else None
             if not isinstance(name, str) or not name:
-                raise _DefinitionError(f"{prefix}/states/{i}/name", "state needs a name")
+                raise PointerError(f"{prefix}/states/{i}/name", "state needs a name")
             items.append((name, v, f"{prefix}/states/{i}"))
     else:
-        raise _DefinitionError(f"{prefix}/states", "expected a table (or list) of states")
+        raise PointerError(f"{prefix}/states", "expected a table (or list) of states")
     if not items:
-        raise _DefinitionError(f"{prefix}/states", "a machine needs at least one state")
+        raise PointerError(f"{prefix}/states", "a machine needs at least one state")
     states: list[State] = []
     groups: list[tuple[str, str]] = []
     inner: list[Transition] = []
     names: set[str] = set()
     for name, spec, ptr in items:
         if name in names:
-            raise _DefinitionError(f"{ptr}/name", f"duplicate state name {name!r}")
+            raise PointerError(f"{ptr}/name", f"duplicate state name {name!r}")
         if "/" in name or name == "*":
-            raise _DefinitionError(ptr, f"state {name!r}: names may not contain '/' or be '*'")
+            raise PointerError(ptr, f"state {name!r}: names may not contain '/' or be '*'")
         names.add(name)
         if isinstance(spec, Mapping) and "machine" in spec:
             sub = _build(spec["machine"], f"{ptr}/machine", params)
@@ -249,10 +227,10 @@ def _build(
             states.append(_state(name, spec, params, ptr))
     initial = data.get("initial", items[0][0])
     if initial not in names:
-        raise _DefinitionError(f"{prefix}/initial", f"unknown initial state {initial!r}")
+        raise PointerError(f"{prefix}/initial", f"unknown initial state {initial!r}")
     raw_transitions = data.get("transitions", [])
     if not isinstance(raw_transitions, list):
-        raise _DefinitionError(f"{prefix}/transitions", "expected a list of transitions")
+        raise PointerError(f"{prefix}/transitions", "expected a list of transitions")
     transitions = tuple(
         _transition(t, names, params, f"{prefix}/transitions/{i}")
         for i, t in enumerate(raw_transitions)
@@ -267,7 +245,7 @@ def _build(
                 changed = True
     for name, _, ptr in items:
         if name not in reached:
-            raise _DefinitionError(ptr, f"state {name!r} is unreachable from {initial!r}")
+            raise PointerError(ptr, f"state {name!r} is unreachable from {initial!r}")
     entry = dict(groups).get(initial, initial)
     return Machine(
         tuple(states), transitions + tuple(inner), tuple(params.items()), entry, tuple(groups)
@@ -300,5 +278,5 @@ def load_machine(path: str | os.PathLike[str]) -> Machine:
         raise ParseError(p, str(e)) from None
     try:
         return _build(data)
-    except _DefinitionError as e:
+    except PointerError as e:
         raise ParseError(p, e.message, pointer=e.pointer or "/") from None
