@@ -36,6 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from armatura._checks import Float
 from armatura.errors import ValidationError
 
 __all__ = [
@@ -48,7 +49,6 @@ __all__ = [
     "look",
 ]
 
-Float = NDArray[np.float64]
 Bool = NDArray[np.bool_]
 
 

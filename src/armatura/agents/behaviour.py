@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from armatura._checks import Float, positive
 from armatura.agents.behaviour_model import (
     BehaviourMachine,
     BehaviourSpec,
@@ -47,7 +48,6 @@ __all__ = [
     "parse_behaviours",
 ]
 
-Float = NDArray[np.float64]
 Int = NDArray[np.int32]
 
 
@@ -207,8 +207,7 @@ def behaviour_step(
         raise ValidationError(f"bstate: expected {n} agents (the crowd's), got {bstate.count}")
     if bstate.count and bstate.state.max() >= len(machine.states):
         raise ValidationError(f"bstate.state: index >= {len(machine.states)} states")
-    if isinstance(dt, bool) or not isinstance(dt, int | float) or not np.isfinite(dt) or dt <= 0:
-        raise ValidationError(f"dt: expected a positive finite number, got {dt!r}")
+    positive(dt, "dt")
     if not isinstance(rng, np.random.Generator):
         raise ValidationError(f"rng: expected a numpy Generator, got {type(rng).__name__}")
     pl = None if player is None else np.asarray(player, dtype=np.float64)

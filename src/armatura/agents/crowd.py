@@ -28,13 +28,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
+from armatura._checks import Float, positive
 from armatura.agents.obstacles import Obstacles
 from armatura.agents.orca import orca_velocities
 from armatura.errors import ValidationError
 
 __all__ = ["CrowdParams", "CrowdState", "preferred_velocities", "step"]
-
-Float = NDArray[np.float64]
 
 
 def _array(value: ArrayLike, name: str, shape: tuple[int, ...], dtype: type = np.float64) -> Float:
@@ -79,9 +78,9 @@ class CrowdState:
         set_(self, "goals", _array(self.goals, "goals", (n, 2)))
         for name in ("radii", "preferred_speeds", "max_speeds"):
             arr = _array(getattr(self, name), name, (n,))
-            positive = arr > 0 if name == "radii" else arr >= 0
-            if not np.all(positive):
-                bad = arr[~positive][0]
+            ok = arr > 0 if name == "radii" else arr >= 0
+            if not np.all(ok):
+                bad = arr[~ok][0]
                 want = "> 0" if name == "radii" else ">= 0"
                 raise ValidationError(f"{name}: expected values {want}, got {bad}")
             set_(self, name, arr)
@@ -167,9 +166,7 @@ class CrowdParams:
             "arrival_distance",
             "slowing_distance",
         ):
-            value = getattr(self, name)
-            if not isinstance(value, int | float) or not np.isfinite(value) or value <= 0:
-                raise ValidationError(f"{name}: expected a positive finite number, got {value!r}")
+            positive(getattr(self, name), name)
         for name in ("max_neighbors", "separation_iterations"):
             k = getattr(self, name)
             if isinstance(k, bool) or not isinstance(k, int | np.integer) or k < 0:
@@ -294,8 +291,7 @@ def step(
     starts inside an obstacle heads for the nearest free point at full speed (it is pushed out).
     """
     params = CrowdParams() if params is None else params
-    if isinstance(dt, bool) or not isinstance(dt, int | float) or not np.isfinite(dt) or dt <= 0:
-        raise ValidationError(f"dt: expected a positive finite number, got {dt!r}")
+    positive(dt, "dt")
     if obstacles is not None and not isinstance(obstacles, Obstacles):
         raise ValidationError(f"obstacles: expected Obstacles, got {type(obstacles).__name__}")
     n = state.count

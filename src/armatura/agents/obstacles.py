@@ -19,11 +19,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from armatura._checks import Float
 from armatura.errors import ValidationError
 
 __all__ = ["Obstacles"]
 
-Float = NDArray[np.float64]
 Index = NDArray[np.intp]
 
 

@@ -22,9 +22,10 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from armatura._checks import Float
+
 __all__ = ["EPSILON", "linear_program2", "linear_program3"]
 
-Float = NDArray[np.float64]
 EPSILON = 1e-5  # as RVO2's RVO_EPSILON
 
 

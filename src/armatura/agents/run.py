@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
+from armatura._checks import Float
 from armatura.agents.behaviour import BehaviourState, behaviour_step
 from armatura.agents.behaviour_model import BehaviourMachine, load_behaviours
 from armatura.agents.crowd import CrowdState, preferred_velocities, step
@@ -35,7 +36,6 @@ from armatura.errors import ValidationError
 
 __all__ = ["DEFAULT_BEHAVIOURS", "CrowdRun", "Separation", "run", "separations"]
 
-Float = NDArray[np.float64]
 Progress = Callable[[int, int], None]
 REPLAN_DISTANCE = 0.5  # m a behaviour's goal may move before the paths are planned again
 DEFAULT_BEHAVIOURS = Path(__file__).resolve().parents[1] / "data" / "agents.toml"

@@ -27,12 +27,12 @@ from types import MappingProxyType
 import numpy as np
 from numpy.typing import NDArray
 
+from armatura._checks import Float
 from armatura.agents.crowd import CrowdParams, CrowdState
 from armatura.errors import ValidationError
 
 __all__ = ["SCENARIOS", "Player", "Scenario", "scenario"]
 
-Float = NDArray[np.float64]
 RADIUS = 0.25  # m, a walker's shoulder half-width
 SPEED = 1.3  # m/s, a comfortable walking speed
 SPACING = 0.8  # m between neighbours along the circle at the start

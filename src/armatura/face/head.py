@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from armatura._checks import Float
 from armatura.errors import ValidationError
 from armatura.face.arkit import ARKIT_BLENDSHAPES
 from armatura.face.head_mesh import PART_EYE_LEFT, PART_EYE_RIGHT, REGIONS, build_rig
@@ -34,7 +35,6 @@ from armatura.face.visemes import OCULUS_ARKIT, VISEME_SETS
 
 __all__ = ["REGIONS", "REGION_COLORS", "Head", "procedural_head", "vertex_normals"]
 
-Float = NDArray[np.float64]
 Int = NDArray[np.int32]
 
 #: sRGB colour of each region in :data:`REGIONS` (rendering and the ``vertex_colors``)

@@ -23,7 +23,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-Float = NDArray[np.float64]
+from armatura._checks import Float
+
 Int = NDArray[np.int32]
 
 REGIONS: tuple[str, ...] = (

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from armatura._checks import check_size
+from armatura._checks import Float, check_size
 from armatura.errors import ValidationError
 from armatura.face.head import REGION_COLORS, Head
 from armatura.math import quat
@@ -32,7 +32,6 @@ from armatura.render.video import write_frames
 __all__ = ["face_camera", "render_face", "write_face_preview"]
 
 Progress = Callable[[int, int], None]
-Float = NDArray[np.float64]
 
 _INKS = (BACKGROUND, *REGION_COLORS.values())
 

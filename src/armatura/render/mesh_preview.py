@@ -22,6 +22,7 @@ from typing import Any, cast
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from armatura._checks import Float
 from armatura.render._mpl import PolyCollection, agg_figure, canvas_rgb
 from armatura.render.camera import Camera
 from armatura.render.preview import BACKGROUND
@@ -30,7 +31,6 @@ __all__ = ["framing_camera", "mesh_frames"]
 
 Progress = Callable[[int, int], None]
 Encoder = Callable[[Path, Iterator[NDArray[np.uint8]], float], None]
-Float = NDArray[np.float64]
 
 _LIGHT = np.array([-0.45, 0.55, 0.7]) / np.linalg.norm([-0.45, 0.55, 0.7])
 _AMBIENT, _DIFFUSE = 0.38, 0.68

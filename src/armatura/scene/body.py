@@ -21,6 +21,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from armatura._checks import Float
 from armatura.errors import ValidationError
 from armatura.math import quat, transform
 from armatura.scene.model import Primitive, Skin
@@ -29,8 +30,6 @@ from armatura.skeleton.skeleton import Skeleton
 from armatura.skin.weights import automatic_weights
 
 __all__ = ["body_mesh", "body_skin", "capsule"]
-
-Float = NDArray[np.float64]
 
 
 def capsule(
