@@ -71,12 +71,12 @@ def test_round_trip_root_positions(written: tuple[Path, CrowdBodies, np.ndarray]
     frames = np.array([0, 7, 19, 30])
     posed = pose_asset(asset, bodies.times[frames], clip=asset.clips[0])
     for i in range(bodies.agent_count):
-        world = posed.world[:, node_index(asset, f"agent{i}"), :3, 3]
+        world = posed.model[:, node_index(asset, f"agent{i}"), :3, 3]
         expected = bodies.positions[frames, i]
         assert np.allclose(world[:, [0, 2]], expected, atol=1e-5)  # float32 in the file
         assert np.allclose(world[:, 1], 0.0)
     for i in range(3):  # the hips where the bodies put them, heading included
-        hips = posed.world[:, node_index(asset, f"agent{i}.Hips"), :3, 3]
+        hips = posed.model[:, node_index(asset, f"agent{i}.Hips"), :3, 3]
         assert np.allclose(hips, bodies.root_translation[frames, i], atol=1e-5)
 
 
@@ -86,7 +86,7 @@ def test_capsules_are_agent_sized(written: tuple[Path, CrowdBodies, np.ndarray])
     node = node_index(asset, "agent4")
     posed = pose_asset(asset, bodies.times[[10]], clip=asset.clips[0])
     prim = asset.meshes[asset.node_mesh[node]].primitives[0]  # type: ignore[index]
-    m = posed.world[0, node]
+    m = posed.model[0, node]
     vertices = prim.positions @ m[:3, :3].T + m[:3, 3]
     centre = bodies.positions[10, 4]
     horizontal = np.linalg.norm(vertices[:, [0, 2]] - centre, axis=1)

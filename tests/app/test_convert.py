@@ -255,7 +255,7 @@ def test_gltf_to_bvh_keeps_joint_world_positions(
         )
         again = bvh.read(path)
         times = np.arange(again.frame_count) * again.frame_time
-        world = pose_asset(asset, times, clip=clip).world[..., :3, 3]
+        world = pose_asset(asset, times, clip=clip).model[..., :3, 3]
         names = {bvh_name(n): i for i, n in enumerate(asset.skeleton.names)}
         ours = model_positions(again.skeleton, sample(again.clip, again.skeleton, times))
         for j, n in enumerate(again.skeleton.names):

@@ -110,7 +110,7 @@ def test_box_animated_world_matrices() -> None:
     for k, t in enumerate(at):
         scene = Scene(raw, 0, t)
         for i in range(asset.node_count):
-            np.testing.assert_allclose(posed.world[k, i], scene.world(i), atol=1e-9)
+            np.testing.assert_allclose(posed.model[k, i], scene.world(i), atol=1e-9)
 
 
 def test_rest_pose_is_the_node_trs() -> None:
@@ -119,7 +119,7 @@ def test_rest_pose_is_the_node_trs() -> None:
     posed = pose_asset(read(path), [0.0])
     scene = Scene(raw, None, 0.0)
     for i in range(len(raw.json["nodes"])):
-        np.testing.assert_allclose(posed.world[0, i], scene.world(i), atol=1e-6)
+        np.testing.assert_allclose(posed.model[0, i], scene.world(i), atol=1e-6)
 
 
 def test_unanimated_nodes_keep_their_trs(tmp_path: Path) -> None:
@@ -275,7 +275,7 @@ def test_every_asset_samples(path: Path) -> None:
         for clip in asset.clips or (None,):
             end = clip.duration if clip is not None else 1.0
             posed = pose_asset(asset, np.linspace(-0.5, end + 0.5, 7), clip=clip)
-            assert np.all(np.isfinite(posed.world))
+            assert np.all(np.isfinite(posed.model))
             np.testing.assert_allclose(np.linalg.norm(posed.local.rotation, axis=-1), 1.0)
             for node, p in deformable_primitives(asset):
                 assert np.all(np.isfinite(deformed_positions(asset, posed, node, p)))
@@ -286,7 +286,7 @@ def test_fox_clips() -> None:
     for clip in asset.clips:
         posed = pose_asset(asset, [0.0, clip.duration], clip=clip)
         joints = asset.skins[0].joints
-        assert posed.world[:, joints].shape == (2, 24, 4, 4)
+        assert posed.model[:, joints].shape == (2, 24, 4, 4)
 
 
 def test_bad_arguments() -> None:
@@ -324,11 +324,11 @@ def test_joint_positions_match_blender(blender: Any, tmp_path: Path) -> None:
         asset = read(path)
         names = {asset.node_names[i] or f"Node_{i}": i for i in range(asset.node_count)}
         posed = pose_asset(asset, np.asarray(frames) / 24, clip=asset.clips[0])
-        extent = float(np.ptp(posed.world[..., :3, 3]))
+        extent = float(np.ptp(posed.model[..., :3, 3]))
         matched = 0
         for k, frame in enumerate(frames):
             for name, (x, y, z) in result[str(path)]["heads"][repr(float(frame))].items():
-                ours = posed.world[k, names[name], :3, 3]
+                ours = posed.model[k, names[name], :3, 3]
                 np.testing.assert_allclose(ours, [x, z, -y], atol=2e-6 * extent, err_msg=name)
                 matched += 1
         assert matched >= len(frames) * asset.skins[0].joints.size

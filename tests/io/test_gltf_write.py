@@ -154,7 +154,7 @@ def assert_same(a: Asset, b: Asset, *, moved: tuple[int, ...] = ()) -> dict[str,
             strict=True,
         ):
             worst["local"] = max(worst["local"], float(np.abs(x - y[..., :n, :]).max()))
-        dev = np.abs(pa.world[..., kept, :, :] - pb.world[..., kept, :, :]).max()
+        dev = np.abs(pa.model[..., kept, :, :] - pb.model[..., kept, :, :]).max()
         worst["world"] = max(worst["world"], float(dev))
         for node, w in pa.morph_weights.items():
             carrier = node if b.node_mesh[node] is not None else n  # a mesh handed to a new node

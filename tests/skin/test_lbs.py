@@ -160,11 +160,11 @@ def test_palette_bad_inputs() -> None:
     bad[1, 3, 0] = 0.5
     with pytest.raises(ValidationError, match=r"last row \[0, 0, 0, 1\]"):
         palette(world, bad)
-    with pytest.raises(ValidationError, match=r"joint_world: expected shape \(\.\.\., J, 4, 4\)"):
+    with pytest.raises(ValidationError, match=r"joint_model: expected shape \(\.\.\., J, 4, 4\)"):
         palette(np.eye(4), transform.identity(1))
     nan = transform.identity((2, 3))
     nan[0, 0, 0, 0] = np.nan
-    with pytest.raises(ValidationError, match="joint_world: expected finite"):
+    with pytest.raises(ValidationError, match="joint_model: expected finite"):
         palette(nan, transform.identity(3))
 
 

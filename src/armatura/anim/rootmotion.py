@@ -1,8 +1,8 @@
 """Root motion: split a clip's root trajectory into ground-plane travel + yaw and an in-place clip.
 
 Conventions: see ``docs/conventions.md`` (+Y up, quaternions x, y, z, w). The root's local
-transform is its world transform. Yaw is the twist of the root rotation about +Y
-(:func:`armatura.math.quat.swing_twist`), unwrapped so it has no 2 pi jumps.
+transform is its model-space transform (a root has no parent). Yaw is the twist of the root
+rotation about +Y (:func:`armatura.math.quat.swing_twist`), unwrapped so it has no 2 pi jumps.
 """
 
 from __future__ import annotations
@@ -154,6 +154,6 @@ def apply_root_motion(
     j = _root(skeleton, root)
     translation, rotation = _root_trs(clip, skeleton, j, motion.times)
     yaw = motion.rotation()
-    world_t = motion.translation + quat.rotate(yaw, translation)
-    world_r = quat.multiply(yaw, rotation)
-    return _replace_root(clip, skeleton.names[j], motion.times, world_t, world_r)
+    model_t = motion.translation + quat.rotate(yaw, translation)
+    model_r = quat.multiply(yaw, rotation)
+    return _replace_root(clip, skeleton.names[j], motion.times, model_t, model_r)

@@ -153,7 +153,7 @@ def sample_gltf(
                 "translation": _floats(posed.local.translation[k, i]),
                 "rotation": _floats(posed.local.rotation[k, i]),
                 "scale": _floats(posed.local.scale[k, i]),
-                "world_matrix": _column_major(posed.world[k, i]),
+                "world_matrix": _column_major(posed.model[k, i]),
             }
             for i in range(asset.node_count)
         ]

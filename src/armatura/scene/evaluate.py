@@ -2,17 +2,18 @@
 weights and deformed (skinned or morphed) vertices at any times, as glTF 2.0 defines them.
 
 - :func:`pose_asset`: sample a clip (or the rest pose) at times ``(...)`` into every node's
-  local TRS and world matrix, in glTF node index order, plus the morph weights of every node
+  local TRS and model matrix, in glTF node index order, plus the morph weights of every node
   whose mesh has targets. Times clamp to each channel's keys (glTF); nodes the clip does not
-  animate keep their node TRS (a ``matrix`` node its decomposition). A world matrix is the
-  product of local matrices up the hierarchy; the scene adds nothing.
+  animate keep their node TRS (a ``matrix`` node its decomposition). A model matrix is the
+  product of local matrices up the hierarchy; the scene adds nothing, so model space is what
+  glTF calls world space.
 - Morph weights: the clip's ``weights`` channel of the node, else ``node.weights``, else
   ``mesh.weights`` (zeros when the mesh has none).
-- :func:`deformed_positions`: world positions of a primitive's vertices. A skinned node
+- :func:`deformed_positions`: model-space positions of a primitive's vertices. A skinned node
   (``skin`` and JOINTS_n / WEIGHTS_n) is placed by its joints alone,
-  ``sum_i w_i (jointWorld_i @ IBM_i) @ (POSITION + sum_m weight_m target_m)``; the node's
+  ``sum_i w_i (jointModel_i @ IBM_i) @ (POSITION + sum_m weight_m target_m)``; the node's
   own transform is ignored, as the specification says. A morphed node without a skin is
-  ``nodeWorld @ (POSITION + sum_m ...)``. Weights that do not sum to 1 are normalized
+  ``nodeModel @ (POSITION + sum_m ...)``. Weights that do not sum to 1 are normalized
   (:func:`armatura.skin.normalize_weights` warns), as the specification asks of clients.
 
 Conventions: docs/conventions.md; the file format side: docs/gltf.md.
@@ -44,13 +45,14 @@ __all__ = ["AssetPose", "deformable_primitives", "deformed_positions", "pose_ass
 class AssetPose:
     """An asset posed at ``times`` (any shape ``S``), every array in glTF node index order.
 
-    ``local``: TRS of every node ``(*S, N, .)``; ``world``: ``(*S, N, 4, 4)``;
+    ``local``: TRS of every node ``(*S, N, .)``; ``model``: model-space matrices
+    ``(*S, N, 4, 4)``;
     ``morph_weights``: ``{node: (*S, M)}`` for every node whose mesh has ``M > 0`` targets.
     """
 
     times: Float
     local: Pose
-    world: Float
+    model: Float
     morph_weights: dict[int, Float]
 
 
@@ -64,7 +66,7 @@ def pose_asset(asset: Asset, times: ArrayLike, *, clip: Clip | None = None) -> A
         pose = skeleton.rest.broadcast_to(t.shape)
     else:
         pose = sample(clip, skeleton, t)
-    world = local_to_model(skeleton, pose)
+    model = local_to_model(skeleton, pose)
     order = asset.joint_of_node  # glTF node -> skeleton joint
     local = Pose(
         pose.translation[..., order, :], pose.rotation[..., order, :], pose.scale[..., order, :]
@@ -84,7 +86,7 @@ def pose_asset(asset: Asset, times: ArrayLike, *, clip: Clip | None = None) -> A
         else:
             w = asset.meshes[mesh].weights
         weights[node] = np.broadcast_to(w, (*t.shape, count)).copy()
-    return AssetPose(t, local, world[..., order, :, :], weights)
+    return AssetPose(t, local, model[..., order, :, :], weights)
 
 
 def _is_skinned(asset: Asset, node: int, prim: Primitive) -> bool:
@@ -140,10 +142,10 @@ def deformed_positions(
     *,
     vertices: ArrayLike | None = None,
 ) -> Float:
-    """World positions ``(*S, n, 3)`` of primitive ``primitive`` of ``node``'s mesh.
+    """Model-space positions ``(*S, n, 3)`` of primitive ``primitive`` of ``node``'s mesh.
 
     ``vertices`` selects vertex indices (default: all, ``0..V-1``). Morph targets apply
-    first, then skinning (skinned nodes) or the node's world matrix (all others).
+    first, then skinning (skinned nodes) or the node's model matrix (all others).
     """
     if not 0 <= node < asset.node_count:
         raise ValidationError(f"node: expected 0..{asset.node_count - 1}, got {node}")
@@ -165,11 +167,11 @@ def deformed_positions(
         skin_index = asset.node_skin[node]
         assert skin_index is not None and prim.joints is not None and prim.weights is not None
         skin = asset.skins[skin_index]
-        matrices = palette(posed.world[..., skin.joints, :, :], skin.inverse_bind)
+        matrices = palette(posed.model[..., skin.joints, :, :], skin.inverse_bind)
         weights = _skin_weights(prim.weights[idx])
         out = skin_lbs(positions, prim.joints[idx], weights, matrices)
     else:
-        world = posed.world[..., node, :, :]
-        out = transform.transform_points(world[..., None, :, :], positions)
+        model = posed.model[..., node, :, :]
+        out = transform.transform_points(model[..., None, :, :], positions)
     shape = (*posed.times.shape, idx.size, 3)
     return np.broadcast_to(out, shape).copy()

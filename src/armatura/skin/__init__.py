@@ -1,6 +1,6 @@
 """Skinning: skinning matrices, linear blend and dual-quaternion skinning, skin weights.
 
-- :func:`palette`: ``joint_world @ inverse_bind`` per joint and frame (glTF).
+- :func:`palette`: ``joint_model @ inverse_bind`` per joint and frame (glTF).
 - :func:`skin_lbs`: linear blend skinning, all vertices and frames in one call.
 - :func:`skin_dqs`: dual-quaternion skinning (Kavan et al. 2007), volume-preserving twists.
 - :func:`normalize_weights`, :func:`limit_influences`, :func:`automatic_weights`.

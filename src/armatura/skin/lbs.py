@@ -33,24 +33,25 @@ from armatura.skin._checks import (
 __all__ = ["palette", "skin_lbs"]
 
 
-def palette(joint_world: ArrayLike, inverse_bind: ArrayLike) -> Float:
-    """Skinning matrices ``joint_world @ inverse_bind``: ``(..., J, 4, 4)``.
+def palette(joint_model: ArrayLike, inverse_bind: ArrayLike) -> Float:
+    """Skinning matrices ``joint_model @ inverse_bind``: ``(..., J, 4, 4)``.
 
-    ``joint_world (..., J, 4, 4)`` are the joints' world (or model) matrices, e.g. from
-    :func:`armatura.skeleton.local_to_model`, one set per frame; ``inverse_bind (J, 4, 4)``
+    ``joint_model (..., J, 4, 4)`` are the joints' model-space matrices, e.g. from
+    :func:`armatura.skeleton.local_to_model`, one set per frame (glTF's joint world matrices:
+    the skinned vertices come out in the space of these matrices); ``inverse_bind (J, 4, 4)``
     the inverse bind matrices (glTF ``skin.inverseBindMatrices``; identity when absent).
     As glTF specifies, the skinned mesh node's own transform is *not* applied: the joints
     alone place a skinned mesh.
     """
-    world = matrices(joint_world, "joint_world")
+    model = matrices(joint_model, "joint_model")
     ibm = matrices(inverse_bind, "inverse_bind")
-    if world.shape[-3] != ibm.shape[-3]:
+    if model.shape[-3] != ibm.shape[-3]:
         raise ValidationError(
-            f"inverse_bind: expected {world.shape[-3]} matrices (one per joint of joint_world), "
+            f"inverse_bind: expected {model.shape[-3]} matrices (one per joint of joint_model), "
             f"got {ibm.shape}"
         )
-    batch_shape("palette", world.shape[:-3], ibm.shape[:-3])
-    return np.matmul(world, ibm)
+    batch_shape("palette", model.shape[:-3], ibm.shape[:-3])
+    return np.matmul(model, ibm)
 
 
 @overload
