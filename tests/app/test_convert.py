@@ -295,10 +295,10 @@ def test_frame_time_from_keys() -> None:
     [
         ("bvh/cmu_131_01_start_walk_stop.bvh", "x.obj", {}, "unsupported file type '.obj'"),
         ("bvh/cmu_131_01_start_walk_stop.bvh", "x.bvh", {}, "BVH -> BVH"),
-        ("bvh/cmu_131_01_start_walk_stop.bvh", "x.glb", {"joints_from": "skin"}, "--from"),
+        ("bvh/cmu_131_01_start_walk_stop.bvh", "x.glb", {"joints_from": "skin"}, "joints_from:"),
         ("bvh/cmu_131_01_start_walk_stop.bvh", "x.glb", {"clip": "run"}, "no clip 'run'"),
-        ("bvh/cmu_131_01_start_walk_stop.bvh", "x.glb", {"scale": -1.0}, "--scale"),
-        ("gltf/Fox/Fox.glb", "x.glb", {"scale": 2.0}, "--scale"),
+        ("bvh/cmu_131_01_start_walk_stop.bvh", "x.glb", {"scale": -1.0}, "scale:"),
+        ("gltf/Fox/Fox.glb", "x.glb", {"scale": 2.0}, "scale:"),
         ("gltf/Fox/Fox.glb", "x.bvh", {"joints_from": "bones"}, "expected skin or nodes"),
         ("gltf/BoxAnimated/BoxAnimated.glb", "x.bvh", {"joints_from": "skin"}, "no skin"),
     ],

@@ -118,7 +118,7 @@ def _pick(clips: tuple[Clip, ...], key: str | None) -> tuple[Clip, ...]:
         if key in (c.name, str(i)):
             return (c,)
     names = ", ".join(f"{i} {c.name!r}" for i, c in enumerate(clips)) or "none"
-    raise ValidationError(f"--clip: no clip {key!r}; this file has {names}")
+    raise ValidationError(f"clip: no clip {key!r}; this file has {names}")
 
 
 def convert(
@@ -142,7 +142,7 @@ def convert(
     src, dst = Path(source), Path(target)
     kind_in, kind_out = _kind(src), _kind(dst)
     if joints_from is not None and kind_out != "BVH":
-        raise ValidationError("--from: only applies when writing BVH")
+        raise ValidationError("joints_from: only applies when writing BVH")
     if kind_in == "BVH" and kind_out == "BVH":
         raise ValidationError("BVH -> BVH: nothing to convert; expected a .glb or .gltf side")
     rate = 30.0 if fps is None else positive(fps, "fps")
@@ -166,7 +166,7 @@ def convert(
         asset = gltf.read(src)
     if kind_out != "BVH":
         if scale is not None:
-            raise ValidationError("--scale: applies to BVH input or BVH output only")
+            raise ValidationError("scale: applies to BVH input or BVH output only")
         asset = dataclasses.replace(asset, clips=_pick(asset.clips, clip))
         gltf.write(dst, asset, bake_rate=rate, report=notes.append)
         clips = tuple((c.name, c.duration, _frames(c)) for c in asset.clips)

@@ -105,15 +105,15 @@ def run_crowd(
     out = Path(output) if output is not None else None
     view = Path(preview) if preview is not None else None
     table = Path(csv) if csv is not None else None
-    check_suffix(out, (".glb", ".gltf"), "-o")
-    check_suffix(view, (".gif", ".mp4"), "--preview")
-    check_suffix(table, (".csv",), "--csv")
+    check_suffix(out, (".glb", ".gltf"), "output")
+    check_suffix(view, (".gif", ".mp4"), "preview")
+    check_suffix(table, (".csv",), "csv")
     if (scene is None) == (name is None):
-        raise ValidationError("give a SCENE.toml or --scenario NAME (one of them)")
+        raise ValidationError("give a SCENE.toml or `name` NAME (one of them)")
     if not (math.isfinite(fps) and 1.0 <= fps <= 60.0):
-        raise ValidationError(f"--fps: expected frames per second in 1..60, got {fps:g}")
+        raise ValidationError(f"fps: expected frames per second in 1..60, got {fps:g}")
     if bodies < 0:
-        raise ValidationError(f"--bodies: expected a count >= 0, got {bodies}")
+        raise ValidationError(f"bodies: expected a count >= 0, got {bodies}")
     spec: Scenario = read_scene(scene) if scene is not None else scenario(str(name))
     rng = np.random.default_rng(seed)
     result = run(spec, rng=rng, progress=(lambda k, n: progress("simulating", k, n))

@@ -3,14 +3,15 @@
 from __future__ import annotations
 
 import os
+import shutil
 from collections.abc import Callable
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
 from armatura.anim.sample import sample
+from armatura.app.bundled import bundled_motion
 from armatura.app.convert import bvh_to_asset
 from armatura.app.units import CMU_TO_METERS
 from armatura.io import bvh, gltf
@@ -31,11 +32,7 @@ class DemoResult:
     frames: int
     fps: float
     source: str
-
-
-def bundled_motion() -> Path:
-    """Path of the CMU walk that ships in the package (credits: armatura/data/CREDITS.md)."""
-    return Path(str(resources.files("armatura.data").joinpath("walk.bvh")))
+    bvh: Path | None = None  # the bundled walk, copied for ``armatura info walk.bvh``
 
 
 def run_demo(
@@ -46,8 +43,9 @@ def run_demo(
     progress: Progress | None = None,
 ) -> DemoResult:
     """Load the bundled walk in meters, sample it at ``fps`` and write ``walk.gif`` and
-    ``walk.mp4`` previews and ``walk.glb`` (the motion on a generated skinned body, for any
-    glTF viewer or Blender)."""
+    ``walk.mp4`` previews, ``walk.glb`` (the motion on a generated skinned body, for any
+    glTF viewer or Blender) and ``walk.bvh`` (the bundled capture itself, to try the other
+    commands on)."""
     source = bundled_motion()
     data = bvh.read(source, scale=CMU_TO_METERS)
     clip, skeleton = data.clip, data.skeleton
@@ -55,6 +53,10 @@ def run_demo(
     positions = local_to_model(skeleton, sample(clip, skeleton, times))[..., :3, 3]
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    copy = out / "walk.bvh"
+    partial = copy.with_name(f".{copy.name}.partial")
+    shutil.copyfile(source, partial)
+    os.replace(partial, copy)  # never half a file over a good one
     paths = []
     for suffix in (".gif", ".mp4"):
         target = out / f"walk{suffix}"
@@ -77,4 +79,4 @@ def run_demo(
         )
     notes: list[str] = []  # what glTF cannot carry as is; the demo's motion bakes nothing
     glb = gltf.write(out / "walk.glb", bvh_to_asset(data), report=notes.append)
-    return DemoResult(paths[0], paths[1], glb, len(times), fps, source.name)
+    return DemoResult(paths[0], paths[1], glb, len(times), fps, source.name, copy)

@@ -12,7 +12,7 @@ import numpy as np
 
 from armatura.anim.sample import sample
 from armatura.errors import ValidationError
-from armatura.io import gltf
+from armatura.io import bvh, gltf
 from armatura.motion import GaitParams, generate_gait, humanoid_skeleton, styled_gait_params
 from armatura.motion.style import EMOTIONS, Emotion
 from armatura.render.preview import write_preview
@@ -23,22 +23,17 @@ __all__ = ["parse_emotions", "run_gait"]
 
 
 def parse_emotions(text: str | None) -> dict[str | Emotion, float]:
-    """``"sad:0.7,happy:0.2"`` (a bare name means intensity 1) to ``{name: intensity}``."""
+    """``"sad:0.7+happy:0.2"`` or ``"sad:0.7,happy:0.2"`` (a bare name means intensity 1) to
+    ``{name: intensity}``, by the one emotion parser (:func:`armatura.face.parse_emotion`)
+    over the gait styles' names; intensities in [0, 1]."""
     if not text:
         return {}
+    from armatura.face.emotion import parse_emotion  # the face loads only for an emotion
+
     out: dict[str | Emotion, float] = {}
-    for part in text.split(","):
-        name, _, value = part.strip().partition(":")
-        if name not in EMOTIONS:
-            raise ValidationError(
-                f"--emotion: unknown emotion {name!r}; expected one of {', '.join(EMOTIONS)}"
-            )
-        try:
-            weight = float(value) if value else 1.0
-        except ValueError:
-            raise ValidationError(f"--emotion: expected NAME:INTENSITY, got {part!r}") from None
+    for name, weight in parse_emotion(text, names={n: n for n in EMOTIONS}).items():
         if not (math.isfinite(weight) and 0.0 <= weight <= 1.0):
-            raise ValidationError(f"--emotion: intensity of {name!r} must be in [0, 1]")
+            raise ValidationError(f"emotion: intensity of {name!r} must be in [0, 1]")
         out[name] = weight
     return out
 
@@ -55,17 +50,22 @@ def run_gait(
     preview: str | os.PathLike[str] | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> tuple[Path, float]:
-    """Generate the gait on the standard humanoid and write ``output`` (.glb / .gltf).
+    """Generate the gait on the standard humanoid and write ``output`` (.glb / .gltf, or .bvh
+    in meters with the humanoid's channels).
 
     The character travels at ``speed`` m/s whatever the emotion (the emotion changes stride,
     posture, arm swing and bounce; cadence follows from speed and stride). Returns the path
     and the distance the root travelled.
     """
     out = Path(output)
-    if out.suffix.lower() not in (".glb", ".gltf"):
-        raise ValidationError(f"{out}: expected a .glb or .gltf output, got {out.suffix!r}")
+    if out.suffix.lower() not in (".glb", ".gltf", ".bvh"):
+        raise ValidationError(
+            f"{out}: expected a .glb, .gltf or .bvh output, got {out.suffix or '(none)'!r}"
+        )
     if not (math.isfinite(speed) and speed > 0):
-        raise ValidationError(f"--speed: expected a positive speed in m/s, got {speed}")
+        raise ValidationError(f"speed: expected a positive speed in m/s, got {speed}")
+    if not (math.isfinite(fps) and fps > 0):
+        raise ValidationError(f"fps: expected a positive frame rate, got {fps}")
     skeleton = humanoid_skeleton(height)
     params = GaitParams(speed=speed, in_place=in_place)
     if emotions:
@@ -75,7 +75,10 @@ def run_gait(
     times = np.arange(0.0, clip.end + 1e-9, 1.0 / fps)
     world = local_to_model(skeleton, sample(clip, skeleton, times))[..., :3, 3]
     travelled = float(np.linalg.norm(world[-1, 0, [0, 2]] - world[0, 0, [0, 2]]))
-    gltf.write(out, motion_to_asset(skeleton, clip), report=lambda _note: None)
+    if out.suffix.lower() == ".bvh":
+        bvh.write(out, skeleton, clip, frame_time=1.0 / fps)
+    else:
+        gltf.write(out, motion_to_asset(skeleton, clip), report=lambda _note: None)
     if preview is not None:
         frames = world[:: max(1, round(fps / 30.0))]
         write_preview(

@@ -108,7 +108,7 @@ def _selected(asset: Asset, vertices: Vertices) -> list[tuple[int, int, np.ndarr
     wanted = np.asarray(list(vertices), dtype=np.int64)
     if targets and wanted.size and int(wanted.max()) >= max(counts):
         raise ValidationError(
-            f"--vertices: vertex {int(wanted.max())} is out of range for every skinned or "
+            f"vertices: vertex {int(wanted.max())} is out of range for every skinned or "
             f"morphed primitive (the largest has {max(counts)} vertices)"
         )
     for (node, p), count in zip(targets, counts, strict=True):
@@ -130,7 +130,7 @@ def sample_gltf(
         }
     elif clip is not None:
         raise ValidationError(
-            f"--clip: {path.name} has no animations (without --clip it samples the rest pose)"
+            f"clip: {path.name} has no animations (without `clip` it samples the rest pose)"
         )
     else:
         chosen, clip_info = None, None

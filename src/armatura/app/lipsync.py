@@ -163,11 +163,11 @@ def speech_timings(
 ) -> Speech:
     """Step 1 of the job (see the module docstring)."""
     if text is not None and phonemes is not None:
-        raise ValidationError("give the text or --phonemes, not both")
+        raise ValidationError("give the text or `phonemes`, not both")
     if phonemes is not None and audio is not None:
-        raise ValidationError("give --phonemes or --audio, not both")
+        raise ValidationError("give `phonemes` or `audio`, not both")
     if text is None and phonemes is None and audio is None:
-        raise ValidationError("nothing to say: give a TEXT, --phonemes FILE or --audio FILE")
+        raise ValidationError("nothing to say: give a TEXT, `phonemes` FILE or `audio` FILE")
     if phonemes is not None:
         timings = read_timings(phonemes)
         return Speech(timings, None, f"{Path(phonemes).name} ({timings.alphabet})")
@@ -232,7 +232,7 @@ def _user_preview(
             )
             offset += prim.vertex_count
     if not parts:
-        raise UnsupportedError(f"--preview: {asset.name or 'the face'} has no triangle meshes")
+        raise UnsupportedError(f"preview: {asset.name or 'the face'} has no triangle meshes")
     positions = np.concatenate(parts, axis=1)
     camera = framing_camera(positions[0])
     tri = np.concatenate(triangles).astype(np.int64)
@@ -274,19 +274,19 @@ def run_lipsync(
 ) -> LipsyncResult:
     """Run the job (see the module docstring) and write ``output`` (+ ``preview``)."""
     out = Path(output)
-    check_suffix(out, (".glb", ".gltf"), "-o")
+    check_suffix(out, (".glb", ".gltf"), "output")
     if preview is not None:
-        check_suffix(Path(preview), (".gif", ".mp4"), "--preview")
+        check_suffix(Path(preview), (".gif", ".mp4"), "preview")
     if save_timings is not None:
-        check_suffix(Path(save_timings), (".json",), "--save-timings")
+        check_suffix(Path(save_timings), (".json",), "save_timings")
     if viseme_set not in SET_NAMES:
         raise ValidationError(
-            f"--visemes: expected one of {', '.join(SET_NAMES)}, got {viseme_set!r}"
+            f"viseme_set: expected one of {', '.join(SET_NAMES)}, got {viseme_set!r}"
         )
     if not (math.isfinite(fps) and 1.0 <= fps <= 240.0):
-        raise ValidationError(f"--fps: expected a frame rate in 1..240, got {fps:g}")
+        raise ValidationError(f"fps: expected a frame rate in 1..240, got {fps:g}")
     if not (math.isfinite(eye_contact) and 0.0 <= eye_contact <= 1.0):
-        raise ValidationError(f"--eye-contact: expected a share in [0, 1], got {eye_contact:g}")
+        raise ValidationError(f"eye_contact: expected a share in [0, 1], got {eye_contact:g}")
     feelings = parse_emotion(emotion) if emotion else {}
     user = gltf.read(face) if face is not None else None
 

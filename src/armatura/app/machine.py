@@ -33,6 +33,7 @@ from armatura.anim.clip import Channel, Clip
 from armatura.anim.record import record
 from armatura.anim.statemachine import Machine, load_machine, run
 from armatura.anim.track import Track
+from armatura.app.bundled import locomotion_machine
 from armatura.app.units import guess_units
 from armatura.errors import ParseError, ValidationError
 from armatura.io import bvh, gltf
@@ -41,7 +42,9 @@ from armatura.motion.style import EMOTIONS
 from armatura.scene.motion_asset import motion_to_asset
 from armatura.skeleton.skeleton import Skeleton
 
-__all__ = ["read_script", "run_machine"]
+__all__ = ["EXAMPLE_SCRIPT", "machine_file", "read_script", "run_machine"]
+
+SHIPPED = {"locomotion": locomotion_machine}
 
 DEFAULT_CLIPS: dict[str, dict[str, Any]] = {
     "idle": {"gait": {"speed": 0.0}},
@@ -52,15 +55,42 @@ DEFAULT_CLIPS: dict[str, dict[str, Any]] = {
 }
 
 
-def read_script(path: str | os.PathLike[str]) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-    """``(times (K,), {parameter: (K,) values})`` from a CSV timeline; errors name the line."""
+#: The timeline of ``armatura machine --example`` (docs/statemachine.md): the ladder's states
+#: one after another, a crouch, and idle again.
+EXAMPLE_SCRIPT = """time,speed,crouch
+0,0,false
+1,1.4,false
+3,3.0,false
+5,6.0,false
+7,1.0,false
+8,0,true
+9.5,0,false
+10,0,false
+"""
+
+
+def machine_file(name: str | os.PathLike[str]) -> Path:
+    """``name`` as a path; a name of a shipped machine (``locomotion``) that is no file here
+    is the shipped file (:func:`armatura.app.bundled.locomotion_machine`)."""
+    p = Path(name)
+    if not p.exists() and str(name) in SHIPPED:
+        return SHIPPED[str(name)]()
+    return p
+
+
+def read_script(
+    path: str | os.PathLike[str], *, text: str | None = None
+) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """``(times (K,), {parameter: (K,) values})`` from a CSV timeline (the file at ``path``,
+    or ``text`` with ``path`` naming it in errors); errors name the line."""
     p = Path(path)
     try:
-        rows = list(csv.reader(p.read_text(encoding="utf-8").splitlines()))
+        source = p.read_text(encoding="utf-8") if text is None else text
     except FileNotFoundError:
         raise ParseError(p, "no such file") from None
     except (OSError, UnicodeDecodeError) as e:
         raise ParseError(p, f"cannot read the file ({e})") from None
+    rows = list(csv.reader(source.splitlines()))
     if not rows or [h.strip() for h in rows[0]][:1] != ["time"]:
         raise ParseError(p, "expected a header line starting with 'time'", line=1)
     header = [h.strip() for h in rows[0]]
@@ -163,23 +193,29 @@ def _clips(path: Path, machine: Machine) -> tuple[Skeleton, dict[str, Clip], flo
 
 def run_machine(
     machine_path: str | os.PathLike[str],
-    script_path: str | os.PathLike[str],
+    script_path: str | os.PathLike[str] | None,
     output: str | os.PathLike[str],
     *,
     fps: float = 30.0,
 ) -> tuple[Path, list[str]]:
     """Run the machine over the script and write ``output`` (.glb / .gltf / .bvh).
 
-    Returns the path and the state of every frame."""
+    ``machine_path`` may name a shipped machine (``"locomotion"``, see :func:`machine_file`);
+    ``script_path=None`` runs :data:`EXAMPLE_SCRIPT`. Returns the path and the state of every
+    frame."""
     out = Path(output)
     if out.suffix.lower() not in (".glb", ".gltf", ".bvh"):
         raise ValidationError(f"{out}: expected a .glb, .gltf or .bvh output, got {out.suffix!r}")
     if not (math.isfinite(fps) and fps > 0):
-        raise ValidationError(f"--fps: expected a positive frame rate, got {fps}")
-    path = Path(machine_path)
+        raise ValidationError(f"fps: expected a positive frame rate, got {fps}")
+    path = machine_file(machine_path)
     machine = load_machine(path)
     skeleton, clips, scale = _clips(path, machine)
-    key_times, columns = read_script(script_path)
+    if script_path is None:
+        script_path = "example.csv"
+        key_times, columns = read_script(script_path, text=EXAMPLE_SCRIPT)
+    else:
+        key_times, columns = read_script(script_path)
     times = np.arange(0.0, key_times[-1] + 1e-9, 1.0 / fps)
     row = np.clip(np.searchsorted(key_times, times, side="right") - 1, 0, key_times.size - 1)
     params: dict[str, np.ndarray] = {}

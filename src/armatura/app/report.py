@@ -13,16 +13,18 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from armatura.anim.sample import sample
-from armatura.app.gltf_report import Vertices, describe_gltf, sample_gltf
 from armatura.app.units import rest_height, units_hint
 from armatura.errors import ParseError, ValidationError
 from armatura.io import bvh
 from armatura.skeleton.fk import local_to_model
+
+if TYPE_CHECKING:  # the glTF side (meshes, skinning) loads only for glTF files
+    from armatura.app.gltf_report import Vertices
 
 __all__ = ["describe", "sample_report"]
 
@@ -49,7 +51,7 @@ def _node_order(data: bvh.Bvh) -> list[int]:
 def _select_clip(clip: str | int | None, name: str) -> None:
     if clip is None or str(clip) in ("0", name):
         return
-    raise ValidationError(f"--clip: no clip {clip!r}; this file has one clip, 0 {name!r}")
+    raise ValidationError(f"clip: no clip {clip!r}; this file has one clip, 0 {name!r}")
 
 
 def describe(path: str | os.PathLike[str]) -> dict[str, Any]:
@@ -57,6 +59,8 @@ def describe(path: str | os.PathLike[str]) -> dict[str, Any]:
     nodes, meshes, skins, clips)."""
     p = Path(path)
     if _format(p) == "gltf":
+        from armatura.app.gltf_report import describe_gltf
+
         return describe_gltf(p)
     data = bvh.read(p)
     skeleton = data.skeleton
@@ -102,11 +106,13 @@ def sample_report(
     p = Path(path)
     fmt = _format(p)
     if not times:
-        raise ValidationError("--at: expected at least one time")
+        raise ValidationError("times: expected at least one time")
     if fmt == "gltf":
+        from armatura.app.gltf_report import sample_gltf
+
         return sample_gltf(p, times=times, clip=clip, vertices=vertices)
     if vertices is not None:
-        raise ValidationError("--vertices: BVH files have no meshes; it applies to glTF files")
+        raise ValidationError("vertices: BVH files have no meshes; it applies to glTF files")
     data = bvh.read(p)
     _select_clip(clip, data.clip.name)
     skeleton = data.skeleton

@@ -71,7 +71,7 @@ def load_capture(path: str | os.PathLike[str], *, scale: float | None = None) ->
         factor, why = units.scale, str(units)
     else:
         if not (np.isfinite(scale) and scale > 0):
-            raise ValidationError(f"--scale: expected a positive number, got {scale}")
+            raise ValidationError(f"scale: expected a positive number, got {scale}")
         factor, why = float(scale), f"scale {scale:g} (given)"
     data = bvh.read(p, scale=factor) if factor != 1.0 else raw
     times = np.arange(data.frame_count) * data.frame_time
@@ -91,7 +91,7 @@ def run_trace(
 ) -> tuple[Path, Capture, Trace]:
     """Write the trace of ``source`` (a BVH) to ``output`` (.csv or .json)."""
     out = Path(output)
-    check_suffix(out, _TRACES, "-o")
+    check_suffix(out, _TRACES, "output")
     capture = load_capture(source, scale=scale)
     trace = trace_from_motion(
         capture.skeleton, capture.world, capture.times, offsets=DeviceOffsets(), noise=noise,
@@ -127,19 +127,19 @@ def _avatar(
                 raise ValidationError(
                     f"trace: the headset's standing height {eye:.2f} m gives a body "
                     f"{height:.2f} m tall; expected 0.8 to 2.5 m (is the trace in meters, +Y "
-                    "up?); give --height"
+                    "up?); give `height`"
                 )
         if not (np.isfinite(height) and 0.5 <= height <= 3.0):
-            raise ValidationError(f"--height: expected meters in 0.5..3, got {height:g}")
+            raise ValidationError(f"height: expected meters in 0.5..3, got {height:g}")
         if arm_span is not None and not (np.isfinite(arm_span) and 0.4 <= arm_span <= 3.5):
-            raise ValidationError(f"--arm-span: expected meters in 0.4..3.5, got {arm_span:g}")
+            raise ValidationError(f"arm_span: expected meters in 0.4..3.5, got {arm_span:g}")
         base = humanoid_skeleton(1.75)
         body = calibrate_from_height(height, arm_span)
         label = f"built-in humanoid, {height:.2f} m"
         if arm_span is not None:
             label += f", arm span {arm_span:.2f} m"
         return scale_avatar(base, rig_from_skeleton(base), body), label, height, None
-    check_suffix(path, _MOTIONS, "--avatar")
+    check_suffix(path, _MOTIONS, "avatar")
     asset = None
     if path.suffix.lower() == ".bvh":
         raw = bvh.read(path).skeleton
@@ -166,9 +166,9 @@ def run_solve(
 ) -> SolveResult:
     """Solve the avatar for a trace file and write it (.glb, .gltf or .bvh) (+ preview)."""
     out = Path(output)
-    check_suffix(out, _MOTIONS, "-o")
+    check_suffix(out, _MOTIONS, "output")
     if preview is not None:
-        check_suffix(Path(preview), (".gif", ".mp4"), "--preview")
+        check_suffix(Path(preview), (".gif", ".mp4"), "preview")
     trace = read_trace(trace_path)
     skeleton, label, height, user = _avatar(
         Path(avatar) if avatar is not None else None, trace, height, arm_span
@@ -221,7 +221,7 @@ def run_eval(
 ) -> tuple[Evaluation, Capture]:
     """Evaluate the solver on a BVH capture (see :mod:`armatura.vr.evaluate`)."""
     if preview is not None:
-        check_suffix(Path(preview), (".gif", ".mp4"), "--preview")
+        check_suffix(Path(preview), (".gif", ".mp4"), "preview")
     capture = load_capture(source, scale=scale)
     result, pose, trace = evaluate(
         capture.skeleton, capture.world, capture.times, noise=noise, latency=latency,

@@ -1,4 +1,4 @@
-"""``armatura blend A.bvh B.bvh --weight W -o OUT``: blend two takes into one motion."""
+"""``armatura blend A B --weight W -o OUT``: blend two takes (.bvh, .gltf, .glb) into one."""
 
 from __future__ import annotations
 
@@ -7,15 +7,16 @@ from typing import Annotated
 
 import typer
 
-from armatura.app.blend import blend_files
-
 
 def blend(
-    first: Annotated[Path, typer.Argument(help="First BVH take.")],
-    second: Annotated[Path, typer.Argument(help="Second BVH take (same joints).")],
+    first: Annotated[Path, typer.Argument(help="First take: .bvh, .gltf or .glb.")],
+    second: Annotated[Path, typer.Argument(help="Second take (same joints).")],
     weight: Annotated[float, typer.Option(help="Weight of the second take, 0..1.")],
     output: Annotated[Path, typer.Option("-o", "--output", help=".glb, .gltf or .bvh")],
-    fps: Annotated[float, typer.Option(help="Frame rate of the result.")] = 30.0,
+    fps: Annotated[
+        float | None,
+        typer.Option(help="Frame rate of the result (default: the first take's, else 30)."),
+    ] = None,
     sync: Annotated[
         bool, typer.Option(help="Blend in normalized time (takes of different lengths).")
     ] = True,
@@ -23,6 +24,8 @@ def blend(
         float | None, typer.Option(help="Length scale for glTF (default: guessed units).")
     ] = None,
 ) -> None:
+    from armatura.app.blend import blend_files
+
     path, units, duration = blend_files(
         first, second, output, weight=weight, fps=fps, sync=sync, scale=scale
     )

@@ -11,8 +11,6 @@ from typing import Annotated
 
 import typer
 
-from armatura.app.convert import convert as run_convert
-
 
 def convert(
     source: Annotated[Path, typer.Argument(help="Input: .bvh, .glb or .gltf.")],
@@ -48,6 +46,8 @@ def convert(
         bool, typer.Option("--body/--no-body", help="BVH -> glTF: add the generated body.")
     ] = True,
 ) -> None:
+    from armatura.app.convert import convert as run_convert
+
     result = run_convert(
         source, target, scale=scale, clip=clip, joints_from=joints_from, fps=fps, body=body
     )

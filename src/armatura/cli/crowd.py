@@ -6,17 +6,19 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-from rich.progress import Progress, TaskID
 
-from armatura.agents.scenarios import SCENARIOS
+#: The shipped scenarios' names, for the help text (the agents load only when a crowd runs;
+#: tests/cli/test_crowd_cli.py checks this list against armatura.agents.scenarios.SCENARIOS).
+SCENARIO_NAMES = ("circle-100", "circle-1000", "crossing", "bottleneck", "player-room")
 
 
 def crowd(
     scene: Annotated[
         Path | None, typer.Argument(help="A scene .toml (or give --scenario NAME).")
     ] = None,
-    scenario: Annotated[
-        str | None, typer.Option(help=f"A shipped scenario: {', '.join(SCENARIOS)}.")
+    name: Annotated[
+        str | None,
+        typer.Option("--scenario", help=f"A shipped scenario: {', '.join(SCENARIO_NAMES)}."),
     ] = None,
     output: Annotated[
         Path | None, typer.Option("-o", "--output", help="Animated bodies: .glb or .gltf.")
@@ -31,6 +33,8 @@ def crowd(
     ] = 50,
     seed: Annotated[int, typer.Option(help="Seed of behaviours and gaze.")] = 0,
 ) -> None:
+    from rich.progress import Progress, TaskID
+
     from armatura.app.crowd import run_crowd  # the heavy layers load only when used
 
     with Progress(transient=True) as bar:
@@ -41,7 +45,7 @@ def crowd(
                 tasks[name] = bar.add_task(name, total=total)
             bar.update(tasks[name], completed=done)
 
-        result = run_crowd(scene, name=scenario, output=output, preview=preview, csv=csv,
+        result = run_crowd(scene, name=name, output=output, preview=preview, csv=csv,
                            fps=fps, bodies=bodies, seed=seed, progress=progress)  # fmt: skip
     for line in result.summary():
         typer.echo(line)

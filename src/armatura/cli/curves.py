@@ -2,18 +2,14 @@
 
 from __future__ import annotations
 
-import re
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
-from armatura.io import bvh
-from armatura.render.joint_curves import plot_bvh_joint
-
 
 def curves(
-    file: Annotated[Path, typer.Argument(help="A .bvh motion file.")],
+    file: Annotated[Path, typer.Argument(help="A .bvh, .gltf or .glb motion file.")],
     joint: Annotated[str, typer.Option("--joint", help="Joint name (see `armatura info`).")],
     output: Annotated[
         Path | None,
@@ -23,9 +19,12 @@ def curves(
     ] = None,
     start: Annotated[float | None, typer.Option(help="First time shown, in seconds.")] = None,
     end: Annotated[float | None, typer.Option(help="Last time shown, in seconds.")] = None,
+    clip: Annotated[
+        str | None, typer.Option("--clip", help="glTF: clip name or index (default: the first).")
+    ] = None,
 ) -> None:
     """Plot ``joint``'s channels of ``file`` over time; print the path written."""
-    safe = re.sub(r"[^\w.-]+", "_", joint)  # a joint name as a file name
-    default = Path(f"{file.stem}_{safe}.png")
-    written = plot_bvh_joint(output or default, bvh.read(file), joint, start=start, end=end)
+    from armatura.app.curves import plot_curves
+
+    written = plot_curves(file, joint, output=output, start=start, end=end, clip=clip)
     typer.echo(f"wrote {written}")

@@ -6,16 +6,17 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-from rich.progress import Progress, TaskID
-
-from armatura.app.demo import run_demo
-from armatura.app.units import CMU_TO_METERS
 
 
 def demo(
     out: Annotated[Path, typer.Option("--out", help="Output folder.")] = Path("armatura-demo"),
     fps: Annotated[float, typer.Option(help="Preview frame rate.")] = 30.0,
 ) -> None:
+    from rich.progress import Progress, TaskID
+
+    from armatura.app.demo import run_demo
+    from armatura.app.units import CMU_TO_METERS
+
     with Progress(transient=True) as bar:
         tasks: dict[str, TaskID] = {}
 
@@ -29,3 +30,5 @@ def demo(
     typer.echo(f"wrote {result.gif}")
     typer.echo(f"wrote {result.mp4}")
     typer.echo(f"wrote {result.glb} (scale {CMU_TO_METERS:.6g}: CMU units to meters)")
+    if result.bvh is not None:
+        typer.echo(f"wrote {result.bvh} (the capture itself: try armatura info {result.bvh})")

@@ -7,20 +7,21 @@ from typing import Annotated
 
 import typer
 
-from armatura.app.gait import parse_emotions, run_gait
-
 
 def gait(
-    output: Annotated[Path, typer.Option("-o", "--output", help=".glb or .gltf")],
+    output: Annotated[Path, typer.Option("-o", "--output", help=".glb, .gltf or .bvh")],
     speed: Annotated[float, typer.Option(help="Travel speed in m/s (above 2.2: a run).")] = 1.4,
     emotion: Annotated[
-        str | None, typer.Option(help="NAME:INTENSITY[,...]: sad, angry, happy, afraid.")
+        str | None,
+        typer.Option(help="NAME[:INTENSITY][+NAME:INTENSITY] (or ','): sad, angry, happy, afraid."),
     ] = None,
     duration: Annotated[float, typer.Option(help="Seconds of motion.")] = 4.0,
     fps: Annotated[float, typer.Option(help="Key rate.")] = 60.0,
     in_place: Annotated[bool, typer.Option("--in-place", help="No root travel.")] = False,
     preview: Annotated[Path | None, typer.Option(help="Also write a .gif or .mp4.")] = None,
 ) -> None:
+    from armatura.app.gait import parse_emotions, run_gait
+
     path, travelled = run_gait(
         output,
         speed=speed,

@@ -1,50 +1,31 @@
 """``armatura ik FILE --chain A:B --target x,y,z [-o OUT]`` and ``armatura ik bench``.
 
 ``armatura ik FILE ...`` is short for ``armatura ik solve FILE ...`` (a file literally named
-``bench`` needs the long form). ``solve`` samples the motion at the chosen frames (BVH: frame
-``k`` at ``k * frame_time``; glTF: the ``k``-th distinct key time of the first clip, or the
-rest pose at 0 s when there is none), solves the chain toward the target (model space, file
-units) at each of them, and writes the whole motion, sampled at every frame, with the solved
-joints' rotations replaced at those frames. ``bench`` runs :mod:`armatura.app.ik_bench`.
+``bench`` needs the long form). The jobs are :func:`armatura.app.ik.solve_file` and
+:mod:`armatura.app.ik_bench`; this module parses the flags and prints.
 """
 
 from __future__ import annotations
 
-import difflib
 import json
 import math
-from collections.abc import Callable
-from dataclasses import dataclass, replace
 from enum import StrEnum
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import numpy as np
 import typer
-from rich.console import Console
-from rich.table import Table
 from typer.core import TyperGroup
 
 from armatura._checks import Float
-from armatura.anim.clip import Channel, Clip
-from armatura.anim.sample import sample
-from armatura.anim.track import Track
-from armatura.app.convert import asset_to_bvh
-from armatura.app.ik_bench import Comparison, compare
-from armatura.errors import ParseError, ValidationError
-from armatura.ik.ccd import ccd
-from armatura.ik.fabrik import fabrik
-from armatura.ik.jacobian import dls
-from armatura.ik.limits import Limits
-from armatura.ik.presets import humanoid_limits
-from armatura.ik.result import IKResult
-from armatura.ik.two_bone import two_bone
-from armatura.io import bvh, clip_json, gltf
-from armatura.scene.model import Asset
-from armatura.skeleton import Pose, Skeleton
+from armatura.cli._command import Command, in_flags
+from armatura.errors import ValidationError
 
-_OUTPUTS = (".bvh", ".json")
-_GLTF = (".gltf", ".glb")
+if TYPE_CHECKING:
+    from rich.table import Table
+
+    from armatura.app.ik_bench import Comparison
+    from armatura.skeleton import Skeleton
 
 
 class _SolveByDefault(TyperGroup):
@@ -78,32 +59,8 @@ class LimitsName(StrEnum):
     none = "none"
 
 
-@dataclass(frozen=True, slots=True)
-class _Motion:
-    skeleton: Skeleton
-    clip: Clip
-    times: Float
-    channels: tuple[tuple[str, ...], ...] | None
-    frame_time: float | None
-    asset: Asset | None = None
-
-
-def _load(file: Path) -> _Motion:
-    suffix = file.suffix.lower()
-    if suffix == ".bvh":
-        data = bvh.read(file)
-        times = np.arange(data.frame_count, dtype=np.float64) * data.frame_time
-        return _Motion(data.skeleton, data.clip, times, data.channels, data.frame_time)
-    if suffix in _GLTF:
-        asset = gltf.read(file)
-        clip = asset.clips[0] if asset.clips else Clip(asset.name or file.stem, ())
-        keys = [c.track.times for c in clip.channels if c.path != "weights"]
-        times = np.unique(np.concatenate(keys)) if keys else np.zeros(1)
-        times = np.asarray(times, dtype=np.float64)
-        return _Motion(asset.skeleton, clip, times, None, None, asset)
-    raise ParseError(
-        file, f"unsupported file type {file.suffix or '(none)'!r}; expected .bvh, .gltf or .glb"
-    )
+def _flagged(exc: ValidationError, flag: str) -> ValidationError:
+    return ValidationError(in_flags(str(exc), {flag.removeprefix("--"): flag}))
 
 
 def parse_target(text: str) -> Float:
@@ -120,106 +77,27 @@ def parse_target(text: str) -> Float:
 
 def parse_frames(text: str, count: int) -> np.ndarray:
     """``"all"`` or ``"0,10,20"`` (frame indices in ``[0, count)``), sorted, without repeats."""
-    if text.strip().lower() == "all":
-        return np.arange(count)
-    out = []
-    for part in text.split(","):
-        part = part.strip()
-        if not part.isdigit():
-            raise ValidationError(
-                f"--frames: expected 'all' or comma-separated frame numbers >= 0, got {part!r}"
-            )
-        if int(part) >= count:
-            raise ValidationError(
-                f"--frames: frame {part} is out of range (the motion has {count} frames, "
-                f"0 to {count - 1})"
-            )
-        out.append(int(part))
-    return np.unique(np.array(out, dtype=np.intp))
+    from armatura.app.ik import pick_frames
 
-
-def _joint(skeleton: Skeleton, name: str) -> int:
-    if name in skeleton.names:
-        return skeleton.names.index(name)
-    near = difflib.get_close_matches(name, skeleton.names, n=3)
-    hint = f"; did you mean {', '.join(repr(n) for n in near)}?" if near else ""
-    raise ValidationError(
-        f"--chain: unknown joint {name!r}{hint} (`armatura info FILE` lists the joints)"
-    )
+    try:
+        return pick_frames(text, count)
+    except ValidationError as exc:
+        raise _flagged(exc, "--frames") from None
 
 
 def parse_chain(text: str, skeleton: Skeleton) -> list[int]:
     """``"Start:End"`` to the joint indices from Start down to its descendant End."""
-    parts = [p.strip() for p in text.split(":")]
-    if len(parts) != 2 or not all(parts):
-        raise ValidationError(f"--chain: expected START:END (two joint names), got {text!r}")
-    start, end = (_joint(skeleton, p) for p in parts)
-    if start == end:
-        raise ValidationError(f"--chain: expected two different joints, got {text!r}")
-    if start not in skeleton.ancestors(end):
-        raise ValidationError(
-            f"--chain: {parts[1]!r} is not a descendant of {parts[0]!r} (the chain runs from a "
-            "joint down to one below it)"
-        )
-    return skeleton.chain(start, end)
+    from armatura.app.ik import parse_chain as chain_of
+
+    try:
+        return chain_of(text, skeleton)
+    except ValidationError as exc:
+        raise _flagged(exc, "--chain") from None
 
 
-def _human_limits(skeleton: Skeleton, chain: list[int]) -> tuple[Limits, str]:
-    """The humanoid presets as per-joint Limits, and which joints of the chain got one."""
-    table = humanoid_limits(skeleton)
-    named = [f"{skeleton.names[j]} {table[j].kind}" for j in chain[:-1] if j in table]
-    note = ", ".join(named) if named else "no joint of the chain matches a preset: free"
-    return Limits.from_joints([table.get(j) for j in range(len(skeleton))]), note
-
-
-def _solve(
-    solver: SolverName,
-    skeleton: Skeleton,
-    pose: Pose,
-    chain: list[int],
-    target: Float,
-    limits: Limits | None,
-) -> IKResult:
-    if solver is SolverName.two_bone:
-        if len(chain) != 3:
-            names = ", ".join(skeleton.names[j] for j in chain)
-            raise ValidationError(
-                f"--solver two_bone: expected a chain of 3 joints (root, middle, end), got "
-                f"{len(chain)}: {names}"
-            )
-        return two_bone(skeleton, pose, chain, target, limits=limits)
-    solvers: dict[SolverName, Callable[..., IKResult]] = {
-        SolverName.fabrik: fabrik,
-        SolverName.ccd: ccd,
-        SolverName.dls: dls,
-    }
-    return solvers[solver](skeleton, pose, chain, target, limits=limits)
-
-
-def _solved_clip(motion: _Motion, frames: np.ndarray, chain: list[int], result: IKResult) -> Clip:
-    """The motion sampled at every frame, the chain's rotations replaced at ``frames``."""
-    full = sample(motion.clip, motion.skeleton, motion.times)
-    rotation = full.rotation.copy()
-    rotation[np.ix_(frames, np.array(chain[:-1], dtype=np.intp))] = result.rotations_local
-    arrays = {"translation": full.translation, "rotation": rotation, "scale": full.scale}
-    index = {n: j for j, n in enumerate(motion.skeleton.names)}
-    channels = []
-    animated = set()
-    for c in motion.clip.channels:
-        if c.path == "weights" or c.target not in index:
-            channels.append(c)
-            continue
-        animated.add((index[c.target], c.path))
-        values = arrays[c.path][:, index[c.target]]
-        channels.append(Channel(c.target, c.path, Track(motion.times, values)))
-    for j in chain[:-1]:
-        if (j, "rotation") not in animated:
-            track = Track(motion.times, rotation[:, j])
-            channels.append(Channel(motion.skeleton.names[j], "rotation", track))
-    return Clip(motion.clip.name, tuple(channels))
-
-
-@app.command("solve", help="Solve a chain toward a target at some frames; write the motion.")
+@app.command(
+    "solve", cls=Command, help="Solve a chain toward a target at some frames; write the motion."
+)
 def solve(
     file: Annotated[Path, typer.Argument(help="A .bvh, .gltf or .glb file.")],
     chain: Annotated[
@@ -240,54 +118,33 @@ def solve(
         typer.Option("-o", "--out", help="Write the motion: .bvh (the file's channels) or .json."),
     ] = None,
 ) -> None:
+    from armatura.app.ik import solve_file
+
     goal = parse_target(target)
-    if out is not None and out.suffix.lower() not in _OUTPUTS:
-        raise ParseError(
-            out, f"unsupported output type {out.suffix or '(none)'!r}; expected .bvh or .json"
-        )
-    motion = _load(file)
-    joints = parse_chain(chain, motion.skeleton)
-    picked = parse_frames(frames, len(motion.times))
-    pose = sample(motion.clip, motion.skeleton, motion.times[picked])
-    bounds, which = None, "none"
-    if limits is LimitsName.human:
-        bounds, which = _human_limits(motion.skeleton, joints)
-        which = f"human ({which})"
-    result = _solve(solver, motion.skeleton, pose, joints, goal, bounds)
-    names = " > ".join(motion.skeleton.names[j] for j in joints)
-    typer.echo(f"chain {names}; solver {solver.value}; limits {which}")
+    done = solve_file(
+        file, chain=chain, target=goal, frames=frames, solver=solver.value,
+        limits=limits.value, output=out,
+    )  # fmt: skip
+    typer.echo(f"chain {' > '.join(done.chain)}; solver {done.solver}; limits {done.limits}")
     typer.echo(f"{'frame':>7} {'time (s)':>9} {'reached':>8} {'error':>10} {'iterations':>10}")
-    for k, f in enumerate(picked):
+    result = done.result
+    for k, f in enumerate(done.frames):
         typer.echo(
-            f"{int(f):7d} {float(motion.times[f]):9.4f} "
+            f"{int(f):7d} {float(done.times[k]):9.4f} "
             f"{'yes' if result.reached[k] else 'no':>8} {float(result.error[k]):10.3g} "
             f"{int(result.iterations[k]):10d}"
         )
-    summary = f"reached {int(np.sum(result.reached))} of {len(picked)} frames"
-    if out is not None:
-        clip = _solved_clip(motion, picked, joints, result)
-        if out.suffix.lower() == ".json":
-            clip_json.write(out, clip, motion.skeleton)
-        elif motion.asset is None:
-            bvh.write(
-                out, motion.skeleton, clip, channels=motion.channels, frame_time=motion.frame_time
-            )
-        else:  # glTF to BVH: the layout `armatura convert` writes
-            export = asset_to_bvh(replace(motion.asset, clips=(clip,)))
-            for note in export.notes:
-                typer.echo(f"note: {note}")
-            bvh.write(
-                out,
-                export.skeleton,
-                export.clip,
-                channels=export.channels,
-                frame_time=export.frame_time,
-            )
-        summary += f"; wrote {out}"
+    for note in done.notes:
+        typer.echo(f"note: {note}")
+    summary = f"reached {done.reached} of {len(done.frames)} frames"
+    if done.output is not None:
+        summary += f"; wrote {done.output}"
     typer.echo(summary)
 
 
 def _table(comparison: Comparison) -> Table:
+    from rich.table import Table
+
     problem = comparison.setup
     table = Table(
         title=f"IK on a {problem.joints}-joint chain, {len(problem.targets):,} reachable "
@@ -314,7 +171,11 @@ def _table(comparison: Comparison) -> Table:
     return table
 
 
-@app.command("bench", help="Compare fabrik, ccd, dls (and ikpy) on one chain and one target set.")
+@app.command(
+    "bench",
+    cls=Command,
+    help="Compare fabrik, ccd, dls (and ikpy) on one chain and one target set.",
+)
 def bench(
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
     targets: Annotated[int, typer.Option(min=1, help="Random reachable targets.")] = 1000,
@@ -330,6 +191,10 @@ def bench(
         int, typer.Option(min=1, help="Targets ikpy is timed on (one call per target).")
     ] = 100,
 ) -> None:
+    from rich.console import Console
+
+    from armatura.app.ik_bench import compare
+
     comparison = compare(joints, targets, seed, ikpy=ikpy, ikpy_targets=ikpy_targets)
     if as_json:
         typer.echo(json.dumps(comparison.as_json(), allow_nan=False))

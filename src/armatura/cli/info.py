@@ -1,20 +1,29 @@
-"""``armatura info FILE``: BVH: the joint tree, frames, frame rate, duration and units; glTF:
-the node tree, meshes, skins and clips."""
+"""``armatura info FILE`` (or ``--example``, the bundled CMU walk): BVH: the joint tree, frames,
+frame rate, duration and units; glTF: the node tree, meshes, skins and clips."""
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
-from rich.console import Console
-from rich.markup import escape
-from rich.tree import Tree
 
-from armatura.app.report import describe
+if TYPE_CHECKING:
+    from rich.console import Console
+
+_SECONDS = ("duration",)
+
+
+def _human(key: str, value: Any) -> str:
+    """A figure as people read it: seconds to the millisecond (``duration: 1.958 s``)."""
+    if key in _SECONDS:
+        return f"{round(float(value), 3):.10g} s"
+    return str(value)
 
 
 def _bvh(d: dict[str, Any], console: Console) -> None:
+    from rich.tree import Tree
+
     nodes: list[Tree] = []
     root = Tree(f"[bold]{d['asset']}[/bold]")
     for joint in d["joints"]:
@@ -25,10 +34,13 @@ def _bvh(d: dict[str, Any], console: Console) -> None:
         nodes.append(parent.add(label))
     console.print(root)
     for key in ("format", "joints_count", "end_sites", "frames", "frame_rate", "duration", "units"):
-        console.print(f"{key.replace('_count', '')}: {d[key]}")
+        console.print(f"{key.replace('_count', '')}: {_human(key, d[key])}")
 
 
 def _gltf(d: dict[str, Any], console: Console) -> None:
+    from rich.markup import escape
+    from rich.tree import Tree
+
     root = Tree(f"[bold]{escape(d['asset'])}[/bold]")
     branches: dict[int, Tree] = {}
     pending = list(d["nodes"])
@@ -71,8 +83,22 @@ def _gltf(d: dict[str, Any], console: Console) -> None:
     console.print(f"units: {d['units']}")
 
 
-def info(file: Annotated[Path, typer.Argument(help="A .bvh, .gltf or .glb file.")]) -> None:
-    d = describe(file)
+def info(
+    file: Annotated[
+        Path | None, typer.Argument(help="A .bvh, .gltf or .glb file (or give --example).")
+    ] = None,
+    example: Annotated[
+        bool, typer.Option("--example", help="Show the bundled CMU walk (walk.bvh).")
+    ] = False,
+) -> None:
+    from rich.console import Console
+
+    from armatura.app.bundled import bundled_motion
+    from armatura.app.report import describe
+
+    if (file is None) == (not example):
+        raise typer.BadParameter("give a FILE or --example (one of them)")
+    d = describe(bundled_motion() if file is None else file)
     console = Console()
     if d["format"] == "BVH":
         _bvh(d, console)

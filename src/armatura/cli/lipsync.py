@@ -6,9 +6,6 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-from rich.progress import Progress
-
-from armatura.app.lipsync import run_lipsync
 
 
 def lipsync(
@@ -30,7 +27,7 @@ def lipsync(
     emotion: Annotated[
         str | None,
         typer.Option(
-            help="NAME[:INTENSITY][+NAME:INTENSITY]: joy sadness anger fear "
+            help="NAME[:INTENSITY][+NAME:INTENSITY] (or ','): joy sadness anger fear "
             "surprise disgust neutral."
         ),
     ] = None,
@@ -42,8 +39,8 @@ def lipsync(
     ] = None,
     fps: Annotated[float, typer.Option(help="Frames per second of the weight tracks.")] = 30.0,
     rate: Annotated[float, typer.Option(help="Speaking rate for text, words per minute.")] = 150.0,
-    visemes: Annotated[
-        str, typer.Option(help="Viseme set: oculus, rhubarb or preston_blair.")
+    viseme_set: Annotated[
+        str, typer.Option("--visemes", help="Viseme set: oculus, rhubarb or preston_blair.")
     ] = "oculus",
     blink: Annotated[bool, typer.Option("--blink/--no-blink", help="Stochastic blinks.")] = True,
     eye_contact: Annotated[
@@ -55,6 +52,10 @@ def lipsync(
     ] = True,
     seed: Annotated[int, typer.Option(help="Seed of the blinks and gaze.")] = 0,
 ) -> None:
+    from rich.progress import Progress
+
+    from armatura.app.lipsync import run_lipsync
+
     with Progress(transient=True) as bar:
         task = bar.add_task("rendering preview", total=None)
 
@@ -72,7 +73,7 @@ def lipsync(
             save_timings=save_timings,
             fps=fps,
             rate=rate,
-            viseme_set=visemes,  # type: ignore[arg-type]
+            viseme_set=viseme_set,  # type: ignore[arg-type]
             blink=blink,
             eye_contact=eye_contact,
             recognize=recognize,

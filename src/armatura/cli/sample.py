@@ -8,7 +8,6 @@ from typing import Annotated, Literal
 
 import typer
 
-from armatura.app.report import sample_report
 from armatura.errors import ValidationError
 
 
@@ -44,7 +43,7 @@ def parse_vertices(text: str) -> Literal["all"] | list[int]:
 
 def sample(
     file: Annotated[Path, typer.Argument(help="A .bvh, .gltf or .glb file.")],
-    at: Annotated[str, typer.Option("--at", help="Comma-separated times in seconds.")],
+    times: Annotated[str, typer.Option("--at", help="Comma-separated times in seconds.")],
     clip: Annotated[
         str | None,
         typer.Option(
@@ -63,9 +62,11 @@ def sample(
     ] = None,
     indent: Annotated[int | None, typer.Option(help="Pretty-print with this indent.")] = None,
 ) -> None:
+    from armatura.app.report import sample_report
+
     report = sample_report(
         file,
-        times=parse_times(at),
+        times=parse_times(times),
         clip=clip,
         vertices=None if vertices is None else parse_vertices(vertices),
     )

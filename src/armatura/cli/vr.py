@@ -7,9 +7,8 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-from rich.progress import Progress
 
-from armatura.app.vr import run_eval, run_solve, run_trace
+from armatura.cli._command import Command
 
 app = typer.Typer(
     no_args_is_help=True,
@@ -27,7 +26,9 @@ Dropout = Annotated[float, typer.Option(help="Share of controller frames lost, i
 Seed = Annotated[int, typer.Option(help="Seed of the noise and dropouts.")]
 
 
-@app.command("trace", help="A BVH capture's headset and controller trace (.csv or .json).")
+@app.command(
+    "trace", cls=Command, help="A BVH capture's headset and controller trace (.csv or .json)."
+)
 def trace(
     source: Annotated[Path, typer.Argument(help="A .bvh motion capture.")],
     output: Annotated[Path, typer.Option("-o", "--output", help=".csv or .json")],
@@ -37,6 +38,8 @@ def trace(
     dropout: Dropout = 0.0,
     seed: Seed = 0,
 ) -> None:
+    from armatura.app.vr import run_trace
+
     path, capture, got = run_trace(
         source, output, scale=scale, noise=noise, latency=latency, dropout=dropout, seed=seed
     )
@@ -46,7 +49,9 @@ def trace(
     typer.echo(f"wrote {path}")
 
 
-@app.command("solve", help="A full-body avatar from a trace; write .glb, .gltf or .bvh.")
+@app.command(
+    "solve", cls=Command, help="A full-body avatar from a trace; write .glb, .gltf or .bvh."
+)
 def solve(
     source: Annotated[Path, typer.Argument(help="A trace: .csv or .json.")],
     output: Annotated[Path, typer.Option("-o", "--output", help=".glb, .gltf or .bvh")],
@@ -69,6 +74,10 @@ def solve(
         typer.Option("--offsets/--no-offsets", help="Undo the default device offsets."),
     ] = True,
 ) -> None:
+    from rich.progress import Progress
+
+    from armatura.app.vr import run_solve
+
     with Progress(transient=True) as bar:
         task = bar.add_task("rendering preview", total=None)
         result = run_solve(
@@ -83,7 +92,9 @@ def solve(
         typer.echo(f"wrote {result.preview}")
 
 
-@app.command("eval", help="Solve a BVH capture's own trace and compare with the capture.")
+@app.command(
+    "eval", cls=Command, help="Solve a BVH capture's own trace and compare with the capture."
+)
 def evaluate(
     source: Annotated[Path, typer.Argument(help="A .bvh motion capture.")],
     as_json: Annotated[bool, typer.Option("--json", help="Print the figures as JSON.")] = False,
@@ -94,6 +105,8 @@ def evaluate(
     seed: Seed = 0,
     preview: Annotated[Path | None, typer.Option(help="Also write a .gif or .mp4.")] = None,
 ) -> None:
+    from armatura.app.vr import run_eval
+
     result, capture = run_eval(
         source, scale=scale, noise=noise, latency=latency, dropout=dropout, seed=seed,
         preview=preview,

@@ -37,6 +37,7 @@ reading of compound expressions (joy + surprise is delight, Du, Tao & Martinez 2
 
 from __future__ import annotations
 
+import re
 from collections.abc import Mapping, Sequence
 from types import MappingProxyType
 
@@ -162,22 +163,34 @@ def _intensity(value: object, where: str) -> float:
     return v
 
 
-def parse_emotion(spec: str) -> dict[str, float]:
-    """``"joy"``, ``"joy:0.6"`` or ``"joy:0.6+surprise:0.4"`` as ``{emotion: intensity}``.
+def parse_emotion(spec: str, *, names: Mapping[str, str] | None = None) -> dict[str, float]:
+    """``"joy"``, ``"joy:0.6"``, ``"joy:0.6+surprise:0.4"`` or ``"joy:0.6,surprise:0.4"`` as
+    ``{emotion: intensity}``: the one emotion syntax of the library and the command line.
 
     Names are case-insensitive and may be aliases; an omitted intensity is 1; a repeated name
-    adds up.
+    adds up. ``names`` maps the accepted names (lower case) to the keys returned, for another
+    vocabulary (the gait styles of ``armatura.motion.style``); by default the facial emotions
+    and their aliases.
     """
     if not isinstance(spec, str):
         raise ValidationError(f"emotion: expected a string, got {type(spec).__name__}")
     if not spec.strip():
         raise ValidationError("emotion: expected 'name' or 'name:intensity+...', got ''")
     out: dict[str, float] = {}
-    for part in spec.split("+"):
+    for part in re.split(r"[+,]", spec):
         name, sep, number = part.partition(":")
         if not name.strip():
-            raise ValidationError(f"emotion: expected a name before each ':' and '+', got {spec!r}")
-        key = _canonical(name)
+            raise ValidationError(
+                f"emotion: expected a name before each ':', '+' and ',', got {spec!r}"
+            )
+        if names is None:
+            key = _canonical(name)
+        elif name.strip().lower() in names:
+            key = names[name.strip().lower()]
+        else:
+            raise ValidationError(
+                f"emotion: unknown emotion {name.strip()!r}; expected one of {', '.join(names)}"
+            )
         value = _intensity(number.strip(), key) if sep else 1.0
         out[key] = out.get(key, 0.0) + value
     return out
