@@ -126,3 +126,139 @@ def test_fk_across_frame_blocks() -> None:
         p = skel.parents[j]
         want[:, j] = local[:, j] if p < 0 else want[:, p] @ local[:, j]
     np.testing.assert_allclose(local_to_model(skel, pose), want, atol=1e-12)
+
+
+def naive_chain(
+    parents: list[int],
+    local: np.ndarray,
+    offsets: np.ndarray,
+    root_rotation: np.ndarray,
+    root_position: np.ndarray | None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """One batch element, one joint at a time, rotations composed by scipy."""
+    rot = np.zeros(local.shape)
+    pos = np.zeros(offsets.shape)
+    for idx in np.ndindex(*local.shape[:-2]):
+        frames: list[tuple[Rotation, np.ndarray]] = []
+        for k, p in enumerate(parents):
+            if p < 0:
+                base = Rotation.from_quat(root_rotation[idx][k])
+                here = (
+                    base.apply(offsets[idx][k]) if root_position is None else root_position[idx][k]
+                )
+            else:
+                base, parent_pos = frames[p]
+                here = parent_pos + base.apply(offsets[idx][k])
+            frame = base * Rotation.from_quat(local[idx][k])
+            frames.append((frame, here))
+            rot[idx][k] = frame.as_quat()
+            pos[idx][k] = here
+    return rot, pos
+
+
+def _same_rotations(a: np.ndarray, b: np.ndarray) -> None:
+    np.testing.assert_allclose(np.abs(np.einsum("...i,...i->...", a, b)), 1.0, atol=1e-12)
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    joints=st.integers(1, 9),
+    shape=st.sampled_from([(1,), (4,), (2, 3)]),
+    placed=st.booleans(),
+)
+def test_chain_to_model_matches_scipy_composition(
+    seed: int, joints: int, shape: tuple[int, ...], placed: bool
+) -> None:
+    from armatura.skeleton.fk import chain_to_model
+
+    rng = np.random.default_rng(seed)
+    parents = random_skeleton(rng, joints).parents.tolist()
+    parents[int(rng.integers(joints))] = -1  # sometimes a second root
+    parents = [p if p < k else -1 for k, p in enumerate(parents)]
+    n = int(np.prod(shape)) * joints
+    local = Rotation.random(n, random_state=rng.integers(1 << 31)).as_quat()
+    base = Rotation.random(n, random_state=rng.integers(1 << 31)).as_quat()
+    local, base = local.reshape(*shape, joints, 4), base.reshape(*shape, joints, 4)
+    offsets = rng.normal(size=(*shape, joints, 3))
+    where = rng.normal(size=(*shape, joints, 3)) if placed else None
+    rot, pos = chain_to_model(parents, local, offsets, root_rotation=base, root_position=where)
+    want_rot, want_pos = naive_chain(parents, local, offsets, base, where)
+    assert rot.shape == (*shape, joints, 4) and pos.shape == (*shape, joints, 3)
+    _same_rotations(rot, want_rot)
+    np.testing.assert_allclose(pos, want_pos, atol=1e-12)
+
+
+def test_chain_to_model_defaults_and_broadcast() -> None:
+    """Identity roots at the origin: a skeleton's rest FK; one root frame broadcasts."""
+    from armatura.skeleton.fk import chain_to_model
+
+    rng = np.random.default_rng(3)
+    skel = random_skeleton(rng, 7)
+    pose = random_pose(rng, (5,), 7, scale=False)
+    pose = Pose(np.broadcast_to(skel.rest.translation, (5, 7, 3)), pose.rotation, pose.scale)
+    rot, pos = chain_to_model(skel.parents, pose.rotation, pose.translation)
+    model = local_to_model(skel, pose)
+    np.testing.assert_allclose(pos, model[..., :3, 3], atol=1e-12)
+    _same_rotations(rot, Rotation.from_matrix(model[..., :3, :3].reshape(-1, 3, 3)).as_quat()
+                    .reshape(5, 7, 4))  # fmt: skip
+    # a 90-degree turn about +Y of the base frame turns a +X chain to -Z (closed form)
+    turn = np.array([[0.0, np.sin(np.pi / 4), 0.0, np.cos(np.pi / 4)]])
+    straight = np.tile([1.0, 0.0, 0.0], (3, 1))
+    _, p = chain_to_model([-1, 0, 1], np.tile([0.0, 0.0, 0.0, 1.0], (3, 1)), straight,
+                          root_rotation=turn, root_position=[[0.0, 1.0, 0.0]])  # fmt: skip
+    np.testing.assert_allclose(p, [[0, 1, 0], [0, 1, -1], [0, 1, -2]], atol=1e-15)
+
+
+def test_chain_to_model_rejects_bad_input() -> None:
+    from armatura.skeleton.fk import chain_to_model
+
+    q = np.tile([0.0, 0.0, 0.0, 1.0], (3, 1))
+    o = np.ones((3, 3))
+    with pytest.raises(ValidationError, match="parents: expected -1 or an index below"):
+        chain_to_model([-1, 1, 1], q, o)
+    with pytest.raises(ValidationError, match=r"parents: expected 3 integer indices"):
+        chain_to_model([-1, 0], q, o)
+    with pytest.raises(ValidationError, match=r"parents: expected 3 integer indices"):
+        chain_to_model([-1.0, 0.0, 1.0], q, o)
+    with pytest.raises(ValidationError, match=r"offsets: expected shape \(\.\.\., K, 3\)"):
+        chain_to_model([-1, 0, 1], q, np.ones((2, 3)))
+    with pytest.raises(ValidationError, match=r"rotation_local: expected shape \(\.\.\., 4\)"):
+        chain_to_model([-1, 0, 1], o, o)
+    with pytest.raises(ValidationError, match="batch shapes do not broadcast"):
+        chain_to_model([-1, 0, 1], q, o, root_position=np.zeros((2, 3)))
+    with pytest.raises(ValidationError, match="root_rotation, root_position: expected 1 rows"):
+        chain_to_model([-1], q[:1], o[:1], root_rotation=np.tile(q[0], (4, 1)))
+
+
+def test_model_rotations_match_fk_and_scipy() -> None:
+    from armatura.skeleton.fk import model_rotations
+
+    rng = np.random.default_rng(11)
+    skel = random_skeleton(rng, 8)
+    pose = random_pose(rng, (2, 3), 8, scale=False)
+    got = model_rotations(skel, pose.rotation)
+    want = np.zeros_like(got)
+    for idx in np.ndindex(2, 3):
+        frames: list[Rotation] = []
+        for j, p in enumerate(skel.parents):
+            r = Rotation.from_quat(pose.rotation[idx][j])
+            frames.append(r if p < 0 else frames[p] * r)
+            want[idx][j] = frames[-1].as_quat()
+    _same_rotations(got, want)
+    with pytest.raises(ValidationError, match=r"rotation: expected shape \(\.\.\., 8, 4\)"):
+        model_rotations(skel, pose.rotation[..., :7, :])
+
+
+def test_joint_to_model_one_step() -> None:
+    from armatura.skeleton.fk import joint_to_model
+
+    turn = np.array([0.0, np.sin(np.pi / 4), 0.0, np.cos(np.pi / 4)])  # 90 degrees about +Y
+    rot, pos = joint_to_model(turn, [1.0, 2.0, 3.0], np.tile(turn, (4, 1)), [1.0, 0.0, 0.0])
+    assert rot.shape == (4, 4) and pos.shape == (4, 3)
+    np.testing.assert_allclose(pos, np.tile([1.0, 2.0, 2.0], (4, 1)), atol=1e-15)
+    _same_rotations(rot, np.tile([0.0, 1.0, 0.0, 0.0], (4, 1)))  # 180 degrees about +Y
+    with pytest.raises(ValidationError, match="batch shapes do not broadcast"):
+        joint_to_model(np.tile(turn, (2, 1)), np.zeros((3, 3)), turn, np.zeros(3))
+    with pytest.raises(ValidationError, match=r"translation_local: expected shape"):
+        joint_to_model(turn, np.zeros(3), turn, np.zeros(4))

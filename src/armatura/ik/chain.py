@@ -4,7 +4,8 @@ A :class:`Linkage` is a set of joints of a skeleton (a chain, or the union of se
 taken out of a pose and flattened over the batch: local rotations ``(N, K, 4)``, the vector from
 each joint's parent to the joint in the parent's rotated frame ``offsets (N, K, 3)`` and, for a
 joint whose parent is not in the set, its fixed model position and parent model rotation. Its
-forward kinematics (:func:`forward`) is a loop over the K joints, vectorized over N.
+forward kinematics (:func:`forward`) is :func:`armatura.skeleton.fk.chain_to_model`: a loop over
+the K joints, vectorized over N.
 
 Bone vectors are measured on the given pose (model space), so translations and scales of the
 pose are honoured as long as the scales above a solved joint are uniform. See
@@ -26,6 +27,7 @@ from armatura.ik.limits import JointLimit, Limits, project
 from armatura.ik.result import IKResult
 from armatura.math import quat
 from armatura.skeleton import Pose, Skeleton, local_to_model
+from armatura.skeleton.fk import chain_to_model, model_rotations
 
 __all__ = [
     "Linkage",
@@ -132,13 +134,8 @@ def linkage(
     index = {j: k for k, j in enumerate(ks)}
     parent = np.array([index.get(int(skeleton.parents[j]), -1) for j in ks], dtype=np.intp)
     model_pos = local_to_model(skeleton, pose)[..., :3, 3]
-    # model rotations by accumulating quaternions (scale-free), one loop over joints
     rot = pose.rotation
-    model_rot = np.empty_like(rot)
-    for j in range(max(ks) + 1):
-        p = int(skeleton.parents[j])
-        parent_q = quat.identity() if p < 0 else model_rot[..., p, :]
-        model_rot[..., j, :] = quat.multiply(parent_q, rot[..., j, :])
+    model_rot = model_rotations(skeleton, rot)  # scale-free
     n = int(np.prod(batch, dtype=np.int64))
     kk = len(ks)
 
@@ -179,18 +176,13 @@ def forward(link: Linkage, local: Float) -> tuple[Float, Float]:
     ``local`` may cover a subset of the batch as long as the linkage arrays were indexed alike
     (use :func:`take`).
     """
-    n, kk = local.shape[:2]
-    rot = np.empty((n, kk, 4))
-    pos = np.empty((n, kk, 3))
-    for k in range(kk):
-        p = link.parent[k]
-        if p < 0:
-            rot[:, k] = quat.multiply(link.anchor_rotation[:, k], local[:, k])
-            pos[:, k] = link.anchor_position[:, k]
-        else:
-            rot[:, k] = quat.multiply(rot[:, p], local[:, k])
-            pos[:, k] = pos[:, p] + quat.rotate(rot[:, p], link.offsets[:, k])
-    return rot, pos
+    return chain_to_model(
+        link.parent,
+        local,
+        link.offsets,
+        root_rotation=link.anchor_rotation,
+        root_position=link.anchor_position,
+    )
 
 
 def take(link: Linkage, rows: NDArray[np.intp]) -> Linkage:

@@ -8,6 +8,7 @@ local rotations of ``upper`` and ``lower`` change.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -18,6 +19,7 @@ from armatura.ik.limits import Limits, project
 from armatura.ik.result import IKResult
 from armatura.math import quat
 from armatura.skeleton import Pose, Skeleton, local_to_model
+from armatura.skeleton.fk import chain_to_model, model_rotations
 
 __all__ = ["soft_distance", "two_bone"]
 
@@ -80,35 +82,34 @@ def _finite(x: ArrayLike | None, name: str) -> Float | None:
     return v
 
 
-def _model_rotation(skeleton: Skeleton, pose: Pose, joint: int) -> Float:
-    """Model-space rotation ``(..., 4)`` of ``joint`` (a product of local rotations)."""
-    q = pose.rotation[..., joint, :]
-    for a in skeleton.ancestors(joint):
-        q = quat.multiply(pose.rotation[..., a, :], q)
-    return q
+class _Chain(NamedTuple):
+    """The chain as posed, broadcast to the batch: model positions of the three joints, the
+    model rotations of ``upper``, of ``upper``'s parent and of ``lower``'s parent, ``lower``'s
+    local rotation, the two bones and their lengths."""
+
+    a: Float
+    b: Float
+    c: Float
+    upper_model: Float
+    parent_upper: Float
+    parent_lower: Float
+    lower_local: Float
+    ab: Float
+    bc: Float
+    len_a: Float
+    len_b: Float
 
 
-def two_bone(
+def _check(
     skeleton: Skeleton,
     pose: Pose,
     chain: Sequence[int | str],
     target: ArrayLike,
-    *,
-    pole: ArrayLike | None = None,
-    swivel: ArrayLike | None = None,
-    soft: float = 0.0,
-    limits: Limits | None = None,
-    tolerance: float | None = None,
-) -> IKResult:
-    """Solve ``chain = (upper, lower, end)`` so that ``end`` reaches ``target (..., 3)``.
-
-    ``pose`` (any batch shape) is the initial pose; ``target``, ``pole`` (model-space point the
-    middle joint bends towards) and ``swivel`` (radians about the root-target axis, added to the
-    chosen bend plane) broadcast against its batch. Without ``pole`` the current bend plane is
-    kept. ``soft`` in ``[0, 1)`` eases the reach near full extension (:func:`soft_distance`).
-    ``limits``: 2 entries (upper, lower) or one per skeleton joint, projected with the rest
-    rotations. ``tolerance`` defaults to ``1e-6 * (upper + lower length)``.
-    """
+    pole: ArrayLike | None,
+    swivel: ArrayLike | None,
+    soft: float,
+) -> tuple[tuple[int, int, int], Float, Float | None, Float | None, tuple[int, ...]]:
+    """Validate the arguments: the joints, target, pole, swivel and their batch shape."""
     if not isinstance(pose, Pose):
         raise ValidationError(f"pose: expected a Pose, got {type(pose).__name__}")
     if len(chain) != 3:
@@ -131,14 +132,19 @@ def two_bone(
         "two_bone", np.empty(pose.shape), t[..., 0], *(() if p is None else (p[..., 0],)),
         *(() if sw is None else (sw,)),
     )  # fmt: skip
+    return (ju, jl, je), t, p, sw, batch
 
+
+def _measure(
+    skeleton: Skeleton, pose: Pose, joints: tuple[int, int, int], batch: tuple[int, ...]
+) -> _Chain:
+    """The chain as posed (forward kinematics); zero-length bones are a ValidationError."""
+    ju, jl, je = joints
     model = local_to_model(skeleton, pose)[..., :3, 3]
-    a_pos, b_pos, c_pos = (np.broadcast_to(model[..., j, :], (*batch, 3)) for j in (ju, jl, je))
-    q_upper_model = np.broadcast_to(_model_rotation(skeleton, pose, ju), (*batch, 4))
-    parent_lower = np.broadcast_to(
-        _model_rotation(skeleton, pose, int(skeleton.parents[jl])), (*batch, 4)
-    )
-    q_lower = np.broadcast_to(pose.rotation[..., jl, :], (*batch, 4))
+    a_pos, b_pos, c_pos = (np.broadcast_to(model[..., j, :], (*batch, 3)) for j in joints)
+    rotations = model_rotations(skeleton, pose.rotation)
+    pu, pl = int(skeleton.parents[ju]), int(skeleton.parents[jl])
+    parent_upper = rotations[..., pu, :] if pu >= 0 else quat.identity(pose.shape)
     ab, bc = b_pos - a_pos, c_pos - b_pos
     len_a, len_b = _norm(ab), _norm(bc)
     if np.any(len_a <= _EPS) or np.any(len_b <= _EPS):
@@ -147,79 +153,155 @@ def two_bone(
             f"two_bone: expected bones of non-zero length, got a zero-length {which} bone "
             f"({skeleton.names[ju]!r}, {skeleton.names[jl]!r}, {skeleton.names[je]!r})"
         )
-    reach = len_a + len_b
-    ab_u = ab / len_a[..., None]
+    return _Chain(
+        a_pos, b_pos, c_pos,
+        np.broadcast_to(rotations[..., ju, :], (*batch, 4)),
+        np.broadcast_to(parent_upper, (*batch, 4)),
+        np.broadcast_to(rotations[..., pl, :], (*batch, 4)),
+        np.broadcast_to(pose.rotation[..., jl, :], (*batch, 4)),
+        ab, bc, len_a, len_b,
+    )  # fmt: skip
 
+
+def _bend_plane(
+    ch: _Chain, t: Float, pole: Float | None, swivel: Float | None
+) -> tuple[Float, Float, Float, Float]:
+    """The unit direction ``u`` from the root to the target, its distance, the unit ``v``
+    across it on the side the middle joint bends to (the current side carried along by the
+    shortest arc, or toward ``pole``, turned by ``swivel``), and the current knee side."""
+    reach = ch.len_a + ch.len_b
+    ab_u = ch.ab / ch.len_a[..., None]
     # direction to the target, with fallbacks for a target at the root
-    to_target = t - a_pos
+    to_target = t - ch.a
     dist = _norm(to_target)
-    current_dir, _ = _unit_or(c_pos - a_pos, ab_u, reach)
+    current_dir, _ = _unit_or(ch.c - ch.a, ab_u, reach)
     u, _ = _unit_or(to_target, current_dir, reach)
-
     # knee side of the current pose, carried by the shortest arc from (C - A) to the target
     ref_side = _perpendicular(u)
-    knee_now, _ = _unit_or(_reject(ab, current_dir), ref_side, reach)
+    knee_now, _ = _unit_or(_reject(ch.ab, current_dir), ref_side, reach)
     carried = quat.rotate(quat.from_two_vectors(current_dir, u), knee_now)
     v, _ = _unit_or(_reject(carried, u), ref_side)
-    if p is not None:
-        v, _ = _unit_or(_reject(p - a_pos, u), v, reach)  # pole on the axis: keep the plane
-    if sw is not None:
-        v = quat.rotate(quat.from_axis_angle(u, sw), v)
+    if pole is not None:
+        v, _ = _unit_or(_reject(pole - ch.a, u), v, reach)  # pole on the axis: keep the plane
+    if swivel is not None:
+        v = quat.rotate(quat.from_axis_angle(u, swivel), v)
+    return u, v, dist, knee_now
 
-    # target triangle: the law of cosines at the root
+
+def _triangle(ch: _Chain, dist: Float, soft: float) -> tuple[Float, Float, Float]:
+    """The target triangle by the law of cosines: the effective distance, the angle at the
+    root and the interior angle at the middle joint (from ``1 - cos`` written as products,
+    stable near full extension and full fold)."""
+    len_a, len_b = ch.len_a, ch.len_b
+    reach = len_a + len_b
     d_eff = np.clip(soft_distance(dist, reach, soft), np.abs(len_a - len_b), reach)
-    # angles from 1 - cos written as products, stable near full extension and full fold
     long_gap = len_a + len_b - d_eff
     one_minus_cos_root = (len_b - len_a + d_eff) * long_gap / np.maximum(2.0 * len_a * d_eff, _EPS)
     root_angle = 2.0 * np.arcsin(np.sqrt(np.clip(0.5 * one_minus_cos_root, 0.0, 1.0)))
     root_angle = np.where(d_eff > _EPS, root_angle, 0.0)
-    cos_root, sin_root = np.cos(root_angle), np.sin(root_angle)
-    b_dir = cos_root[..., None] * u + sin_root[..., None] * v
-
-    # 1) bend the lower joint about the current bend normal to the target interior angle
-    normal_pref = np.cross(_reject(knee_now, ab_u), ab_u)  # for a straight chain: knee -> v side
-    if p is not None:
-        normal_pref = np.cross(_reject(p - a_pos, ab_u), ab_u)
-    normal_fallback, _ = _unit_or(normal_pref, _perpendicular(ab_u), reach)
-    normal, _ = _unit_or(np.cross(ab, bc), normal_fallback, len_a * len_b)
-    interior_now = np.arctan2(_norm(np.cross(-ab, bc)), _dot(-ab, bc))
     one_plus_cos_int = long_gap * (len_a + len_b + d_eff) / (2.0 * len_a * len_b)
     interior = np.pi - 2.0 * np.arcsin(np.sqrt(np.clip(0.5 * one_plus_cos_int, 0.0, 1.0)))
+    return d_eff, root_angle, interior
+
+
+def _rotations(
+    ch: _Chain,
+    pole: Float | None,
+    u: Float,
+    v: Float,
+    knee_now: Float,
+    root_angle: Float,
+    interior: Float,
+) -> Float:
+    """The new local rotations ``(..., 2, 4)`` of upper and lower: 1) bend the lower joint
+    about the current bend normal to the target interior angle, 2) rotate the whole chain
+    about the root, ``(AB, normal) -> (B' - A, v x u)``."""
+    ab_u = ch.ab / ch.len_a[..., None]
+    reach = ch.len_a + ch.len_b
+    b_dir = np.cos(root_angle)[..., None] * u + np.sin(root_angle)[..., None] * v
+    normal_pref = np.cross(_reject(knee_now, ab_u), ab_u)  # for a straight chain: knee -> v side
+    if pole is not None:
+        normal_pref = np.cross(_reject(pole - ch.a, ab_u), ab_u)
+    normal_fallback, _ = _unit_or(normal_pref, _perpendicular(ab_u), reach)
+    normal, _ = _unit_or(np.cross(ch.ab, ch.bc), normal_fallback, ch.len_a * ch.len_b)
+    interior_now = np.arctan2(_norm(np.cross(-ch.ab, ch.bc)), _dot(-ch.ab, ch.bc))
     bend = quat.from_axis_angle(normal, interior_now - interior)
-    # 2) rotate the whole chain about the root: (AB, normal) -> (B' - A, v x u)
     target_normal = np.cross(v, u)
     rot = np.einsum("...ij,...kj->...ik", _frame(b_dir, target_normal), _frame(ab_u, normal))
     swing = quat.from_matrix(rot)
+    new_upper_model = quat.multiply(swing, ch.upper_model)
+    upper_local = quat.multiply(quat.conjugate(ch.parent_upper), new_upper_model)
+    parent_lower = ch.parent_lower
+    lower_model = quat.multiply(bend, quat.multiply(parent_lower, ch.lower_local))
+    lower_local = quat.multiply(quat.conjugate(parent_lower), lower_model)
+    return np.stack([upper_local, lower_local], axis=-2)
 
-    new_upper_model = quat.multiply(swing, q_upper_model)
-    parent_upper = np.broadcast_to(
-        _model_rotation(skeleton, pose, int(skeleton.parents[ju])) if skeleton.parents[ju] >= 0
-        else quat.identity(pose.shape), (*batch, 4),
-    )  # fmt: skip
-    upper_local = quat.multiply(quat.conjugate(parent_upper), new_upper_model)
-    lower_local = quat.multiply(
-        quat.conjugate(parent_lower), quat.multiply(bend, quat.multiply(parent_lower, q_lower))
+
+def _positions(ch: _Chain, rotations: Float) -> Float:
+    """Model positions ``(..., 3, 3)`` of the three joints from the final local rotations (the
+    limits may have changed them): forward kinematics of the chain below upper's parent, the
+    joints between upper and lower held as they are."""
+    upper_to_lower_parent = quat.multiply(quat.conjugate(ch.upper_model), ch.parent_lower)
+    lower_model_old = quat.multiply(ch.parent_lower, ch.lower_local)
+    offsets = np.stack([
+        np.zeros_like(ch.ab),
+        quat.rotate(quat.conjugate(ch.upper_model), ch.ab),
+        quat.rotate(quat.conjugate(lower_model_old), ch.bc),
+    ], axis=-2)  # fmt: skip
+    local = np.stack([
+        rotations[..., 0, :],
+        quat.multiply(upper_to_lower_parent, rotations[..., 1, :]),
+        quat.identity(ch.len_a.shape),
+    ], axis=-2)  # fmt: skip
+    _, positions = chain_to_model(
+        [-1, 0, 1],
+        local,
+        offsets,
+        root_rotation=ch.parent_upper[..., None, :],
+        root_position=ch.a[..., None, :],
     )
-    rotations = np.stack([upper_local, lower_local], axis=-2)
+    return positions
+
+
+def two_bone(
+    skeleton: Skeleton,
+    pose: Pose,
+    chain: Sequence[int | str],
+    target: ArrayLike,
+    *,
+    pole: ArrayLike | None = None,
+    swivel: ArrayLike | None = None,
+    soft: float = 0.0,
+    limits: Limits | None = None,
+    tolerance: float | None = None,
+) -> IKResult:
+    """Solve ``chain = (upper, lower, end)`` so that ``end`` reaches ``target (..., 3)``.
+
+    ``pose`` (any batch shape) is the initial pose; ``target``, ``pole`` (model-space point the
+    middle joint bends towards) and ``swivel`` (radians about the root-target axis, added to the
+    chosen bend plane) broadcast against its batch. Without ``pole`` the current bend plane is
+    kept. ``soft`` in ``[0, 1)`` eases the reach near full extension (:func:`soft_distance`).
+    ``limits``: 2 entries (upper, lower) or one per skeleton joint, projected with the rest
+    rotations. ``tolerance`` defaults to ``1e-6 * (upper + lower length)``.
+
+    Steps: validate; measure the chain as posed; the bend plane (direction to the target,
+    the side the middle joint bends to); the target triangle (law of cosines); the new local
+    rotations (bend, then swing about the root), limited; the positions they give.
+    """
+    joints, t, p, sw, batch = _check(skeleton, pose, chain, target, pole, swivel, soft)
+    ch = _measure(skeleton, pose, joints, batch)
+    u, v, dist, knee_now = _bend_plane(ch, t, p, sw)
+    _, root_angle, interior = _triangle(ch, dist, soft)
+    rotations = _rotations(ch, p, u, v, knee_now, root_angle, interior)
     if limits is not None:
-        rotations = _apply_limits(skeleton, rotations, limits, (ju, jl))
-
-    # positions from the final local rotations (the limits may have changed them)
-    q_upper_new = quat.multiply(parent_upper, rotations[..., 0, :])
-    upper_to_lower_parent = quat.multiply(quat.conjugate(q_upper_model), parent_lower)
-    ab_local = quat.rotate(quat.conjugate(q_upper_model), ab)
-    lower_model_old = quat.multiply(parent_lower, q_lower)
-    bc_local = quat.rotate(quat.conjugate(lower_model_old), bc)
-    b_new = a_pos + quat.rotate(q_upper_new, ab_local)
-    lower_model_new = quat.multiply(
-        quat.multiply(q_upper_new, upper_to_lower_parent), rotations[..., 1, :]
-    )
-    c_new = b_new + quat.rotate(lower_model_new, bc_local)
-    error = _norm(c_new - t)
+        rotations = _apply_limits(skeleton, rotations, limits, joints[:2])
+    positions = _positions(ch, rotations)
+    error = _norm(positions[..., 2, :] - t)
+    reach = ch.len_a + ch.len_b
     tol = 1e-6 * reach if tolerance is None else np.asarray(tolerance, dtype=np.float64)
     return IKResult(
         rotations_local=rotations,
-        positions=np.stack([np.array(a_pos), b_new, c_new], axis=-2),
+        positions=positions,
         reached=error <= tol,
         error=error,
         iterations=np.zeros(batch, dtype=np.int32),

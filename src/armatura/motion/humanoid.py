@@ -10,6 +10,7 @@ from armatura._checks import Float
 from armatura.errors import ValidationError
 from armatura.math import quat
 from armatura.skeleton import Skeleton
+from armatura.skeleton.fk import model_rotations  # re-exported: motion.gait imports it here
 
 __all__ = ["find_chain", "humanoid_skeleton", "joints_named", "model_rotations", "pre_rotate"]
 
@@ -70,15 +71,6 @@ def find_chain(skeleton: Skeleton, candidates: Sequence[tuple[str, str, str]]) -
     raise ValidationError(
         f"no chain found among {[c for c in candidates][:3]}...; pass the chains explicitly"
     )
-
-
-def model_rotations(skeleton: Skeleton, rotation: Float) -> Float:
-    """Model-space rotations ``(..., J, 4)`` from local rotations ``(..., J, 4)``."""
-    out = np.array(rotation, dtype=np.float64, copy=True)
-    for j, p in enumerate(skeleton.parents):
-        if p >= 0:
-            out[..., j, :] = quat.multiply(out[..., p, :], rotation[..., j, :])
-    return out
 
 
 def pre_rotate(skeleton: Skeleton, rot: Float, joint: int, axis: Float, angle: Float) -> None:

@@ -1,19 +1,31 @@
-"""Forward kinematics: local TRS poses to model-space matrices, and back.
+"""Forward kinematics: local TRS poses to model-space matrices, and back; the only one.
 
 ``local_to_model`` loops over joints only; every frame of a clip goes through in one call.
+The quaternion forms are for code that needs model rotations or a chain's frames without
+matrices (the IK solvers, the VR avatar): :func:`model_rotations` (the rotation part of
+``local_to_model``, scale-free), :func:`chain_to_model` (a chain of joints below given root
+frames, from local rotations and offsets) and :func:`joint_to_model` (one step of either).
 """
 
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
-from armatura._checks import Float, as_float
+from armatura._checks import Float, as_float, broadcast
 from armatura.errors import ValidationError
-from armatura.math import transform
+from armatura.math import quat, transform
 from armatura.skeleton.pose import Pose
 from armatura.skeleton.skeleton import Skeleton
 
-__all__ = ["local_to_model", "model_positions", "model_to_local"]
+__all__ = [
+    "chain_to_model",
+    "joint_to_model",
+    "local_to_model",
+    "model_positions",
+    "model_rotations",
+    "model_to_local",
+]
 
 
 def _rotation_soa(q: Float, out: Float) -> None:
@@ -130,3 +142,137 @@ def model_to_local(skeleton: Skeleton, model: Float) -> Pose:
     local[..., roots, :, :] = m[..., roots, :, :]
     t, r, s = transform.to_trs(local)
     return Pose(t, r, s)
+
+
+def _step(parent_rotation: Float, parent_position: Float, rotation: Float, offset: Float
+          ) -> tuple[Float, Float]:  # fmt: skip
+    """:func:`joint_to_model` without the checks (trusted callers in this module)."""
+    return (
+        quat.multiply(parent_rotation, rotation),
+        parent_position + quat.rotate(parent_rotation, offset),
+    )
+
+
+def joint_to_model(
+    parent_rotation: ArrayLike,
+    parent_position: ArrayLike,
+    rotation_local: ArrayLike,
+    translation_local: ArrayLike,
+) -> tuple[Float, Float]:
+    """One step of forward kinematics in quaternion form (unit scale), broadcast over ``...``.
+
+    From a parent's model rotation ``(..., 4)`` and position ``(..., 3)`` and a joint's local
+    rotation ``(..., 4)`` and translation ``(..., 3)``: the joint's model rotation
+    ``parent_rotation * rotation_local`` and position
+    ``parent_position + rotate(parent_rotation, translation_local)``, as
+    ``(rotation (..., 4), position (..., 3))`` over the broadcast batch. For code that poses joints one at a time
+    because each joint's local rotation depends on its parent's solved frame (the VR avatar).
+    """
+    pr = as_float(parent_rotation, "parent_rotation", (4,))
+    pp = as_float(parent_position, "parent_position", (3,))
+    r = as_float(rotation_local, "rotation_local", (4,))
+    t = as_float(translation_local, "translation_local", (3,))
+    batch = broadcast("joint_to_model", pr[..., 0], pp[..., 0], r[..., 0], t[..., 0])
+    rot, pos = _step(pr, pp, r, t)
+    if rot.shape[:-1] != batch:
+        rot = np.broadcast_to(rot, (*batch, 4)).copy()
+    if pos.shape[:-1] != batch:
+        pos = np.broadcast_to(pos, (*batch, 3)).copy()
+    return rot, pos
+
+
+def model_rotations(skeleton: Skeleton, rotation: ArrayLike) -> Float:
+    """Model-space rotations ``(..., J, 4)`` of local rotations ``(..., J, 4)`` (unit x, y, z,
+    w): ``model[j] = model[parent[j]] * rotation[j]``, the rotation part of
+    :func:`local_to_model` for a pose without scale, as quaternions. One loop over joints."""
+    r = as_float(rotation, "rotation", (4,))
+    if r.ndim < 2 or r.shape[-2] != len(skeleton):
+        raise ValidationError(f"rotation: expected shape (..., {len(skeleton)}, 4), got {r.shape}")
+    out = np.array(r, dtype=np.float64, copy=True)
+    for j, p in enumerate(skeleton.parents.tolist()):
+        if p >= 0:
+            out[..., j, :] = quat.multiply(out[..., p, :], r[..., j, :])
+    return out
+
+
+def _chain_parents(parents: ArrayLike, count: int) -> list[int]:
+    try:
+        par = np.asarray(parents)
+    except (TypeError, ValueError):
+        par = np.asarray([], dtype=np.float64)
+    if par.ndim != 1 or not np.issubdtype(par.dtype, np.integer) or par.size != count:
+        raise ValidationError(
+            f"parents: expected {count} integer indices (K,), got {par.dtype} {par.shape}"
+        )
+    bad = (par >= np.arange(count)) | (par < -1)
+    if np.any(bad):
+        k = int(np.argmax(bad))
+        raise ValidationError(
+            f"parents: expected -1 or an index below the joint's own, got {int(par[k])} at {k}"
+        )
+    return [int(p) for p in par]
+
+
+def chain_to_model(
+    parents: ArrayLike,
+    rotation_local: ArrayLike,
+    offsets: ArrayLike,
+    *,
+    root_rotation: ArrayLike | None = None,
+    root_position: ArrayLike | None = None,
+) -> tuple[Float, Float]:
+    """Model rotations ``(..., K, 4)`` and positions ``(..., K, 3)`` of a chain (or tree) of
+    K joints, batch-first and broadcast over ``...``; a loop over the K joints only.
+
+    ``parents (K,)``: each joint's parent among the K (``parents[k] < k``), -1 for a root
+    joint, which hangs from a given frame. ``rotation_local (..., K, 4)``: local rotations
+    (unit x, y, z, w). ``offsets (..., K, 3)``: the vector from each joint's parent to the
+    joint in the parent's rotated frame (a local translation, unit scale). A joint ``k`` with
+    a parent ``p`` has rotation ``rotation[p] * rotation_local[k]`` and position
+    ``position[p] + rotate(rotation[p], offsets[k])`` (:func:`joint_to_model`).
+    ``root_rotation (..., K, 4)``: the model rotation of each root joint's parent frame
+    (default identity); a root joint's rotation is ``root_rotation[k] * rotation_local[k]``.
+    ``root_position (..., K, 3)``: the model position of each root joint (default
+    ``rotate(root_rotation[k], offsets[k])``: its parent frame at the origin); given, the
+    roots' offsets are not used. Rows of non-root joints in ``root_*`` are ignored.
+    """
+    r = as_float(rotation_local, "rotation_local", (4,))
+    o = as_float(offsets, "offsets", (3,))
+    if r.ndim < 2 or o.ndim < 2 or r.shape[-2] != o.shape[-2]:
+        raise ValidationError(
+            f"offsets: expected shape (..., K, 3) with the K={r.shape[-2] if r.ndim > 1 else '?'}"
+            f" joints of rotation_local, got {o.shape}"
+        )
+    count = r.shape[-2]
+    par = _chain_parents(parents, count)
+    rr = None if root_rotation is None else as_float(root_rotation, "root_rotation", (4,))
+    rp = None if root_position is None else as_float(root_position, "root_position", (3,))
+    batch = broadcast(
+        "chain_to_model", r[..., 0], o[..., 0],
+        *(() if rr is None else (rr[..., 0],)), *(() if rp is None else (rp[..., 0],)),
+    )  # fmt: skip
+    if batch[-1] != count:
+        raise ValidationError(
+            f"root_rotation, root_position: expected {count} rows (..., {count}, .), the joints "
+            f"of rotation_local, got a batch of {batch}"
+        )
+    r = np.broadcast_to(r, (*batch, 4))
+    o = np.broadcast_to(o, (*batch, 3))
+    rr = None if rr is None else np.broadcast_to(rr, (*batch, 4))
+    rp = None if rp is None else np.broadcast_to(rp, (*batch, 3))
+    rot = np.empty((*batch, 4))
+    pos = np.empty((*batch, 3))
+    for k, p in enumerate(par):
+        if p >= 0:
+            rot[..., k, :], pos[..., k, :] = _step(
+                rot[..., p, :], pos[..., p, :], r[..., k, :], o[..., k, :]
+            )
+            continue
+        if rr is None:
+            rot[..., k, :] = r[..., k, :]
+            pos[..., k, :] = o[..., k, :] if rp is None else rp[..., k, :]
+            continue
+        base = rr[..., k, :]
+        rot[..., k, :] = quat.multiply(base, r[..., k, :])
+        pos[..., k, :] = quat.rotate(base, o[..., k, :]) if rp is None else rp[..., k, :]
+    return rot, pos
