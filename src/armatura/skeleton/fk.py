@@ -165,8 +165,9 @@ def joint_to_model(
     rotation ``(..., 4)`` and translation ``(..., 3)``: the joint's model rotation
     ``parent_rotation * rotation_local`` and position
     ``parent_position + rotate(parent_rotation, translation_local)``, as
-    ``(rotation (..., 4), position (..., 3))`` over the broadcast batch. For code that poses joints one at a time
-    because each joint's local rotation depends on its parent's solved frame (the VR avatar).
+    ``(rotation (..., 4), position (..., 3))`` over the broadcast batch. For code that poses
+    joints one at a time because each joint's local rotation depends on its parent's solved
+    frame (the VR avatar).
     """
     pr = as_float(parent_rotation, "parent_rotation", (4,))
     pp = as_float(parent_position, "parent_position", (3,))
