@@ -72,11 +72,11 @@ def walk_pose(walk: Walk):  # type: ignore[no-untyped-def]
 def test_solver_cmu_walk_hands(walk: Walk, walk_pose) -> None:  # type: ignore[no-untyped-def]
     hands = [walk.rig.left.hand, walk.rig.right.hand]
     error = np.linalg.norm(
-        walk_pose.world[:, hands][..., :3, 3] - walk.world[:, hands][..., :3, 3], axis=-1
+        walk_pose.model[:, hands][..., :3, 3] - walk.world[:, hands][..., :3, 3], axis=-1
     )
     assert walk_pose.hand_reached.mean() > 0.99
     assert error[walk_pose.hand_reached].max() < 1e-3
-    rot = quat.angle_between(quat.from_matrix(walk_pose.world[:, hands][..., :3, :3]),
+    rot = quat.angle_between(quat.from_matrix(walk_pose.model[:, hands][..., :3, :3]),
                              quat.from_matrix(walk.world[:, hands][..., :3, :3]))  # fmt: skip
     assert rot.max() < 1e-6
 
@@ -84,12 +84,12 @@ def test_solver_cmu_walk_hands(walk: Walk, walk_pose) -> None:  # type: ignore[n
 def test_solver_cmu_walk_upper_mpjpe(walk: Walk, walk_pose) -> None:  # type: ignore[no-untyped-def]
     upper = walk.upper()
     error = np.linalg.norm(
-        walk_pose.world[:, upper][..., :3, 3] - walk.world[:, upper][..., :3, 3], axis=-1
+        walk_pose.model[:, upper][..., :3, 3] - walk.world[:, upper][..., :3, 3], axis=-1
     )
     assert error.mean() < 0.05
     head = walk.rig.head
-    np.testing.assert_allclose(walk_pose.world[:, head], walk.world[:, head], atol=1e-9)
-    assert np.all(np.isfinite(walk_pose.world))
+    np.testing.assert_allclose(walk_pose.model[:, head], walk.world[:, head], atol=1e-9)
+    assert np.all(np.isfinite(walk_pose.model))
 
 
 def _elbow_angles(world: np.ndarray, rig: AvatarRig) -> np.ndarray:
@@ -104,13 +104,13 @@ def _elbow_angles(world: np.ndarray, rig: AvatarRig) -> np.ndarray:
 
 
 def test_solver_no_elbow_flips(walk: Walk, walk_pose) -> None:  # type: ignore[no-untyped-def]
-    jump = np.abs(np.diff(_elbow_angles(walk_pose.world, walk.rig), axis=0)).max()
+    jump = np.abs(np.diff(_elbow_angles(walk_pose.model, walk.rig), axis=0)).max()
     truth = np.abs(np.diff(_elbow_angles(walk.world, walk.rig), axis=0)).max()
     # stated bound: the largest steps are an arm straightening to full reach (where the elbow
     # angle changes fastest for a given hand motion), never a swing through the bend plane
     assert jump < truth + np.radians(10.0)
     # the elbow joint moves no faster than the wrist and shoulder allow (no swing-through)
-    p = walk_pose.world[..., :3, 3]
+    p = walk_pose.model[..., :3, 3]
     elbows = [x.forearm for x in walk.rig.limbs]
     step = np.linalg.norm(np.diff(p[:, elbows], axis=0), axis=-1).max()
     truth_step = np.linalg.norm(np.diff(walk.world[:, elbows][..., :3, 3], axis=0), axis=-1).max()
@@ -132,8 +132,8 @@ def test_solver_identity_rest_pose() -> None:
     trace, feet, world = _rest_trace(s, rig)
     upright = SolverParams(leg_soft=0.0, trunk_lean=0.0)  # exact legs, no posture lean
     out = solve(rig, trace, feet=feet, params=upright)
-    np.testing.assert_allclose(out.world, world, atol=1e-9)
-    np.testing.assert_allclose(np.abs(out.rotations[..., 3]), 1.0, atol=1e-9)
+    np.testing.assert_allclose(out.model, world, atol=1e-9)
+    np.testing.assert_allclose(np.abs(out.pose.rotation[..., 3]), 1.0, atol=1e-9)
 
 
 def test_soft_legs_bend_a_straight_standing_leg_a_little() -> None:
@@ -144,10 +144,10 @@ def test_soft_legs_bend_a_straight_standing_leg_a_little() -> None:
     legs = [rig.left.thigh, rig.left.shin, rig.left.foot, rig.right.thigh, rig.right.shin,
             rig.right.foot]  # fmt: skip
     others = [j for j in range(len(s)) if j not in legs and j not in (rig.left.toe, rig.right.toe)]
-    np.testing.assert_allclose(out.world[:, others], world[:, others], atol=1e-9)
+    np.testing.assert_allclose(out.model[:, others], world[:, others], atol=1e-9)
     leg = np.linalg.norm(world[0, rig.left.thigh, :3, 3] - world[0, rig.left.foot, :3, 3])
     gap = np.linalg.norm(
-        out.world[:, rig.left.foot, :3, 3] - world[:, rig.left.foot, :3, 3], axis=-1
+        out.model[:, rig.left.foot, :3, 3] - world[:, rig.left.foot, :3, 3], axis=-1
     )
     assert 0.0 < gap.max() <= 0.37 * 0.05 * leg + 1e-9  # the documented float
 
@@ -156,7 +156,7 @@ def test_solver_skeleton_argument() -> None:
     s = humanoid_skeleton(1.7)
     trace, feet, world = _rest_trace(s, rig_from_skeleton(s))
     out = solve(s, trace, feet=feet, params=SolverParams(leg_soft=0.0, trunk_lean=0.0))
-    np.testing.assert_allclose(out.world[..., :3, 3], world[..., :3, 3], atol=1e-9)
+    np.testing.assert_allclose(out.model[..., :3, 3], world[..., :3, 3], atol=1e-9)
 
 
 def test_solver_unreachable_hand() -> None:
@@ -167,9 +167,9 @@ def test_solver_unreachable_hand() -> None:
     positions[:, 1] = [2.5, 1.4, 0.5]  # left controller far out to the side
     far = Trace(trace.times, positions, trace.rotations, trace.valid)
     out = solve(rig, far, feet=feet)
-    assert np.all(np.isfinite(out.world))
+    assert np.all(np.isfinite(out.model))
     assert not out.hand_reached[:, 0].any() and out.hand_reached[:, 1].all()
-    p = out.world[..., :3, 3]
+    p = out.model[..., :3, 3]
     shoulder, elbow, wrist = (
         p[:, j] for j in (rig.left.upper_arm, rig.left.forearm, rig.left.hand)
     )
@@ -184,9 +184,9 @@ def test_solver_controller_dropout_continuity(walk: Walk) -> None:
                    rng=np.random.default_rng(7))  # fmt: skip
     assert (~trace.valid[:, 1:]).mean() > 0.15
     out = solve(walk.rig, trace)
-    assert np.all(np.isfinite(out.world))
+    assert np.all(np.isfinite(out.model))
     truth = quat.from_matrix(walk.world[..., :3, :3])
-    solved = quat.from_matrix(out.world[..., :3, :3])
+    solved = quat.from_matrix(out.model[..., :3, :3])
     arm = [j for x in walk.rig.limbs for j in (x.upper_arm, x.forearm, x.hand)]
     change = quat.angle_between(solved[1:, arm], solved[:-1, arm]).max()
     truth_change = quat.angle_between(truth[1:, arm], truth[:-1, arm]).max()
@@ -194,7 +194,7 @@ def test_solver_controller_dropout_continuity(walk: Walk) -> None:
     # glitch in the capture) plus 5 degrees
     assert change < truth_change + np.radians(5.0)
     hands = [x.hand for x in walk.rig.limbs]
-    step = np.linalg.norm(np.diff(out.world[:, hands][..., :3, 3], axis=0), axis=-1).max()
+    step = np.linalg.norm(np.diff(out.model[:, hands][..., :3, 3], axis=0), axis=-1).max()
     truth_step = np.linalg.norm(np.diff(walk.world[:, hands][..., :3, 3], axis=0), axis=-1).max()
     assert step < 1.5 * truth_step
 
@@ -209,7 +209,7 @@ def test_solver_head_only() -> None:
     positions[:, 1:] = np.nan
     head_only = Trace(trace.times, positions, trace.rotations, valid)
     out = solve(rig, head_only, feet=feet, params=SolverParams(leg_soft=0.0, trunk_lean=0.0))
-    np.testing.assert_allclose(out.world[..., :3, 3], world[..., :3, 3], atol=1e-9)
+    np.testing.assert_allclose(out.model[..., :3, 3], world[..., :3, 3], atol=1e-9)
 
 
 def test_solver_frozen_headset_holds_body(walk: Walk) -> None:
@@ -218,9 +218,9 @@ def test_solver_frozen_headset_holds_body(walk: Walk) -> None:
     trace = Trace(walk.trace.times, walk.trace.positions, walk.trace.rotations, valid)
     out = solve(walk.rig, trace)
     np.testing.assert_array_equal(
-        out.world[300:340], np.broadcast_to(out.world[299], out.world[300:340].shape)
+        out.model[300:340], np.broadcast_to(out.model[299], out.model[300:340].shape)
     )
-    assert np.all(np.isfinite(out.world))
+    assert np.all(np.isfinite(out.model))
 
 
 def test_solver_batch_by_concatenation(walk: Walk) -> None:
@@ -234,8 +234,8 @@ def test_solver_batch_by_concatenation(walk: Walk) -> None:
                  np.concatenate([first.positions, second.positions]),
                  np.concatenate([first.rotations, second.rotations]),
                  np.concatenate([first.valid, second.valid]))  # fmt: skip
-    joint = solve(walk.rig, both).world
-    alone = np.concatenate([solve(walk.rig, t).world for t in (first, second)])
+    joint = solve(walk.rig, both).model
+    alone = np.concatenate([solve(walk.rig, t).model for t in (first, second)])
     np.testing.assert_allclose(joint, alone, atol=1e-9)
 
 
@@ -291,16 +291,16 @@ def _jerk(p: np.ndarray) -> float:
 
 def test_solver_cmu_walk_jitter(walk: Walk, walk_pose) -> None:  # type: ignore[no-untyped-def]
     # mean jerk magnitude over all joints relative to the capture's (measured 1.02)
-    ratio = _jerk(walk_pose.world[..., :3, 3]) / _jerk(walk.world[..., :3, 3])
+    ratio = _jerk(walk_pose.model[..., :3, 3]) / _jerk(walk.world[..., :3, 3])
     assert ratio < 1.5
     legs = [j for x in walk.rig.limbs for j in (x.thigh, x.shin, x.foot)]
     hard = solve(walk.rig, walk.trace, params=SolverParams(leg_soft=0.0))
-    exact = _jerk(hard.world[..., :3, 3][:, legs]) / _jerk(walk.world[..., :3, 3][:, legs])
+    exact = _jerk(hard.model[..., :3, 3][:, legs]) / _jerk(walk.world[..., :3, 3][:, legs])
     soft = walk_pose  # the default leg_soft = 0.05
-    eased = _jerk(soft.world[..., :3, 3][:, legs]) / _jerk(walk.world[..., :3, 3][:, legs])
+    eased = _jerk(soft.model[..., :3, 3][:, legs]) / _jerk(walk.world[..., :3, 3][:, legs])
     # the soft reach removes the knee's snap near full extension (measured 2.55x -> 0.98x)
     assert eased < 1.5 < exact
-    error = np.linalg.norm(soft.world[..., :3, 3] - walk.world[..., :3, 3], axis=-1).mean()
+    error = np.linalg.norm(soft.model[..., :3, 3] - walk.world[..., :3, 3], axis=-1).mean()
     assert error < 0.10
 
 
@@ -314,18 +314,18 @@ def test_trunk_lean_flexes_the_spine_and_keeps_the_head() -> None:
     rig = rig_from_skeleton(s)
     trace, feet, world = _rest_trace(s, rig)
     out = solve(rig, trace, feet=feet, params=SolverParams(trunk_lean=0.2, reach_twist=0.0))
-    np.testing.assert_allclose(out.world[:, rig.head], world[:, rig.head], atol=1e-9)
+    np.testing.assert_allclose(out.model[:, rig.head], world[:, rig.head], atol=1e-9)
     # closed form: each spine joint's world rotation is its rest one turned 0.2 rad about +X
     # (forward flexion: +Y tips toward +Z), the pelvis keeps its rest rotation
     lean = quat.from_axis_angle(np.array([1.0, 0.0, 0.0]), 0.2)
     for j in rig.spine:
         want = quat.as_matrix(quat.multiply(lean, quat.from_matrix(world[0, j, :3, :3])))
-        got = out.world[:, j, :3, :3]
+        got = out.model[:, j, :3, :3]
         np.testing.assert_allclose(got, np.broadcast_to(want, got.shape), atol=1e-9)
-    np.testing.assert_allclose(out.world[:, rig.pelvis, :3, :3], world[:, rig.pelvis, :3, :3],
+    np.testing.assert_allclose(out.model[:, rig.pelvis, :3, :3], world[:, rig.pelvis, :3, :3],
                                atol=1e-9)  # fmt: skip
     # the head stays put, so the bent chain carries the pelvis back (-Z) and up
-    moved = out.world[0, rig.pelvis, :3, 3] - world[0, rig.pelvis, :3, 3]
+    moved = out.model[0, rig.pelvis, :3, 3] - world[0, rig.pelvis, :3, 3]
     assert moved[2] < -0.01 and moved[1] > 0.0
 
 
@@ -375,3 +375,18 @@ def test_boxing_trunk_follows_the_reach() -> None:
     assert got.finite and got.hand_error_mm < 1.0
     assert got.upper_mpjpe_cm < 5.9
     assert got.elbow_step_deg <= got.truth_elbow_step_deg + 25.0
+
+
+def test_avatar_pose_model_is_fk_of_its_pose(walk: Walk, walk_pose) -> None:  # type: ignore[no-untyped-def]
+    """The model matrices are the forward kinematics of the local pose the avatar carries,
+    also for a skeleton whose root has a rest offset (the humanoid's hips at 0.95 m)."""
+    np.testing.assert_allclose(
+        walk_pose.model, local_to_model(walk_pose.skeleton, walk_pose.pose), atol=1e-9
+    )
+    s = humanoid_skeleton(1.7)
+    rig = rig_from_skeleton(s)
+    trace, feet, _ = _rest_trace(s, rig)
+    out = solve(rig, trace, feet=feet)
+    assert out.pose.shape == (len(trace.times),)
+    np.testing.assert_allclose(out.model, local_to_model(s, out.pose), atol=1e-12)
+    np.testing.assert_allclose(out.pose.translation[:, 0], out.model[:, 0, :3, 3], atol=1e-12)

@@ -176,7 +176,7 @@ def run_solve(
     seen = smooth_trace(trace, Smoothing()) if smooth else trace
     device = DeviceOffsets() if offsets else DeviceOffsets.zero()
     pose = solve(skeleton, seen, offsets=device)
-    local = model_to_local(pose.skeleton, pose.world)
+    local = model_to_local(pose.skeleton, pose.model)
     clip = record("vr", pose.skeleton, pose.times, local)
     if out.suffix.lower() == ".bvh":
         bvh.write(out, pose.skeleton, clip, frame_time=1.0 / max(trace.fps, 1.0))
@@ -199,7 +199,7 @@ def _preview(
 ) -> None:
     """The solved body with the three trackers drawn, resampled to ``fps``."""
     step = max(1, round(trace.fps / fps)) if trace.fps > fps else 1
-    joints = pose.world[::step, :, :3, 3]
+    joints = pose.model[::step, :, :3, 3]
     markers = np.where(trace.valid[::step, :, None], trace.positions[::step], np.nan)
     write_preview(
         path, joints, pose.skeleton.parents, fps=min(fps, trace.fps), names=pose.skeleton.names,

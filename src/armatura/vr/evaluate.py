@@ -112,7 +112,7 @@ def score(
     rig: AvatarRig, truth: Float, pose: AvatarPose, trace: Trace, seconds: float
 ) -> Evaluation:
     """Compare the solved ``pose`` with the captured model-space matrices ``truth (T, J, 4, 4)``."""
-    world = pose.world
+    world = pose.model
     if truth.shape != world.shape:
         raise ValidationError(f"truth: expected shape {world.shape}, got {truth.shape}")
     upper, lower = body_parts(rig)

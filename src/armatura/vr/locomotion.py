@@ -46,25 +46,25 @@ wrong foot about half the time, so they are off by default (see :mod:`armatura.v
 The state machine is inherently sequential in time. The loop runs over step *events*, not frames:
 the next step's start is found by a vectorized search over the remaining frames (in doubling
 windows), the whole swing window is filled with numpy, then the search continues. One call plans
-one avatar; loop over avatars (each call costs a few numpy operations per step).
+one avatar; loop over avatars (each call costs a few numpy operations per step). The step
+machinery (trigger, foot, swing) is :mod:`armatura.vr.locomotion_steps`.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from armatura._checks import Float, as_float
 from armatura.errors import ValidationError
 from armatura.vr.gait_phase import cue_interval
+from armatura.vr.locomotion_steps import Plan, choose_foot, stance_side, swing, trigger
 
 __all__ = ["Footsteps", "StepParams", "plan_footsteps"]
-
-#: frames scanned by the first window of the next-step search (doubles until a step is found)
-_SEARCH_WINDOW = 64
 
 
 @dataclass(frozen=True, slots=True)
@@ -192,29 +192,6 @@ def _trailing_velocity(times: Float, pelvis_h: Float, window: float) -> Float:
     return moved / span[:, None]
 
 
-def _stance_side(
-    pelvis_h: Float, sin: float, cos: float, ox: Float, prev: int, k: int, least: float = 0.005
-) -> int:
-    """The foot the body swayed over since the previous cue (the stance foot, which trails
-    now and lifts next), or -1 when unknown. Between two double supports the pelvis sways
-    toward the stance foot (Perry & Burnfield 2010): the largest sideways departure of its
-    path from the chord between the cues, on the heading's x axis, signed as ``ox``."""
-    if prev < 0 or k - prev < 3:
-        return -1
-    path = pelvis_h[prev : k + 1] - pelvis_h[prev]
-    side = path[:, 0] * cos - path[:, 1] * sin
-    bulge = side - np.linspace(0.0, side[-1], side.size)
-    peak = float(bulge[np.argmax(np.abs(bulge))])
-    if abs(peak) < least:
-        return -1
-    match = np.flatnonzero(np.sign(ox) == np.sign(peak))
-    return int(match[0]) if match.size == 1 else -1
-
-
-def _wrap(angle: Float) -> Float:
-    return (angle + np.pi) % (2.0 * np.pi) - np.pi
-
-
 def plan_footsteps(
     times: ArrayLike,
     pelvis: ArrayLike,
@@ -244,8 +221,55 @@ def plan_footsteps(
     fills the cue period less ``double_support`` and the feet lead by ``prediction`` x period.
 
     Loops over step events, not frames (inherently sequential in time); each event does a
-    vectorized search for the next step and fills its swing with numpy.
+    vectorized search for the next step (the trigger) and fills its swing with numpy.
+    Steps: validate; the desired feet and the step timing; then per step the trigger, the
+    foot, the swing; then the planted frames after the last step.
     """
+    t, p, yaw, offsets, ground, vel, cue = _inputs(
+        times, pelvis, heading, ankle_offsets, ankle_height, floor, params, velocity, cues
+    )
+    pelvis_h = p[:, [0, 2]]
+    sin, cos = np.sin(yaw), np.cos(yaw)
+    timing = _timing(t, vel, cue, params)
+    desired = _desired(pelvis_h, sin, cos, offsets, vel, timing.lead)
+    count = t.shape[0]
+    if initial_positions is None:
+        planted_at = desired[0].copy()
+    else:
+        planted_at = _shaped(initial_positions, "initial_positions", (2, 3))[:, [0, 2]].copy()
+    plan = Plan.start(count, planted_at, yaw[0])
+    start = 0  # first frame where the next step may begin
+    gate = t[0]  # time from which a step may start without a cue
+    while start < count:
+        k, over = trigger(t, desired, yaw, cue, timing.walking, plan, start, gate, params)
+        if k < 0:
+            break
+        sway = -1
+        if cue[k]:
+            sway = stance_side(pelvis_h, sin[k], cos[k], offsets[:, 0], timing.prev_cue[k], k)
+        foot = choose_foot(over, sway, plan.last_foot)
+        land, t1 = swing(plan, foot, k, t, desired, vel, yaw, timing.swing[k], params)
+        if land >= count:
+            break
+        gate = t1 + params.double_support
+        start = int(np.searchsorted(t, t1 + params.cue_double_support - 1e-12, side="left"))
+        start = max(start, land + 1)
+    return _footsteps(plan, t, ground)
+
+
+def _inputs(
+    times: ArrayLike,
+    pelvis: ArrayLike,
+    heading: ArrayLike,
+    ankle_offsets: ArrayLike,
+    ankle_height: float,
+    floor: float,
+    params: StepParams,
+    velocity: ArrayLike | None,
+    cues: ArrayLike | None,
+) -> tuple[Float, Float, Float, Float, float, Float, NDArray[np.bool_]]:
+    """Validate: times, pelvis, heading, offsets, the planted ankle height, the horizontal
+    pelvis velocity ``(T, 2)`` (given or the trailing estimate) and the cues."""
     if not isinstance(params, StepParams):
         raise ValidationError(f"params: expected StepParams, got {type(params).__name__}")
     t = as_float(times, "times")
@@ -264,19 +288,10 @@ def plan_footsteps(
     offsets = _shaped(ankle_offsets, "ankle_offsets", (2, 3))
     height = _scalar(ankle_height, "ankle_height")
     ground = _scalar(floor, "floor") + height
-    pelvis_h = p[:, [0, 2]]
     if velocity is None:
-        vel = _trailing_velocity(t, pelvis_h, params.velocity_window)
+        vel = _trailing_velocity(t, p[:, [0, 2]], params.velocity_window)
     else:
         vel = _shaped(velocity, "velocity", (count, 3))[:, [0, 2]]
-
-    # desired ankle floor positions (T, 2 feet, 2 = x, z), all frames at once
-    sin, cos = np.sin(yaw), np.cos(yaw)
-    ox, oz = offsets[:, 0], offsets[:, 2]
-    base = np.empty((count, 2, 2))
-    base[..., 0] = pelvis_h[:, None, 0] + cos[:, None] * ox + sin[:, None] * oz
-    base[..., 1] = pelvis_h[:, None, 1] - sin[:, None] * ox + cos[:, None] * oz
-    speed = np.hypot(vel[:, 0], vel[:, 1])
     if cues is None:
         cue = np.zeros(count, dtype=bool)
     else:
@@ -284,7 +299,24 @@ def plan_footsteps(
         if cue.shape != (count,) or cue.dtype != np.bool_:
             raise ValidationError(f"cues: expected a bool array of shape ({count},), got "
                                   f"{cue.dtype} {cue.shape}")  # fmt: skip
-    # while walking the step period is the interval between cues: swing the rest of it
+    return t, p, yaw, offsets, ground, vel, cue
+
+
+class _Timing(NamedTuple):
+    """Per frame: the swing duration, whether walking (cues time the steps), the previous
+    cue (-1: none recent) and how far ahead the desired feet look (s)."""
+
+    swing: Float
+    walking: NDArray[np.bool_]
+    prev_cue: NDArray[np.intp]
+    lead: Float
+
+
+def _timing(t: Float, vel: Float, cue: NDArray[np.bool_], params: StepParams) -> _Timing:
+    """Swing durations and lead times; while walking the step period is the interval between
+    cues, and the swing fills the rest of it."""
+    count = t.shape[0]
+    speed = np.hypot(vel[:, 0], vel[:, 1])
     period = cue_interval(t, cue)
     swing = params.duration(speed)
     last_cue = np.maximum.accumulate(np.where(cue, np.arange(count), -1))
@@ -296,93 +328,32 @@ def plan_footsteps(
     fit = np.clip(np.nan_to_num(period) - params.double_support, params.min_swing_duration, swing)
     swing = np.where(walking, fit, swing)
     lead = params.prediction * np.where(walking, period, swing + params.double_support)
-    desired = base + (vel * lead[:, None])[:, None, :]
+    return _Timing(swing, walking, prev_cue, lead)
 
-    if initial_positions is None:
-        planted_at = desired[0].copy()
-    else:
-        planted_at = _shaped(initial_positions, "initial_positions", (2, 3))[:, [0, 2]].copy()
-    foot_yaw = np.array([yaw[0], yaw[0]])
 
-    out_h = np.empty((count, 2, 2))
-    out_yaw = np.empty((count, 2))
-    lift = np.zeros((count, 2))
-    planted = np.ones((count, 2), dtype=bool)
-    written = [0, 0]  # frames [0, written[f]) of foot f are filled
-    last_foot = -1
-    start = 0  # first frame where the next step may begin
-    d_thr, a_thr = params.distance_threshold, params.angle_threshold
-    c_thr = max(params.cue_threshold, 1e-12)
+def _desired(
+    pelvis_h: Float, sin: Float, cos: Float, offsets: Float, vel: Float, lead: Float
+) -> Float:
+    """Desired ankle floor positions ``(T, 2 feet, 2 = x, z)``, all frames at once."""
+    count = pelvis_h.shape[0]
+    ox, oz = offsets[:, 0], offsets[:, 2]
+    base = np.empty((count, 2, 2))
+    base[..., 0] = pelvis_h[:, None, 0] + cos[:, None] * ox + sin[:, None] * oz
+    base[..., 1] = pelvis_h[:, None, 1] - sin[:, None] * ox + cos[:, None] * oz
+    return np.asarray(base + (vel * lead[:, None])[:, None, :], dtype=np.float64)
 
-    gate = t[0]  # time from which a step may start without a cue
-    while start < count:
-        # vectorized search of the first frame >= start where a foot must step: past a
-        # threshold after the double support (while walking, only once no cue came for
-        # cue_wait), or at a cue past the smaller cue threshold
-        found, over = -1, np.zeros(2)
-        lo, window = start, _SEARCH_WINDOW
-        while lo < count and found < 0:
-            hi = min(count, lo + window)
-            dist = np.linalg.norm(desired[lo:hi] - planted_at, axis=-1)
-            turn = np.abs(_wrap(yaw[lo:hi, None] - foot_yaw))
-            score = np.maximum(dist / d_thr, turn / a_thr)  # (n, 2)
-            near = np.maximum(dist / c_thr, turn / a_thr)
-            wait = np.where(walking[lo:hi], gate + params.cue_wait, gate)
-            plain = np.any(score > 1.0, axis=1) & (t[lo:hi] >= wait - 1e-12)
-            cued = cue[lo:hi] & np.any(near > 1.0, axis=1)
-            hits = np.flatnonzero(plain | cued)
-            if hits.size:
-                found = lo + int(hits[0])
-                over = np.where(cued[hits[0]], near[hits[0]], score[hits[0]])
-            lo, window = hi, window * 2
-        if found < 0:
-            break
-        k = found
-        sway = _stance_side(pelvis_h, sin[k], cos[k], ox, prev_cue[k], k) if cue[k] else -1
-        if over[0] > 1.0 and over[1] > 1.0:
-            if sway >= 0:
-                foot = sway
-            else:
-                foot = 1 - last_foot if last_foot >= 0 else int(np.argmax(over))
-        else:
-            foot = 0 if over[0] > 1.0 else 1
-        # fill the planted frames of this foot up to and including the lift-off frame
-        out_h[written[foot] : k + 1, foot] = planted_at[foot]
-        out_yaw[written[foot] : k + 1, foot] = foot_yaw[foot]
-        t0 = t[k]
-        land = int(np.searchsorted(t, t0 + swing[k] - 1e-12, side="left"))
-        t1 = t[land] if land < count else t0 + swing[k]
-        stop = min(land, count - 1)
-        seg = slice(k, stop + 1)
-        u = (t[seg] - t0) / (t1 - t0)
-        blend = u * u * u * (10.0 + u * (-15.0 + 6.0 * u))
-        ahead = np.maximum(t1 - t[seg], 0.0)
-        target = desired[seg, foot] + vel[seg] * ahead[:, None]
-        out_h[seg, foot] = planted_at[foot] + blend[:, None] * (target - planted_at[foot])
-        out_yaw[seg, foot] = foot_yaw[foot] + blend * _wrap(yaw[seg] - foot_yaw[foot])
-        lift[seg, foot] = params.step_height * np.sin(np.pi * u) ** 2
-        planted[k + 1 : stop + 1, foot] = False
-        if land >= count:
-            written[foot] = count
-            break
-        planted[land, foot] = True
-        lift[land, foot] = 0.0
-        planted_at[foot] = out_h[land, foot]
-        foot_yaw[foot] = out_yaw[land, foot]
-        written[foot] = land + 1
-        last_foot = foot
-        gate = t1 + params.double_support
-        start = int(np.searchsorted(t, t1 + params.cue_double_support - 1e-12, side="left"))
-        start = max(start, land + 1)
 
+def _footsteps(plan: Plan, t: Float, ground: float) -> Footsteps:
+    """Fill each foot's planted frames after its last step; the :class:`Footsteps`."""
+    count = t.shape[0]
     for foot in range(2):
-        out_h[written[foot] :, foot] = planted_at[foot]
-        out_yaw[written[foot] :, foot] = foot_yaw[foot]
+        plan.horizontal[plan.written[foot] :, foot] = plan.planted_at[foot]
+        plan.yaw[plan.written[foot] :, foot] = plan.foot_yaw[foot]
     positions = np.empty((count, 2, 3))
-    positions[..., 0] = out_h[..., 0]
-    positions[..., 1] = ground + lift
-    positions[..., 2] = out_h[..., 1]
+    positions[..., 0] = plan.horizontal[..., 0]
+    positions[..., 1] = ground + plan.lift
+    positions[..., 2] = plan.horizontal[..., 1]
     forward = np.zeros((count, 2, 3))
-    forward[..., 0] = np.sin(out_yaw)
-    forward[..., 2] = np.cos(out_yaw)
-    return Footsteps(t, positions, forward, planted)
+    forward[..., 0] = np.sin(plan.yaw)
+    forward[..., 2] = np.cos(plan.yaw)
+    return Footsteps(t, positions, forward, plan.planted)

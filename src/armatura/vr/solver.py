@@ -58,6 +58,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -65,21 +66,14 @@ from numpy.typing import NDArray
 from armatura._checks import Float
 from armatura.errors import ValidationError
 from armatura.math import quat
-from armatura.skeleton import Skeleton, local_to_model
+from armatura.skeleton import Pose, Skeleton, local_to_model
 from armatura.vr.calibrate import Body, scale_avatar
 from armatura.vr.locomotion import Footsteps
 from armatura.vr.rig import AvatarRig, rig_from_skeleton
 from armatura.vr.simulate import DeviceOffsets
 from armatura.vr.solver_filters import power, smooth
-from armatura.vr.solver_limbs import (
-    arm,
-    clavicle_reach,
-    clavicle_swing,
-    feet_targets_of,
-    hand_targets,
-    leg,
-    reach_twist,
-)
+from armatura.vr.solver_joints import Goals, pose_joints, yaw_of, yaw_quat
+from armatura.vr.solver_limbs import feet_targets_of, hand_targets, reach_twist
 from armatura.vr.trace import Trace
 
 __all__ = ["AvatarPose", "SolverParams", "solve"]
@@ -136,34 +130,34 @@ class SolverParams:
 
 @dataclass(frozen=True, slots=True)
 class AvatarPose:
-    """The solved avatar: ``times (T,)``, local ``rotations (T, J, 4)``, the root's
-    ``translation (T, 3)``, ``world (T, J, 4, 4)`` joint matrices, the ``skeleton`` they pose
-    (scaled to the body when one was given) and ``hand_reached (T, 2)`` (left, right)."""
+    """The solved avatar: ``times (T,)``, its local ``pose`` (a
+    :class:`~armatura.skeleton.Pose` of batch ``(T,)``: the solved local rotations, the
+    root's translation placing the avatar, the other joints' rest translations and scales),
+    ``model (T, J, 4, 4)`` joint matrices (``local_to_model(skeleton, pose)``; the avatar's
+    model space is the tracking space), the ``skeleton`` they pose (scaled to the body when
+    one was given) and ``hand_reached (T, 2)`` (left, right)."""
 
     times: Float
-    rotations: Float
-    translation: Float
-    world: Float
+    pose: Pose
+    model: Float
     skeleton: Skeleton
     hand_reached: NDArray[np.bool_]
 
     def __post_init__(self) -> None:
+        if not isinstance(self.pose, Pose):
+            raise ValidationError(f"pose: expected a Pose, got {type(self.pose).__name__}")
         count, joints = self.times.shape[0], len(self.skeleton)
-        shapes = {"rotations": (count, joints, 4), "translation": (count, 3),
-                  "world": (count, joints, 4, 4), "hand_reached": (count, 2)}  # fmt: skip
+        if self.pose.shape != (count,) or self.pose.joint_count != joints:
+            raise ValidationError(
+                f"pose: expected batch ({count},) and {joints} joints, got batch "
+                f"{self.pose.shape} and {self.pose.joint_count} joints"
+            )
+        shapes = {"model": (count, joints, 4, 4), "hand_reached": (count, 2)}
         for name, shape in shapes.items():
             if getattr(self, name).shape != shape:
                 raise ValidationError(
                     f"{name}: expected shape {shape}, got {getattr(self, name).shape}"
                 )
-
-
-def _yaw_of(v: Float) -> Float:
-    return np.arctan2(v[..., 0], v[..., 2])
-
-
-def _yaw_quat(yaw: Float) -> Float:
-    return quat.from_axis_angle(_Y, yaw)
 
 
 def _wrap(a: Float) -> Float:
@@ -186,6 +180,142 @@ def _chain_offsets(
         p = int(skeleton.parents[j])
         rel[j] = rel[p] + quat.rotate(deltas[p], p0[j] - p0[p])
     return rel
+
+
+class _Devices(NamedTuple):
+    """Step 1: the devices as joints (``(T, 3, .)``), the held-sample index of each device
+    (None: never tracked) and the head's held rotation and position."""
+
+    rotation: Float
+    position: Float
+    held: list[NDArray[np.intp] | None]
+    head: NDArray[np.intp]
+    head_rotation: Float
+    head_position: Float
+
+
+def _devices(trace: Trace, offsets: DeviceOffsets) -> _Devices:
+    """Devices to joints; invalid samples replaced by held ones, never read unblended."""
+    dev_rot = quat.multiply(trace.rotations, quat.conjugate(offsets.rotations()))
+    dev_pos = trace.positions - quat.rotate(dev_rot, offsets.positions())
+    head = _fill_index(trace.valid[:, 0])
+    held = [head, *(_fill_index(trace.valid[:, d]) if np.any(trace.valid[:, d]) else None
+                    for d in (1, 2))]  # fmt: skip
+    return _Devices(dev_rot, dev_pos, held, head, dev_rot[head, 0], dev_pos[head, 0])
+
+
+def _heading(
+    rig: AvatarRig, trace: Trace, dev: _Devices, p0: Float, q0: Float, params: SolverParams
+) -> tuple[Float, Float]:
+    """Step 2: the head's rotation relative to its rest one ``(T, 4)`` and the body's yaw
+    ``(T,)``: the head's, pulled toward the hands' facing, low-passed, within ``max_twist``."""
+    times = trace.times
+    head_delta = quat.multiply(dev.head_rotation, quat.conjugate(q0[rig.head]))
+    forward = quat.rotate(head_delta, np.array([0.0, 0.0, 1.0]))
+    lateral = quat.rotate(head_delta, np.array([1.0, 0.0, 0.0]))
+    facing = forward + np.cross(lateral, _Y)
+    head_yaw = np.unwrap(yaw_of(facing))
+    yaw = head_yaw.copy()
+    left, right = rig.left, rig.right
+    hands_valid = trace.valid[:, 1] & trace.valid[:, 2]
+    if params.hand_yaw_weight > 0 and np.any(hands_valid):
+        across = dev.position[:, 1] - dev.position[:, 2]
+        across[:, 1] = 0.0
+        width = np.linalg.norm(np.nan_to_num(across), axis=-1)
+        hand_facing = np.nan_to_num(np.cross(across, _Y))
+        agree = np.sum(hand_facing * facing, axis=-1) / np.maximum(
+            width * np.linalg.norm(facing, axis=-1), 1e-12)  # fmt: skip
+        shoulder = max(float(np.linalg.norm(p0[left.upper_arm] - p0[right.upper_arm])), 1e-6)
+        weight = params.hand_yaw_weight * np.clip(agree, 0.0, 1.0) * np.clip(width / shoulder, 0, 1)
+        weight = np.where(hands_valid, weight, 0.0)
+        yaw = yaw + weight * _wrap(yaw_of(hand_facing) - head_yaw)
+    yaw = smooth(times, yaw, params.yaw_time_constant, params.reset_gap)
+    yaw = head_yaw + np.clip(yaw - head_yaw, -params.max_twist, params.max_twist)
+    return head_delta, yaw
+
+
+def _spine(
+    rig: AvatarRig, head_delta: Float, heading: Float, params: SolverParams
+) -> dict[int, Float]:
+    """Step 3: world rotations relative to rest of pelvis, spine, neck and head: the head's
+    twist and swing relative to the heading shared out in equal steps."""
+    relative = quat.multiply(quat.conjugate(heading), head_delta)
+    swing, twist = quat.swing_twist(relative, _Y)
+    n_spine, n_neck = len(rig.spine), len(rig.neck)
+    chain = [rig.pelvis, *rig.spine, *rig.neck, rig.head]
+    fractions: list[tuple[float, float]] = [(0.0, 0.0)]
+    for i in range(n_spine):
+        f = (i + 1) / n_spine
+        fractions.append((params.spine_swing * f, params.spine_twist * f))
+    for k in range(n_neck):
+        f = (k + 1) / n_neck
+        fractions.append((params.spine_swing + (1 - params.spine_swing) * f,
+                          params.spine_twist + (1 - params.spine_twist) * f))  # fmt: skip
+    fractions.append((1.0, 1.0))
+    deltas = {}
+    for j, (fs, ft) in zip(chain, fractions, strict=True):
+        deltas[j] = quat.multiply(heading, quat.multiply(power(swing, fs), power(twist, ft)))
+    deltas[rig.head] = head_delta
+    return deltas
+
+
+def _posture(
+    rig: AvatarRig,
+    skeleton: Skeleton,
+    trace: Trace,
+    dev: _Devices,
+    deltas: dict[int, Float],
+    heading: Float,
+    p0: Float,
+    params: SolverParams,
+) -> tuple[dict[int, Float], Float, dict[int, Float]]:
+    """Step 3, posture: the spine flexes forward (the neck takes it back), then twists toward
+    a hand near the end of its reach. Returns the deltas, the pelvis the feet are planned
+    from (before that twist) and the torso chain's positions relative to the pelvis."""
+    times, count = trace.times, trace.times.shape[0]
+    chain = [rig.pelvis, *rig.spine, *rig.neck, rig.head]
+    chest, n_spine, held = rig.spine[-1], len(rig.spine), dev.held
+    if params.trunk_lean != 0.0:
+        lean = quat.from_rotvec(quat.rotate(heading, np.array([params.trunk_lean, 0.0, 0.0])))
+        for j in rig.spine:
+            deltas[j] = quat.multiply(lean, deltas[j])
+    rel = _chain_offsets(chain, skeleton, deltas, p0, count)
+    plan_pelvis = dev.head_position - rel[rig.head]
+    if params.reach_twist > 0 and held[1] is not None and held[2] is not None:
+        shoulders = np.stack([plan_pelvis + rel[chest] + quat.rotate(
+            deltas[chest], p0[x.upper_arm] - p0[chest]) for x in rig.limbs], axis=1)  # fmt: skip
+        hands = np.stack([dev.position[held[1], 1], dev.position[held[2], 2]], axis=1)
+        extra = reach_twist(rig, skeleton, p0, shoulders, hands, heading, params.reach_twist,
+                            params.reach_onset, params.max_twist)  # fmt: skip
+        extra = np.where(trace.valid[:, 1] & trace.valid[:, 2], extra, 0.0)
+        extra = smooth(times, extra, params.yaw_time_constant, params.reset_gap)
+        for i, j in enumerate(chain[1:-1]):
+            deltas[j] = quat.multiply(yaw_quat(min((i + 1) / n_spine, 1.0) * extra), deltas[j])
+        rel = _chain_offsets(chain, skeleton, deltas, p0, count)
+    return deltas, plan_pelvis, rel
+
+
+def _avatar(
+    rig: AvatarRig,
+    skeleton: Skeleton,
+    times: Float,
+    local: Float,
+    pelvis: Float,
+    reached: NDArray[np.bool_],
+    frozen: NDArray[np.intp],
+    p0: Float,
+) -> AvatarPose:
+    """The :class:`AvatarPose`: the root's translation puts the pelvis where it was solved
+    (its ancestors keep their rest rotations); frames with an invalid headset repeat the last
+    valid one (step 8); the model matrices by forward kinematics."""
+    rest = skeleton.rest
+    root = int(skeleton.roots[0])
+    translation = np.broadcast_to(rest.translation, (*local.shape[:-1], 3)).copy()
+    translation[:, root] = pelvis - (p0[rig.pelvis] - p0[root])
+    pose = Pose(
+        translation[frozen], local[frozen], np.broadcast_to(rest.scale, translation.shape).copy()
+    )
+    return AvatarPose(times.copy(), pose, local_to_model(skeleton, pose), skeleton, reached[frozen])
 
 
 def solve(
@@ -219,162 +349,23 @@ def solve(
     if not np.any(trace.valid[:, 0]):
         raise ValidationError("trace: expected at least one valid headset sample, got none")
     times = trace.times
-    count = times.shape[0]
+    rest_model = local_to_model(skeleton)
+    p0 = rest_model[:, :3, 3]
+    q0 = quat.from_matrix(rest_model[:, :3, :3])
+    rest = (p0, q0, skeleton.rest.translation)
 
-    # devices -> joints (invalid samples replaced by held ones, never read unblended)
-    dev_rot = quat.multiply(trace.rotations, quat.conjugate(offsets.rotations()))
-    dev_pos = trace.positions - quat.rotate(dev_rot, offsets.positions())
-    held = [_fill_index(trace.valid[:, d]) if np.any(trace.valid[:, d]) else None for d in range(3)]
-    head_rot = dev_rot[held[0], 0]
-    head_pos = dev_pos[held[0], 0]
-
-    rest_world = local_to_model(skeleton)
-    p0 = rest_world[:, :3, 3]
-    q0 = quat.from_matrix(rest_world[:, :3, :3])
-    t_loc = skeleton.rest.translation
-    r_loc = skeleton.rest.rotation
-
-    # 2. heading
-    qh0 = q0[rig.head]
-    head_delta = quat.multiply(head_rot, quat.conjugate(qh0))  # world rotation relative to rest
-    forward = quat.rotate(head_delta, np.array([0.0, 0.0, 1.0]))
-    lateral = quat.rotate(head_delta, np.array([1.0, 0.0, 0.0]))
-    facing = forward + np.cross(lateral, _Y)
-    head_yaw = np.unwrap(_yaw_of(facing))
-    yaw = head_yaw.copy()
-    left, right = rig.left, rig.right
-    hands_valid = trace.valid[:, 1] & trace.valid[:, 2]
-    if params.hand_yaw_weight > 0 and np.any(hands_valid):
-        across = dev_pos[:, 1] - dev_pos[:, 2]
-        across[:, 1] = 0.0
-        width = np.linalg.norm(np.nan_to_num(across), axis=-1)
-        hand_facing = np.nan_to_num(np.cross(across, _Y))
-        agree = np.sum(hand_facing * facing, axis=-1) / np.maximum(
-            width * np.linalg.norm(facing, axis=-1), 1e-12)  # fmt: skip
-        shoulder = max(float(np.linalg.norm(p0[left.upper_arm] - p0[right.upper_arm])), 1e-6)
-        weight = params.hand_yaw_weight * np.clip(agree, 0.0, 1.0) * np.clip(width / shoulder, 0, 1)
-        weight = np.where(hands_valid, weight, 0.0)
-        yaw = yaw + weight * _wrap(_yaw_of(hand_facing) - head_yaw)
-    yaw = smooth(times, yaw, params.yaw_time_constant, params.reset_gap)
-    yaw = head_yaw + np.clip(yaw - head_yaw, -params.max_twist, params.max_twist)
-    heading = _yaw_quat(yaw)
-
-    # 3. spine and neck: world deltas (relative to rest) of pelvis, spine, neck, head
-    relative = quat.multiply(quat.conjugate(heading), head_delta)
-    swing, twist = quat.swing_twist(relative, _Y)
-    n_spine, n_neck = len(rig.spine), len(rig.neck)
-    chain = [rig.pelvis, *rig.spine, *rig.neck, rig.head]
-    fractions: list[tuple[float, float]] = [(0.0, 0.0)]
-    for i in range(n_spine):
-        f = (i + 1) / n_spine
-        fractions.append((params.spine_swing * f, params.spine_twist * f))
-    for k in range(n_neck):
-        f = (k + 1) / n_neck
-        fractions.append((params.spine_swing + (1 - params.spine_swing) * f,
-                          params.spine_twist + (1 - params.spine_twist) * f))  # fmt: skip
-    fractions.append((1.0, 1.0))
-    deltas = {}
-    for j, (fs, ft) in zip(chain, fractions, strict=True):
-        deltas[j] = quat.multiply(heading, quat.multiply(power(swing, fs), power(twist, ft)))
-    deltas[rig.head] = head_delta
-    chest = rig.spine[-1]
-
-    # posture: the spine flexes forward (the neck takes it back), then twists toward a hand
-    # near the end of its reach; the feet are planned from the pelvis before that twist
-    if params.trunk_lean != 0.0:
-        lean = quat.from_rotvec(quat.rotate(heading, np.array([params.trunk_lean, 0.0, 0.0])))
-        for j in rig.spine:
-            deltas[j] = quat.multiply(lean, deltas[j])
-    rel = _chain_offsets(chain, skeleton, deltas, p0, count)
-    plan_pelvis = head_pos - rel[rig.head]
-    if params.reach_twist > 0 and held[1] is not None and held[2] is not None:
-        shoulders = np.stack([plan_pelvis + rel[chest] + quat.rotate(
-            deltas[chest], p0[x.upper_arm] - p0[chest]) for x in rig.limbs], axis=1)  # fmt: skip
-        hands = np.stack([dev_pos[held[1], 1], dev_pos[held[2], 2]], axis=1)
-        extra = reach_twist(rig, skeleton, p0, shoulders, hands, heading, params.reach_twist,
-                            params.reach_onset, params.max_twist)  # fmt: skip
-        extra = np.where(trace.valid[:, 1] & trace.valid[:, 2], extra, 0.0)
-        extra = smooth(times, extra, params.yaw_time_constant, params.reset_gap)
-        for i, j in enumerate(chain[1:-1]):
-            deltas[j] = quat.multiply(_yaw_quat(min((i + 1) / n_spine, 1.0) * extra), deltas[j])
-        rel = _chain_offsets(chain, skeleton, deltas, p0, count)
-
-    # 4. pelvis hung from the head; chain positions relative to it
-    pelvis_pos = head_pos - rel[rig.head]
-    chest_pos = pelvis_pos + rel[chest]
-
-    world_rot = np.empty((count, len(skeleton), 4))
-    world_pos = np.empty((count, len(skeleton), 3))
-    local = np.broadcast_to(r_loc, (count, *r_loc.shape)).copy()
-    targets = hand_targets(rig, trace, dev_pos, dev_rot, held, params, chest_pos,
-                            deltas[chest], p0, q0)  # fmt: skip
-    feet_targets = feet_targets_of(rig, times, plan_pelvis, yaw, p0, feet, params)
-    reached = np.ones((count, 2), dtype=bool)
+    dev = _devices(trace, offsets)  # 1
+    head_delta, yaw = _heading(rig, trace, dev, p0, q0, params)  # 2
+    heading = yaw_quat(yaw)
+    deltas = _spine(rig, head_delta, heading, params)  # 3
+    deltas, plan_pelvis, rel = _posture(rig, skeleton, trace, dev, deltas, heading, p0, params)
+    pelvis = dev.head_position - rel[rig.head]  # 4: hung from the head
+    chest = pelvis + rel[rig.spine[-1]]
+    hands = hand_targets(rig, trace, dev.position, dev.rotation, dev.held, params, chest,
+                         deltas[rig.spine[-1]], p0, q0)  # 8: tracking loss  # fmt: skip
+    feet_targets = feet_targets_of(rig, times, plan_pelvis, yaw, p0, feet, params)  # 7
     lengths = skeleton.bone_lengths()
     reach = [float(lengths[x.forearm] + lengths[x.hand]) for x in rig.limbs]
-    side_of = {limb.upper_arm: s for s, limb in enumerate(rig.limbs)}
-    thigh_of = {limb.thigh: s for s, limb in enumerate(rig.limbs)}
-    clavicle_of = {limb.clavicle: s for s, limb in enumerate(rig.limbs) if limb.clavicle >= 0}
-    hand_of = {limb.hand: s for s, limb in enumerate(rig.limbs)}
-    foot_of = {limb.foot: s for s, limb in enumerate(rig.limbs)}
-    solved: dict[int, Float] = {}  # local rotations fixed by a chain solve
-
-    for j in range(len(skeleton)):
-        p = int(skeleton.parents[j])
-        if p < 0:
-            prot, ppos = quat.identity(count), np.zeros((count, 3))
-        else:
-            prot, ppos = world_rot[:, p], world_pos[:, p]
-        want: Float | None = None  # world rotation, if this joint's is prescribed
-        if j in deltas:
-            want = quat.multiply(deltas[j], q0[j])
-        elif j in clavicle_of:
-            s = clavicle_of[j]
-            limb = rig.limbs[s]
-            parent_delta = quat.multiply(prot, quat.conjugate(q0[p]))
-            here = ppos + quat.rotate(prot, t_loc[j])
-            to_hand = quat.rotate(quat.conjugate(parent_delta), targets[s][0] - here)
-            shrug = clavicle_swing(p0[limb.hand] - p0[j], to_hand, params.clavicle_share,
-                                   params.clavicle_limit)  # fmt: skip
-            shrug = clavicle_reach(shrug, p0[limb.upper_arm] - p0[j], to_hand, reach[s],
-                                   params.clavicle_limit)  # fmt: skip
-            want = quat.multiply(parent_delta, quat.multiply(shrug, q0[j]))
-        elif j in hand_of:
-            want = targets[hand_of[j]][1]
-        elif j in foot_of:
-            fwd = feet_targets[1][:, foot_of[j]]
-            want = quat.multiply(_yaw_quat(_yaw_of(fwd)), q0[j])
-        if j in side_of:
-            s = side_of[j]
-            limb = rig.limbs[s]
-            result = arm(
-                limb, s, skeleton, prot, ppos, targets[s], p0, q0, deltas[chest], params, times
-            )
-            solved[limb.upper_arm], solved[limb.forearm] = result.rotations_local.transpose(1, 0, 2)
-            reached[:, s] = result.reached
-        if j in thigh_of:
-            s = thigh_of[j]
-            limb = rig.limbs[s]
-            result = leg(limb, skeleton, prot, ppos, feet_targets, s, p0, q0, params.leg_soft)
-            solved[limb.thigh], solved[limb.shin] = result.rotations_local.transpose(1, 0, 2)
-        if j in solved:
-            local[:, j] = solved[j]
-        elif want is not None:
-            local[:, j] = quat.multiply(quat.conjugate(prot), want)
-        world_rot[:, j] = quat.multiply(prot, local[:, j])
-        if j == rig.pelvis:
-            world_pos[:, j] = pelvis_pos
-        else:
-            world_pos[:, j] = ppos + quat.rotate(prot, t_loc[j])
-
-    # the root's translation puts the pelvis where it was solved (ancestors keep their rest)
-    translation = t_loc[0] + pelvis_pos - (p0[rig.pelvis] - p0[0])
-    if rig.pelvis != 0:
-        world_pos = world_pos + (translation - world_pos[:, 0])[:, None]
-    frozen = held[0]
-    local, translation = local[frozen], translation[frozen]
-    world = np.zeros((count, len(skeleton), 4, 4))
-    world[..., :3, :3] = quat.as_matrix(world_rot[frozen])
-    world[..., :3, 3] = world_pos[frozen]
-    world[..., 3, 3] = 1.0
-    return AvatarPose(times.copy(), local, translation, world, skeleton, reached[frozen])
+    goals = Goals(deltas, pelvis, chest, hands, feet_targets, reach)
+    local, reached = pose_joints(rig, skeleton, goals, rest, params, times)  # 4-7
+    return _avatar(rig, skeleton, times, local, pelvis, reached, dev.head, p0)

@@ -1,0 +1,138 @@
+"""The joint pass of the three-point solver (steps 4-7 of :mod:`armatura.vr.solver`).
+
+Joints are posed parents first: each gets its prescribed world rotation (torso, clavicles,
+wrists, feet) or its arm or leg chain solve (:mod:`armatura.vr.solver_limbs`) below its
+parent's solved frame, which :func:`armatura.skeleton.fk.joint_to_model` carries down. The
+loop runs over joints; every step works on all frames at once.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+from armatura._checks import Float
+from armatura.math import quat
+from armatura.skeleton import Skeleton
+from armatura.skeleton.fk import joint_to_model
+from armatura.vr.rig import AvatarRig
+from armatura.vr.solver_limbs import arm, clavicle_reach, clavicle_swing, leg
+
+if TYPE_CHECKING:
+    from armatura.vr.solver import SolverParams
+
+__all__ = ["Goals", "clavicle_rotation", "pose_joints", "yaw_of", "yaw_quat"]
+
+_Y = np.array([0.0, 1.0, 0.0])
+
+
+def yaw_of(v: Float) -> Float:
+    return np.arctan2(v[..., 0], v[..., 2])
+
+
+def yaw_quat(yaw: Float) -> Float:
+    return quat.from_axis_angle(_Y, yaw)
+
+
+class Goals(NamedTuple):
+    """What steps 4-8 hand to the joint loop: the torso's world deltas, the pelvis and chest
+    positions, the wrist targets (tracking loss blended), the feet and the arms' reach."""
+
+    deltas: dict[int, Float]
+    pelvis: Float
+    chest: Float
+    hands: list[tuple[Float, Float]]
+    feet: tuple[Float, Float]
+    reach: list[float]
+
+
+def clavicle_rotation(
+    rig: AvatarRig,
+    s: int,
+    j: int,
+    p: int,
+    parent: tuple[Float, Float],
+    goals: Goals,
+    rest: tuple[Float, Float, Float],
+    params: SolverParams,
+) -> Float:
+    """Step 5: the world rotation of clavicle ``j`` of side ``s`` below its parent's frame."""
+    prot, ppos = parent
+    p0, q0, t_loc = rest
+    limb = rig.limbs[s]
+    parent_delta = quat.multiply(prot, quat.conjugate(q0[p]))
+    here = ppos + quat.rotate(prot, t_loc[j])
+    to_hand = quat.rotate(quat.conjugate(parent_delta), goals.hands[s][0] - here)
+    shrug = clavicle_swing(p0[limb.hand] - p0[j], to_hand, params.clavicle_share,
+                           params.clavicle_limit)  # fmt: skip
+    shrug = clavicle_reach(shrug, p0[limb.upper_arm] - p0[j], to_hand, goals.reach[s],
+                           params.clavicle_limit)  # fmt: skip
+    return quat.multiply(parent_delta, quat.multiply(shrug, q0[j]))
+
+
+def pose_joints(
+    rig: AvatarRig,
+    skeleton: Skeleton,
+    goals: Goals,
+    rest: tuple[Float, Float, Float],
+    params: SolverParams,
+    times: Float,
+) -> tuple[Float, NDArray[np.bool_]]:
+    """Steps 4-7 of :func:`armatura.vr.solver.solve` joint by joint (parents first): the
+    local rotations ``(T, J, 4)`` that give each joint its prescribed world rotation or its
+    chain solve below its parent's solved frame (carried down by
+    :func:`~armatura.skeleton.fk.joint_to_model`), and the hands' ``reached``."""
+    p0, q0, t_loc = rest
+    count = times.shape[0]
+    r_loc = skeleton.rest.rotation
+    chest = rig.spine[-1]
+    deltas = goals.deltas
+    world_rot = np.empty((count, len(skeleton), 4))
+    world_pos = np.empty((count, len(skeleton), 3))
+    local = np.broadcast_to(r_loc, (count, *r_loc.shape)).copy()
+    reached = np.ones((count, 2), dtype=bool)
+    side_of = {limb.upper_arm: s for s, limb in enumerate(rig.limbs)}
+    thigh_of = {limb.thigh: s for s, limb in enumerate(rig.limbs)}
+    clavicle_of = {limb.clavicle: s for s, limb in enumerate(rig.limbs) if limb.clavicle >= 0}
+    hand_of = {limb.hand: s for s, limb in enumerate(rig.limbs)}
+    foot_of = {limb.foot: s for s, limb in enumerate(rig.limbs)}
+    solved: dict[int, Float] = {}  # local rotations fixed by a chain solve
+    for j in range(len(skeleton)):
+        p = int(skeleton.parents[j])
+        if p < 0:
+            prot, ppos = quat.identity(count), np.zeros((count, 3))
+        else:
+            prot, ppos = world_rot[:, p], world_pos[:, p]
+        want: Float | None = None  # world rotation, if this joint's is prescribed
+        if j in deltas:
+            want = quat.multiply(deltas[j], q0[j])
+        elif j in clavicle_of:
+            want = clavicle_rotation(rig, clavicle_of[j], j, p, (prot, ppos), goals, rest, params)
+        elif j in hand_of:
+            want = goals.hands[hand_of[j]][1]
+        elif j in foot_of:
+            fwd = goals.feet[1][:, foot_of[j]]
+            want = quat.multiply(yaw_quat(yaw_of(fwd)), q0[j])
+        if j in side_of:  # step 6
+            s = side_of[j]
+            limb = rig.limbs[s]
+            result = arm(
+                limb, s, skeleton, prot, ppos, goals.hands[s], p0, q0, deltas[chest], params, times
+            )
+            solved[limb.upper_arm], solved[limb.forearm] = result.rotations_local.transpose(1, 0, 2)
+            reached[:, s] = result.reached
+        if j in thigh_of:  # step 7
+            s = thigh_of[j]
+            limb = rig.limbs[s]
+            result = leg(limb, skeleton, prot, ppos, goals.feet, s, p0, q0, params.leg_soft)
+            solved[limb.thigh], solved[limb.shin] = result.rotations_local.transpose(1, 0, 2)
+        if j in solved:
+            local[:, j] = solved[j]
+        elif want is not None:
+            local[:, j] = quat.multiply(quat.conjugate(prot), want)
+        world_rot[:, j], world_pos[:, j] = joint_to_model(prot, ppos, local[:, j], t_loc[j])
+        if j == rig.pelvis:
+            world_pos[:, j] = goals.pelvis
+    return local, reached
