@@ -70,6 +70,14 @@ class CrowdBodies:
     (T, N, 3)`` is the root joint in world space; ``rotations (T, N, J, 4)`` are local joint
     rotations, the root's including the heading. ``positions (T, N, 2)`` are the input
     trajectories, ``speeds (T, N)`` the smoothed speeds, ``phases (T, N)`` the cycle phases.
+
+    Why not a :class:`~armatura.skeleton.Pose` of batch ``(T, N)``: a Pose would also hold
+    ``translation`` and ``scale (T, N, J, 3)``, where everything but the root row is the
+    rest offsets scaled per agent, the same in every frame. For a crowd (1,000 agents, 600
+    frames, 21 joints: rotations 100 MB) that adds 150 MB of repeated data and a finiteness
+    check over all of it per construction, and :func:`~armatura.agents.asset.crowd_asset`
+    reads the root and the rotations apart anyway. So the bodies keep the two arrays that
+    vary, and :meth:`pose` builds one agent's Pose ``(T, J)`` on demand.
     """
 
     times: Float
