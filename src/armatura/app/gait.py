@@ -14,6 +14,7 @@ from armatura.anim.sample import sample
 from armatura.errors import ValidationError
 from armatura.io import bvh, gltf
 from armatura.motion import GaitParams, generate_gait, humanoid_skeleton, styled_gait_params
+from armatura.motion.mix import parse_mix
 from armatura.motion.style import EMOTIONS, Emotion
 from armatura.render.preview import write_preview
 from armatura.scene.motion_asset import motion_to_asset
@@ -24,14 +25,12 @@ __all__ = ["parse_emotions", "run_gait"]
 
 def parse_emotions(text: str | None) -> dict[str | Emotion, float]:
     """``"sad:0.7+happy:0.2"`` or ``"sad:0.7,happy:0.2"`` (a bare name means intensity 1) to
-    ``{name: intensity}``, by the one emotion parser (:func:`armatura.face.parse_emotion`)
-    over the gait styles' names; intensities in [0, 1]."""
+    ``{name: intensity}``, by the one style-mix parser (:func:`armatura.motion.mix.parse_mix`,
+    which the face's emotions read too) over the gait styles' names; intensities in [0, 1]."""
     if not text:
         return {}
-    from armatura.face.emotion import parse_emotion  # the face loads only for an emotion
-
     out: dict[str | Emotion, float] = {}
-    for name, weight in parse_emotion(text, names={n: n for n in EMOTIONS}).items():
+    for name, weight in parse_mix(text, names={n: n for n in EMOTIONS}).items():
         if not (math.isfinite(weight) and 0.0 <= weight <= 1.0):
             raise ValidationError(f"emotion: intensity of {name!r} must be in [0, 1]")
         out[name] = weight

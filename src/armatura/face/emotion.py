@@ -37,7 +37,6 @@ reading of compound expressions (joy + surprise is delight, Du, Tao & Martinez 2
 
 from __future__ import annotations
 
-import re
 from collections.abc import Mapping, Sequence
 from types import MappingProxyType
 
@@ -48,6 +47,7 @@ from armatura._checks import Float, as_float
 from armatura.errors import ValidationError
 from armatura.face.arkit import ARKIT_BLENDSHAPES
 from armatura.face.tracks import FaceTracks
+from armatura.motion.mix import intensity, parse_mix
 
 __all__ = [
     "AU_ARKIT",
@@ -154,13 +154,7 @@ def _canonical(name: str) -> str:
 
 
 def _intensity(value: object, where: str) -> float:
-    try:
-        v = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError) as exc:
-        raise ValidationError(f"emotion: expected a number after ':', got {value!r}") from exc
-    if not np.isfinite(v) or v < 0.0:
-        raise ValidationError(f"emotion: expected an intensity >= 0 for {where}, got {value!r}")
-    return v
+    return intensity(value, where)
 
 
 def parse_emotion(spec: str, *, names: Mapping[str, str] | None = None) -> dict[str, float]:
@@ -172,28 +166,7 @@ def parse_emotion(spec: str, *, names: Mapping[str, str] | None = None) -> dict[
     vocabulary (the gait styles of ``armatura.motion.style``); by default the facial emotions
     and their aliases.
     """
-    if not isinstance(spec, str):
-        raise ValidationError(f"emotion: expected a string, got {type(spec).__name__}")
-    if not spec.strip():
-        raise ValidationError("emotion: expected 'name' or 'name:intensity+...', got ''")
-    out: dict[str, float] = {}
-    for part in re.split(r"[+,]", spec):
-        name, sep, number = part.partition(":")
-        if not name.strip():
-            raise ValidationError(
-                f"emotion: expected a name before each ':', '+' and ',', got {spec!r}"
-            )
-        if names is None:
-            key = _canonical(name)
-        elif name.strip().lower() in names:
-            key = names[name.strip().lower()]
-        else:
-            raise ValidationError(
-                f"emotion: unknown emotion {name.strip()!r}; expected one of {', '.join(names)}"
-            )
-        value = _intensity(number.strip(), key) if sep else 1.0
-        out[key] = out.get(key, 0.0) + value
-    return out
+    return parse_mix(spec, key=None if names is not None else _canonical, names=names)
 
 
 def _mix(emotion: str | Mapping[str, float]) -> dict[str, float]:

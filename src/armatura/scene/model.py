@@ -231,4 +231,4 @@ class Asset:
             if str(key) == c.name or str(key) == str(i):
                 return i, c
         names = ", ".join(f"{i} {c.name!r}" for i, c in enumerate(self.clips))
-        raise ValidationError(f"--clip: no clip {key!r}; this file has {names}")
+        raise ValidationError(f"clip: no clip {key!r}; this file has {names}")

@@ -87,9 +87,9 @@ def _chosen(asset: Asset, joints_from: str | None, notes: list[str]) -> list[int
     if source == "nodes":
         return list(range(asset.node_count))
     if source != "skin":
-        raise ValidationError(f"--from: expected skin or nodes, got {source!r}")
+        raise ValidationError(f"joints_from: expected skin or nodes, got {source!r}")
     if not asset.skins:
-        raise ValidationError("--from skin: the asset has no skin; use --from nodes")
+        raise ValidationError("joints_from skin: the asset has no skin; use `joints_from` nodes")
     if len(asset.skins) > 1:
         notes.append(f"joints of skin 0 {asset.skins[0].name!r} only (the asset has more skins)")
     parents = asset.skeleton.parents
@@ -130,7 +130,7 @@ def asset_to_bvh(
     grid = frame_time(picked)
     step = (grid or 1.0 / 30.0) if fps is None else 1.0 / float(fps)
     if not (math.isfinite(step) and step > 0):
-        raise ValidationError(f"--fps: expected a positive frame rate, got {fps}")
+        raise ValidationError(f"fps: expected a positive frame rate, got {fps}")
     if picked is not None:
         if fps is None and grid is None and picked.end > 0:
             notes.append("keys are not on one frame grid: sampled at 30 fps (--fps to change)")
