@@ -69,7 +69,7 @@ class CrowdResult:
                 "within" if reached == r.count and last <= r.scenario.deadline else "NOT within"
             )
             lines.append(f"{reached}/{r.count} reached their goals, the last at {last:.1f} s "
-                         f"({verdict} the stated {r.scenario.deadline:g} s)")  # fmt: skip
+                         f"({verdict} the stated {r.scenario.deadline:.1f} s)")  # fmt: skip
         lines.append(f"closest agents: {100 * s.overlap:.2f}% of their radius sum overlapping, "
                      f"smallest gap {s.distance:.3f} m")  # fmt: skip
         if math.isfinite(s.player_distance):

@@ -43,10 +43,12 @@ class ReduceResult:
     scale: float
     height: float  # rest height, in the length unit after ``scale``
     resampled_fps: float | None  # BVH output: the rate the reduced clip was resampled at
+    gltf: bool = False  # the source was glTF (meters by the specification)
 
     def summary(self) -> str:
         r = self.reduction
         units = "file units" if self.scale == 1.0 else f"file units x {self.scale:g}"
+        hint = "glTF: meters" if self.gltf else units_hint(self.height)
         note = ""
         if self.resampled_fps is not None:
             note = (
@@ -56,7 +58,7 @@ class ReduceResult:
         return (
             f"{self.source.name}: keys {r.keys_before} -> {r.keys_after} "
             f"({r.ratio:.2f}x fewer, {self.interpolation}), max error {r.max_error:.3g} "
-            f"<= {self.tolerance:g} ({units}, {units_hint(self.height)}); wrote "
+            f"<= {self.tolerance:g} ({units}, {hint}); wrote "
             f"{self.output}{note}"
         )
 
@@ -100,4 +102,6 @@ def reduce_file(
         rate = motion.fps or 30.0
         write_motion(out, motion, result.clip, fps=rate)
     height = float(np.ptp(model_positions(motion.skeleton)[:, 1])) if len(motion.skeleton) else 0.0
-    return ReduceResult(Path(file), out, result, tol, interpolation, scale, height, rate)
+    return ReduceResult(
+        Path(file), out, result, tol, interpolation, scale, height, rate, motion.asset is not None
+    )
