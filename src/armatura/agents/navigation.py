@@ -25,6 +25,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from armatura._checks import Float, as_float
+from armatura.agents import plane
 from armatura.errors import ValidationError
 
 __all__ = ["NavGrid", "Walkable", "Waypoints", "follow"]
@@ -33,12 +34,8 @@ _CHUNK = 1 << 20  # points x edges per vectorized block
 _MAX_CELLS = 4_000_000
 
 
-def _cross(a: Float, b: Float) -> Float:
-    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
-
-
 def _signed_area(ring: Float) -> float:
-    return 0.5 * float(np.sum(_cross(ring, np.roll(ring, -1, axis=0))))
+    return 0.5 * float(np.sum(plane.det(ring, np.roll(ring, -1, axis=0))))
 
 
 def _ring(value: ArrayLike, name: str) -> Float:
@@ -69,8 +66,8 @@ def _edges_cross(a: Float, b: Float, ring_of: NDArray[np.intp], index: NDArray[n
     keep = ~(same & ((gap == 1) | (gap == size - 1)))
     i, j = i[keep], j[keep]
     p, r, q, s = a[i], b[i] - a[i], a[j], b[j] - a[j]
-    d1, d2 = _cross(r, q - p), _cross(r, q + s - p)
-    d3, d4 = _cross(s, p - q), _cross(s, p + r - q)
+    d1, d2 = plane.det(r, q - p), plane.det(r, q + s - p)
+    d3, d4 = plane.det(s, p - q), plane.det(s, p + r - q)
     return bool(np.any((d1 * d2 <= 0) & (d3 * d4 <= 0) & _boxes_meet(p, p + r, q, q + s)))
 
 
@@ -174,8 +171,8 @@ class Walkable:
         def block(rows: Float) -> Float:
             s, e = rows[:, :2], rows[:, 2:]
             r, t = (e - s)[:, None, :], (b - a)[None]
-            d1, d2 = _cross(r, a[None] - s[:, None]), _cross(r, b[None] - s[:, None])
-            d3, d4 = _cross(t, s[:, None] - a[None]), _cross(t, e[:, None] - a[None])
+            d1, d2 = plane.det(r, a[None] - s[:, None]), plane.det(r, b[None] - s[:, None])
+            d3, d4 = plane.det(t, s[:, None] - a[None]), plane.det(t, e[:, None] - a[None])
             hit = (d1 * d2 <= 0) & (d3 * d4 <= 0)
             hit &= _boxes_meet(s[:, None], e[:, None], a[None], b[None])
             s3, e3, a3, b3 = s[:, None], e[:, None], a[None], b[None]

@@ -20,15 +20,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from armatura._checks import Float
+from armatura.agents import plane
 from armatura.errors import ValidationError
 
 __all__ = ["Obstacles"]
 
 Index = NDArray[np.intp]
-
-
-def _cross(a: Float, b: Float) -> Float:
-    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
 
 
 def _self_intersects(poly: Float) -> bool:
@@ -42,10 +39,10 @@ def _self_intersects(poly: Float) -> bool:
         return False
     p, r = a[i], b[i] - a[i]
     q, s = a[j], b[j] - a[j]
-    d1 = _cross(r, q - p)
-    d2 = _cross(r, q + s - p)
-    d3 = _cross(s, p - q)
-    d4 = _cross(s, p + r - q)
+    d1 = plane.det(r, q - p)
+    d2 = plane.det(r, q + s - p)
+    d3 = plane.det(s, p - q)
+    d4 = plane.det(s, p + r - q)
     return bool(np.any((d1 * d2 <= 0) & (d3 * d4 <= 0)))
 
 
@@ -113,7 +110,7 @@ class Obstacles:
                 raise ValidationError(
                     f"{name}: expected distinct consecutive vertices, got a zero-length edge"
                 )
-            area = 0.5 * float(np.sum(_cross(p, np.roll(p, -1, axis=0))))
+            area = 0.5 * float(np.sum(plane.det(p, np.roll(p, -1, axis=0))))
             if abs(area) <= 1e-9:
                 raise ValidationError(
                     f"{name}: expected a polygon with non-zero area, got area {area}"
@@ -139,8 +136,9 @@ class Obstacles:
         n_, p_ = np.concatenate(nxt), np.concatenate(prv)
         d = v[n_] - v
         unit = d / np.linalg.norm(d, axis=1)[:, None]
-        # RVO2: convex when leftOf(prev, this, next) >= 0, i.e. det(prev - next, this - prev) >= 0
-        convex = _cross(v[p_] - v[n_], v - v[p_]) >= 0
+        # RVO2: convex when leftOf(prev, this, next) >= 0,
+        # i.e. det(prev - next, this - prev) >= 0
+        convex = plane.det(v[p_] - v[n_], v - v[p_]) >= 0
         return cls(v, n_, p_, unit, convex, np.concatenate(poly_id), np.array(solid, dtype=bool))
 
     @property

@@ -30,9 +30,10 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from armatura.agents import plane
 from armatura.agents.obstacles import Obstacles
 from armatura.agents.orca_lp import EPSILON, linear_program2, linear_program3
-from armatura.agents.orca_obstacles import _det, _dot, _perp, obstacle_lines
+from armatura.agents.orca_obstacles import obstacle_lines
 
 __all__ = ["agent_lines", "obstacle_lines", "orca_velocities"]
 
@@ -54,14 +55,14 @@ def agent_lines(
     n, k = neighbors.shape
     rel_p = positions[neighbors] - positions[:, None, :]
     rel_v = velocities[:, None, :] - velocities[neighbors]
-    dist2 = _dot(rel_p, rel_p)
+    dist2 = plane.dot(rel_p, rel_p)
     r = radii[:, None] + radii[neighbors]
     r2 = r * r
     collide = dist2 <= r2
     inv_t = np.where(collide, 1.0 / dt, 1.0 / time_horizon)
     w = rel_v - inv_t[..., None] * rel_p
-    w_len2 = _dot(w, w)
-    dot1 = _dot(w, rel_p)
+    w_len2 = plane.dot(w, w)
+    dot1 = plane.dot(w, rel_p)
     circle = collide | ((dot1 < 0) & (dot1 * dot1 > r2 * w_len2))
     # coincident agents with equal velocities: w = 0; push the pair apart along a direction that
     # is antisymmetric in (i, j), so the two take opposite sides
@@ -72,17 +73,17 @@ def agent_lines(
     tiny = w_len <= EPSILON * 1e-3
     unit_w = np.where(tiny[..., None], fallback, w / np.maximum(w_len, 1e-300)[..., None])
     w_len = np.where(tiny, 0.0, w_len)
-    dir_c = _perp(unit_w)
+    dir_c = plane.perp(unit_w)
     u_c = ((r * inv_t - w_len)[..., None]) * unit_w
     # legs (no collision, projection on the cone's sides)
     leg = np.sqrt(np.maximum(dist2 - r2, 0.0))
     inv_d2 = 1.0 / np.maximum(dist2, 1e-300)
     x, y = rel_p[..., 0], rel_p[..., 1]
-    left = _det(rel_p, w) > 0
+    left = plane.det(rel_p, w) > 0
     lx = np.where(left, x * leg - y * r, -(x * leg + y * r)) * inv_d2
     ly = np.where(left, x * r + y * leg, -(-x * r + y * leg)) * inv_d2
     dir_l = np.stack([lx, ly], axis=-1)
-    u_l = _dot(rel_v, dir_l)[..., None] * dir_l - rel_v
+    u_l = plane.dot(rel_v, dir_l)[..., None] * dir_l - rel_v
     direction = np.where(circle[..., None], dir_c, dir_l)
     u = np.where(circle[..., None], u_c, u_l)
     point = velocities[:, None, :] + responsibility[..., None] * u

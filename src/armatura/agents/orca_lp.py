@@ -1,7 +1,8 @@
 """ORCA's linear programs, vectorized over agents (van den Berg et al. 2011, section 5.2).
 
 Each agent has ``L`` lines (half-planes): a ``point`` and a unit ``direction``; the permitted side
-is the left one, ``det(direction, point - v) <= 0``. Inactive rows pad agents with fewer lines.
+is the left one, ``det(direction, point - v) <= 0`` (:func:`armatura.agents.plane.det`).
+Inactive rows pad agents with fewer lines.
 
 - :func:`linear_program2`: the velocity closest to ``optimal`` (or, with ``direction_opt``, the
   point furthest along the unit vector ``optimal``) inside every half-plane and the disc
@@ -23,18 +24,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from armatura._checks import Float
+from armatura.agents import plane
 
 __all__ = ["EPSILON", "linear_program2", "linear_program3"]
 
 EPSILON = 1e-5  # as RVO2's RVO_EPSILON
-
-
-def _det(a: Float, b: Float) -> Float:
-    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
-
-
-def _dot(a: Float, b: Float) -> Float:
-    return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1]
 
 
 def _linear_program1(
@@ -48,15 +42,15 @@ def _linear_program1(
     """Optimum on the last line of ``points (M, i + 1, 2)`` subject to the earlier active lines
     and the disc; ``(ok (M,), result (M, 2))``."""
     p, d = points[:, -1], directions[:, -1]
-    dot = _dot(p, d)
-    disc = dot * dot + radius * radius - _dot(p, p)
+    dot = plane.dot(p, d)
+    disc = dot * dot + radius * radius - plane.dot(p, p)
     ok = disc >= 0.0
     root = np.sqrt(np.maximum(disc, 0.0))
     t_left, t_right = -dot - root, -dot + root
     if points.shape[1] > 1:
         pj, dj = points[:, :-1], directions[:, :-1]
-        den = _det(d[:, None, :], dj)
-        num = _det(dj, p[:, None, :] - pj)
+        den = plane.det(d[:, None, :], dj)
+        num = plane.det(dj, p[:, None, :] - pj)
         parallel = np.abs(den) <= EPSILON
         ok &= ~np.any(active & parallel & (num < 0.0), axis=1)
         t = num / np.where(parallel, 1.0, den)
@@ -65,9 +59,9 @@ def _linear_program1(
         t_left = np.maximum(t_left, np.max(np.where(bound & (den < 0), t, -np.inf), axis=1))
         ok &= t_left <= t_right
     if direction_opt:
-        t = np.where(_dot(optimal, d) > 0, t_right, t_left)
+        t = np.where(plane.dot(optimal, d) > 0, t_right, t_left)
     else:
-        t = np.minimum(np.maximum(_dot(d, optimal - p), t_left), t_right)
+        t = np.minimum(np.maximum(plane.dot(d, optimal - p), t_left), t_right)
     return ok, p + t[:, None] * d
 
 
@@ -87,7 +81,7 @@ def linear_program2(
     if direction_opt:
         result = optimal * radius[:, None]
     else:
-        speed2 = _dot(optimal, optimal)
+        speed2 = plane.dot(optimal, optimal)
         scale = np.where(
             speed2 > radius * radius, radius / np.sqrt(np.maximum(speed2, 1e-300)), 1.0
         )
@@ -95,7 +89,9 @@ def linear_program2(
     fail = np.full(m, n_lines, dtype=np.intp)
     running = np.ones(m, dtype=bool)
     for i in range(n_lines):
-        violated = running & active[:, i] & (_det(directions[:, i], points[:, i] - result) > 0.0)
+        violated = (
+            running & active[:, i] & (plane.det(directions[:, i], points[:, i] - result) > 0.0)
+        )
         idx = np.flatnonzero(violated)
         if idx.size == 0:
             continue
@@ -132,23 +128,23 @@ def linear_program3(
     for i in range(n_lines):
         if not np.any(begin <= i):
             continue
-        violation = _det(directions[:, i], points[:, i] - result)
+        violation = plane.det(directions[:, i], points[:, i] - result)
         idx = np.flatnonzero((begin <= i) & active[:, i] & (violation > distance))
         if idx.size == 0:
             continue
         pi, di = points[idx, i], directions[idx, i]
         pj, dj = points[idx, hard:i], directions[idx, hard:i]
-        det = _det(di[:, None, :], dj)
+        det = plane.det(di[:, None, :], dj)
         parallel = np.abs(det) <= EPSILON
-        same = parallel & (_dot(di[:, None, :], dj) > 0.0)
-        along = _det(dj, pi[:, None, :] - pj) / np.where(parallel, 1.0, det)
+        same = parallel & (plane.dot(di[:, None, :], dj) > 0.0)
+        along = plane.det(dj, pi[:, None, :] - pj) / np.where(parallel, 1.0, det)
         new_p = np.where(
             parallel[..., None],
             0.5 * (pi[:, None, :] + pj),
             pi[:, None, :] + along[..., None] * di[:, None, :],
         )
         new_d = dj - di[:, None, :]
-        norm = np.sqrt(_dot(new_d, new_d))
+        norm = np.sqrt(plane.dot(new_d, new_d))
         new_d = new_d / np.maximum(norm, 1e-300)[..., None]
         new_active = active[idx, hard:i] & ~same
         proj_p = np.concatenate([points[idx, :hard], new_p], axis=1)
@@ -161,5 +157,5 @@ def linear_program3(
         # a failure here is floating-point error only: keep the previous result (as RVO2)
         good = fail >= proj_a.shape[1]
         result[idx[good]] = res[good]
-        distance[idx] = _det(di, pi - result[idx])
+        distance[idx] = plane.det(di, pi - result[idx])
     return result

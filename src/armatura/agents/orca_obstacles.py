@@ -18,25 +18,13 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
+from armatura.agents import plane
 from armatura.agents.obstacles import Obstacles
 from armatura.agents.orca_lp import EPSILON
 
 __all__ = ["obstacle_lines"]
 
 Float = NDArray[np.float64]
-
-
-def _det(a: Float, b: Float) -> Float:
-    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
-
-
-def _dot(a: Float, b: Float) -> Float:
-    return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1]
-
-
-def _perp(a: Float) -> Float:
-    """``a`` turned a quarter right: ``(a.y, -a.x)``."""
-    return np.stack([a[..., 1], -a[..., 0]], axis=-1)
 
 
 def _obstacle_candidates(
@@ -61,10 +49,10 @@ def _obstacle_candidates(
         return agents, np.zeros((0, 0), np.intp), np.zeros((0, 0), bool)
     p = positions[agents][:, None, :]
     rel = p - a
-    s = np.clip(_dot(rel, d) / (lengths * lengths), 0.0, 1.0)
+    s = np.clip(plane.dot(rel, d) / (lengths * lengths), 0.0, 1.0)
     off = rel - s[..., None] * d
-    dist2 = _dot(off, off)
-    facing = _det(a - p, b - a) < 0  # RVO2: agent strictly on the right (free) side
+    dist2 = plane.dot(off, off)
+    facing = plane.det(a - p, b - a) < 0  # RVO2: agent strictly on the right (free) side
     ok = facing & (dist2 < (reach[agents] ** 2)[:, None])
     slots = int(np.max(np.sum(ok, axis=1)))
     order = np.argsort(np.where(ok, dist2, np.inf), axis=1, kind="stable")[:, :slots]
@@ -92,9 +80,9 @@ def _edge(obstacles: Obstacles, o1: NDArray[np.intp], pos: Float) -> _Edge:
     rel1 = verts[o1] - pos
     rel2 = verts[o2] - pos
     vec = verts[o2] - verts[o1]
-    s = _dot(-rel1, vec) / _dot(vec, vec)
-    dline = _dot(-rel1 - s[:, None] * vec, -rel1 - s[:, None] * vec)
-    return _Edge(o1, o2, rel1, rel2, _dot(rel1, rel1), _dot(rel2, rel2), s, dline)
+    s = plane.dot(-rel1, vec) / plane.dot(vec, vec)
+    dline = plane.dot(-rel1 - s[:, None] * vec, -rel1 - s[:, None] * vec)
+    return _Edge(o1, o2, rel1, rel2, plane.dot(rel1, rel1), plane.dot(rel2, rel2), s, dline)
 
 
 def _covered(
@@ -102,8 +90,8 @@ def _covered(
 ) -> NDArray[np.bool_]:
     """Slots whose edge is already covered by an earlier obstacle line (both vertices on
     its far side by the agent's radius): RVO2 skips them."""
-    c1 = _det(inv_t * e.rel1[:, None, :] - lp, ld) - (inv_t * rad)[:, None] >= -EPSILON
-    c2 = _det(inv_t * e.rel2[:, None, :] - lp, ld) - (inv_t * rad)[:, None] >= -EPSILON
+    c1 = plane.det(inv_t * e.rel1[:, None, :] - lp, ld) - (inv_t * rad)[:, None] >= -EPSILON
+    c2 = plane.det(inv_t * e.rel2[:, None, :] - lp, ld) - (inv_t * rad)[:, None] >= -EPSILON
     return np.asarray(np.any(la & c1 & c2, axis=1))
 
 
@@ -122,10 +110,10 @@ def _collisions(
     hit2 = live & ~hit1 & (e.s > 1) & (e.d2 <= r2)
     hit_e = live & ~hit1 & ~hit2 & (e.s >= 0) & (e.s < 1) & (e.dline <= r2)
     m = hit1 & convex[e.o1]
-    out_d[m] = -_perp(e.rel1[m]) / np.sqrt(e.d1[m])[:, None]
+    out_d[m] = -plane.perp(e.rel1[m]) / np.sqrt(e.d1[m])[:, None]
     add |= m
-    m = hit2 & convex[e.o2] & (_det(e.rel2, unit[e.o2]) >= 0)
-    out_d[m] = -_perp(e.rel2[m]) / np.sqrt(e.d2[m])[:, None]
+    m = hit2 & convex[e.o2] & (plane.det(e.rel2, unit[e.o2]) >= 0)
+    out_d[m] = -plane.perp(e.rel2[m]) / np.sqrt(e.d2[m])[:, None]
     add |= m
     out_d[hit_e] = -unit[e.o1[hit_e]]
     add |= hit_e
@@ -161,7 +149,7 @@ def _legs(
     single = o1v == o2v
     rel_l = verts[o1v] - pos
     rel_r = verts[o2v] - pos
-    dl2, dr2 = _dot(rel_l, rel_l), _dot(rel_r, rel_r)
+    dl2, dr2 = plane.dot(rel_l, rel_l), plane.dot(rel_r, rel_r)
     leg_l = np.sqrt(np.maximum(dl2 - r2, 0.0))
     leg_r = np.sqrt(np.maximum(dr2 - r2, 0.0))
     inv_l, inv_r = 1.0 / np.maximum(dl2, 1e-300), 1.0 / np.maximum(dr2, 1e-300)
@@ -184,9 +172,9 @@ def _legs(
     right_leg = np.where((usual & ~convex[o2v])[:, None], unit[o1v], right_leg)
     # legs never point into the neighbouring edge at a convex vertex
     prev_dir = unit[obstacles.prev[o1v]]
-    foreign_l = convex[o1v] & (_det(left_leg, -prev_dir) >= 0)
+    foreign_l = convex[o1v] & (plane.det(left_leg, -prev_dir) >= 0)
     left_leg = np.where(foreign_l[:, None], -prev_dir, left_leg)
-    foreign_r = convex[o2v] & (_det(right_leg, unit[o2v]) <= 0)
+    foreign_r = convex[o2v] & (plane.det(right_leg, unit[o2v]) <= 0)
     right_leg = np.where(foreign_r[:, None], unit[o2v], right_leg)
     return _Legs(o1v, o2v, single, left_leg, right_leg, foreign_l, foreign_r), live
 
@@ -210,27 +198,27 @@ def _project(
     cut_l = inv_t * (verts[legs.o1v] - pos)
     cut_r = inv_t * (verts[legs.o2v] - pos)
     cut = cut_r - cut_l
-    cut2 = np.where(single, 1.0, _dot(cut, cut))
-    t = np.where(single, 0.5, _dot(vel - cut_l, cut) / cut2)
-    t_l = _dot(vel - cut_l, left_leg)
-    t_r = _dot(vel - cut_r, right_leg)
+    cut2 = np.where(single, 1.0, plane.dot(cut, cut))
+    t = np.where(single, 0.5, plane.dot(vel - cut_l, cut) / cut2)
+    t_l = plane.dot(vel - cut_l, left_leg)
+    t_r = plane.dot(vel - cut_r, right_leg)
     on_left = live & (((t < 0) & (t_l < 0)) | (single & (t_l < 0) & (t_r < 0)))
     on_right = live & ~on_left & (t > 1) & (t_r < 0)
     for mask, centre in ((on_left, cut_l), (on_right, cut_r)):
         w = vel[mask] - centre[mask]
         unit_w = w / np.maximum(np.linalg.norm(w, axis=1), 1e-300)[:, None]
-        out_d[mask] = _perp(unit_w)
+        out_d[mask] = plane.perp(unit_w)
         out_p[mask] = centre[mask] + (rad[mask] * inv_t)[:, None] * unit_w
     add |= on_left | on_right
     live = live & ~(on_left | on_right)
     inf = np.inf
     far_c = (t < 0) | (t > 1) | single
     dist_c = np.where(
-        far_c, inf, _dot(vel - cut_l - t[:, None] * cut, vel - cut_l - t[:, None] * cut)
+        far_c, inf, plane.dot(vel - cut_l - t[:, None] * cut, vel - cut_l - t[:, None] * cut)
     )
     pl, pr = cut_l + t_l[:, None] * left_leg, cut_r + t_r[:, None] * right_leg
-    dist_l = np.where(t_l < 0, inf, _dot(vel - pl, vel - pl))
-    dist_r = np.where(t_r < 0, inf, _dot(vel - pr, vel - pr))
+    dist_l = np.where(t_l < 0, inf, plane.dot(vel - pl, vel - pl))
+    dist_r = np.where(t_r < 0, inf, plane.dot(vel - pr, vel - pr))
     on_cut = live & (dist_c <= dist_l) & (dist_c <= dist_r)
     on_ll = live & ~on_cut & (dist_l <= dist_r) & ~legs.foreign_l
     on_rl = live & ~on_cut & (dist_l > dist_r) & ~legs.foreign_r
@@ -239,7 +227,7 @@ def _project(
     base = np.where(on_rl[:, None], cut_r, cut_l)
     chosen = on_cut | on_ll | on_rl
     out_d[chosen] = line_d[chosen]
-    out_p[chosen] = base[chosen] - (rad * inv_t)[chosen, None] * _perp(line_d[chosen])
+    out_p[chosen] = base[chosen] - (rad * inv_t)[chosen, None] * plane.perp(line_d[chosen])
     add |= chosen
 
 

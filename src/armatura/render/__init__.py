@@ -1,4 +1,5 @@
-"""Pictures of motion: stick-figure GIF/MP4 previews and PNG plots of animation curves.
+"""Pictures only: stick-figure, mesh, face and crowd previews (GIF/MP4), PNG plots of
+animation curves, and the encoders that write them. No job lives here (see :mod:`armatura.app`).
 
 - :mod:`armatura.render.camera`: :class:`Camera`, :func:`fit_camera` (pure numpy).
 - :mod:`armatura.render.preview`: :func:`render_frames`, :func:`write_preview` (stick figures).

@@ -20,7 +20,7 @@ from numpy.typing import ArrayLike
 from armatura._checks import Float
 from armatura.errors import ValidationError
 from armatura.math import quat
-from armatura.skin._checks import (
+from armatura.skin._inputs import (
     batch_major,
     blend,
     flat_batch,

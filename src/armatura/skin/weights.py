@@ -17,7 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 from armatura._checks import Float, as_float
 from armatura.errors import ArmaturaWarning, ValidationError
 from armatura.skeleton import check_parents
-from armatura.skin._checks import (
+from armatura.skin._inputs import (
     GLTF_WEIGHT_TOLERANCE,
     finite,
     influences,
