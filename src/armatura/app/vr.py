@@ -32,7 +32,6 @@ from armatura.render.preview import write_preview
 from armatura.scene.model import Asset
 from armatura.scene.motion_asset import motion_to_asset
 from armatura.skeleton import Skeleton, local_to_model
-from armatura.skeleton.fk import model_to_local
 from armatura.vr.calibrate import DRILLIS_CONTINI, calibrate_from_height, scale_avatar
 from armatura.vr.evaluate import Evaluation, evaluate
 from armatura.vr.rig import rig_from_skeleton
@@ -176,7 +175,7 @@ def run_solve(
     seen = smooth_trace(trace, Smoothing()) if smooth else trace
     device = DeviceOffsets() if offsets else DeviceOffsets.zero()
     pose = solve(skeleton, seen, offsets=device)
-    local = model_to_local(pose.skeleton, pose.model)
+    local = pose.pose
     clip = record("vr", pose.skeleton, pose.times, local)
     if out.suffix.lower() == ".bvh":
         bvh.write(out, pose.skeleton, clip, frame_time=1.0 / max(trace.fps, 1.0))
