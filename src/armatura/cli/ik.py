@@ -13,17 +13,17 @@ from enum import StrEnum
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 
-import numpy as np
 import typer
 from typer.core import TyperGroup
 
-from armatura._checks import Float
 from armatura.cli._command import Command, in_flags
 from armatura.errors import ValidationError
 
 if TYPE_CHECKING:
+    import numpy as np
     from rich.table import Table
 
+    from armatura._checks import Float
     from armatura.app.ik_bench import Comparison
     from armatura.skeleton import Skeleton
 
@@ -72,6 +72,8 @@ def parse_target(text: str) -> Float:
         values = []
     if len(values) != 3 or not all(math.isfinite(v) for v in values):
         raise ValidationError(f"--target: expected three finite numbers x,y,z, got {text!r}")
+    import numpy as np  # loaded with the command, not with --help
+
     return np.array(values)
 
 
