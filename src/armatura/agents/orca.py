@@ -30,14 +30,13 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from armatura._checks import Float
 from armatura.agents import plane
 from armatura.agents.obstacles import Obstacles
 from armatura.agents.orca_lp import EPSILON, linear_program2, linear_program3
 from armatura.agents.orca_obstacles import obstacle_lines
 
 __all__ = ["agent_lines", "obstacle_lines", "orca_velocities"]
-
-Float = NDArray[np.float64]
 
 
 def agent_lines(

@@ -18,13 +18,12 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
+from armatura._checks import Float
 from armatura.agents import plane
 from armatura.agents.obstacles import Obstacles
 from armatura.agents.orca_lp import EPSILON
 
 __all__ = ["obstacle_lines"]
-
-Float = NDArray[np.float64]
 
 
 def _obstacle_candidates(

@@ -13,7 +13,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from armatura._checks import Float, as_vec3, broadcast
+from armatura._checks import Float, broadcast, finite
 from armatura.errors import ValidationError
 from armatura.ik.limits import Limits, project
 from armatura.ik.result import IKResult
@@ -73,15 +73,6 @@ def soft_distance(distance: ArrayLike, reach: ArrayLike, soft: float) -> Float:
     return np.where(d > h, h + s * (1.0 - np.exp(-(d - h) / s)), d)
 
 
-def _finite(x: ArrayLike | None, name: str) -> Float | None:
-    if x is None:
-        return None
-    v = as_vec3(x, name)
-    if not np.all(np.isfinite(v)):
-        raise ValidationError(f"{name}: expected finite numbers, got NaN or inf")
-    return v
-
-
 class _Chain(NamedTuple):
     """The chain as posed, broadcast to the batch: model positions of the three joints, the
     model rotations of ``upper``, of ``upper``'s parent and of ``lower``'s parent, ``lower``'s
@@ -121,10 +112,10 @@ def _check(
         raise ValidationError(f"chain: expected three different joints, got {tuple(chain)}")
     if not 0.0 <= soft < 1.0:
         raise ValidationError(f"soft: expected a number in [0, 1), got {soft}")
-    t = _finite(target, "target")
-    if t is None:
+    if target is None:
         raise ValidationError("target: expected a point (..., 3), got None")
-    p = _finite(pole, "pole")
+    t = finite(target, "target", (3,))
+    p = None if pole is None else finite(pole, "pole", (3,))
     sw = None if swivel is None else np.asarray(swivel, dtype=np.float64)
     if sw is not None and not np.all(np.isfinite(sw)):
         raise ValidationError("swivel: expected finite numbers, got NaN or inf")

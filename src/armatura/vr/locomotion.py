@@ -59,7 +59,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from armatura._checks import Float, as_float
+from armatura._checks import Float, as_float, finite
 from armatura.errors import ValidationError
 from armatura.vr.gait_phase import cue_interval
 from armatura.vr.locomotion_steps import Plan, choose_foot, stance_side, swing, trigger
@@ -156,17 +156,11 @@ class Footsteps:
         object.__setattr__(self, "planted", planted)
 
 
-def _finite(arr: Float, name: str) -> None:
-    if not np.all(np.isfinite(arr)):
-        raise ValidationError(f"{name}: expected finite values, got NaN or infinity")
-
-
 def _shaped(x: ArrayLike, name: str, shape: tuple[int, ...]) -> Float:
     arr = as_float(x, name)
     if arr.shape != shape:
         raise ValidationError(f"{name}: expected shape {shape}, got {arr.shape}")
-    _finite(arr, name)
-    return arr
+    return finite(arr, name)
 
 
 def _scalar(x: object, name: str) -> float:
@@ -275,7 +269,7 @@ def _inputs(
     t = as_float(times, "times")
     if t.ndim != 1 or t.shape[0] < 1:
         raise ValidationError(f"times: expected shape (T,) with T >= 1, got {t.shape}")
-    _finite(t, "times")
+    finite(t, "times")
     if np.any(np.diff(t) <= 0):
         bad = int(np.argmax(np.diff(t) <= 0)) + 1
         raise ValidationError(
