@@ -55,6 +55,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from armatura._checks import positive
 from armatura.anim.clip import Channel, Clip
 from armatura.anim.track import Track
 from armatura.errors import ValidationError
@@ -110,15 +111,6 @@ class Bvh:
         yield self.clip
 
 
-def _check_scale(scale: object) -> float:
-    if isinstance(scale, bool) or not isinstance(scale, int | float | np.integer | np.floating):
-        raise ValidationError(f"scale: expected a positive finite number, got {scale!r}")
-    value = float(scale)
-    if not (math.isfinite(value) and value > 0):
-        raise ValidationError(f"scale: expected a positive finite number, got {value}")
-    return value
-
-
 def _channels(header: Header, values: NDArray[np.float64], scale: float) -> tuple[Channel, ...]:
     frames = values.shape[0]
     if frames == 0:
@@ -171,7 +163,7 @@ def read(path: str | os.PathLike[str], *, scale: float = 1.0) -> Bvh:
     :class:`~armatura.errors.ParseError`; more frame lines than declared warn with
     :class:`~armatura.errors.ArmaturaWarning`. The module docstring states the full semantics.
     """
-    factor = _check_scale(scale)
+    factor = positive(scale, "scale")
     data = read_bytes(path, "a BVH file")
     where = os.fspath(path)
     header = parse_header(data, where)
