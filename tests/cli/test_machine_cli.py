@@ -4,6 +4,7 @@ timeline; the output checked by the validator and by re-reading it."""
 from __future__ import annotations
 
 import itertools
+import shutil
 from pathlib import Path
 from typing import Any
 
@@ -51,12 +52,16 @@ def test_ladder_from_a_timeline_passes_the_validator(tmp_path: Path, gltf_valida
 
 
 def test_machine_over_bvh_clips(tmp_path: Path) -> None:
-    machine = f"""initial = "walk"
+    # clips are BVH files beside the machine file (a machine file names nothing outside its folder)
+    (tmp_path / "clips").mkdir()
+    shutil.copy(DATA / "cmu_131_01_start_walk_stop.bvh", tmp_path / "clips" / "walk.bvh")
+    shutil.copy(DATA / "cmu_131_03_start_hop_stop.bvh", tmp_path / "hop.bvh")
+    machine = """initial = "walk"
 [parameters]
 hop = false
 [clips]
-walk = "{DATA / "cmu_131_01_start_walk_stop.bvh"}"
-hop = "{DATA / "cmu_131_03_start_hop_stop.bvh"}"
+walk = "clips/walk.bvh"
+hop = "hop.bvh"
 [states.walk]
 clip = "walk"
 [states.hop]

@@ -34,9 +34,11 @@ from armatura.anim.record import record
 from armatura.anim.statemachine import Machine, load_machine, run
 from armatura.anim.track import Track
 from armatura.app.bundled import locomotion_machine
+from armatura.app.outputs import check_outputs
 from armatura.app.units import guess_units
 from armatura.errors import ParseError, ValidationError
 from armatura.io import bvh, gltf
+from armatura.io.files import resolve_inside
 from armatura.motion import GaitParams, apply_style, generate_gait, humanoid_skeleton
 from armatura.motion.style import EMOTIONS
 from armatura.scene.motion_asset import motion_to_asset
@@ -150,6 +152,20 @@ def _procedural(skeleton: Skeleton, name: str, spec: dict[str, Any], pointer: st
     )
 
 
+def _clip_file(path: Path, name: str, value: str) -> Path:
+    """The BVH file a ``[clips]`` entry names: a file beside the machine file (or below its
+    folder), never outside it, so a machine file from a stranger reads nothing else."""
+    target = resolve_inside(path.parent, value)
+    if target is None:
+        raise ParseError(
+            path,
+            f"clip {name!r}: {value[:80]!r} is outside the machine file's folder; a clip is a "
+            "BVH file beside it",
+            pointer=f"/clips/{name}",
+        )
+    return target
+
+
 def _clips(path: Path, machine: Machine) -> tuple[Skeleton, dict[str, Clip], float]:
     """Skeleton, clips by name, and the length scale to meters."""
     table = (
@@ -165,7 +181,7 @@ def _clips(path: Path, machine: Machine) -> tuple[Skeleton, dict[str, Clip], flo
     )
     files = {n: s for n, s in specs.items() if isinstance(s, str)}
     if files:
-        loaded = {n: bvh.read(path.parent / f) for n, f in files.items()}
+        loaded = {n: bvh.read(_clip_file(path, n, f)) for n, f in files.items()}
         first = next(iter(loaded.values()))
         for n, data in loaded.items():
             if data.skeleton.names != first.skeleton.names:
@@ -206,6 +222,7 @@ def run_machine(
     out = Path(output)
     if out.suffix.lower() not in (".glb", ".gltf", ".bvh"):
         raise ValidationError(f"{out}: expected a .glb, .gltf or .bvh output, got {out.suffix!r}")
+    check_outputs(output=(out, None))
     if not (math.isfinite(fps) and fps > 0):
         raise ValidationError(f"fps: expected a positive frame rate, got {fps}")
     path = machine_file(machine_path)

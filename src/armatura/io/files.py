@@ -10,6 +10,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import stat
 import uuid
 from collections.abc import Iterator
 from pathlib import Path
@@ -17,17 +18,27 @@ from typing import Any
 
 from armatura.errors import ArmaturaError, ParseError
 
-__all__ = ["decode_text", "parse_json", "read_bytes", "replacing", "write_bytes"]
+__all__ = [
+    "decode_text",
+    "parse_json",
+    "read_bytes",
+    "replacing",
+    "resolve_inside",
+    "write_bytes",
+]
 
 
-def read_bytes(path: str | os.PathLike[str], what: str) -> bytes:
-    """The file's bytes; ``ParseError`` naming the path when it cannot be read.
+def read_bytes(path: str | os.PathLike[str], what: str, *, limit: int | None = None) -> bytes:
+    """The bytes of the regular file ``path``; ``ParseError`` naming the path otherwise.
 
-    ``what`` names the expected kind of file in the messages (``"a BVH file"``).
+    ``what`` names the expected kind of file in the messages (``"a BVH file"``). Only a regular
+    file is read: a directory, a FIFO, a socket or a device (``/dev/zero``) is refused without
+    waiting on it (the file is opened non-blocking and checked before a byte is read). With
+    ``limit``, at most ``limit`` bytes are read.
     """
+    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0)
     try:
-        with open(path, "rb") as f:
-            return f.read()
+        fd = os.open(path, flags)
     except FileNotFoundError:
         raise ParseError(path, "no such file") from None
     except IsADirectoryError:
@@ -36,6 +47,33 @@ def read_bytes(path: str | os.PathLike[str], what: str) -> bytes:
         raise ParseError(path, "permission denied") from None
     except OSError as exc:
         raise ParseError(path, f"cannot read the file ({exc.strerror or exc})") from None
+    try:
+        mode = os.fstat(fd).st_mode
+        if stat.S_ISDIR(mode):
+            raise ParseError(path, f"is a directory, expected {what}")
+        if not stat.S_ISREG(mode):
+            raise ParseError(
+                path, f"is not a regular file (a device, FIFO or socket), expected {what}"
+            )
+        with os.fdopen(fd, "rb", closefd=False) as f:
+            return f.read() if limit is None else f.read(max(limit, 0))
+    except OSError as exc:
+        raise ParseError(path, f"cannot read the file ({exc.strerror or exc})") from None
+    finally:
+        os.close(fd)
+
+
+def resolve_inside(folder: str | os.PathLike[str], name: str) -> Path | None:
+    """The file that the relative path ``name`` names inside ``folder``, with ``..`` and
+    symbolic links resolved; ``None`` when it is absolute or resolves outside ``folder``.
+
+    This is how files named by other files are confined (glTF buffer URIs, the BVH files of
+    a state machine): a stranger's asset can name only files beside it."""
+    if not name or Path(name).is_absolute() or name.startswith(("/", "\\")) or ":" in name[:3]:
+        return None
+    root = Path(folder).resolve()
+    target = (root / name).resolve()
+    return target if target.is_relative_to(root) and target != root else None
 
 
 def decode_text(data: bytes, path: str | os.PathLike[str], what: str) -> str:

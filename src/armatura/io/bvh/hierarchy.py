@@ -22,6 +22,11 @@ __all__ = ["Header", "parse_header"]
 _FRAMES = re.compile(r"\s*frames\s*:\s*(\S*)\s*", re.IGNORECASE)
 _FRAME_TIME = re.compile(r"\s*frame\s*time\s*:\s*(\S*)\s*", re.IGNORECASE)
 
+#: words of a BVH header: a file starting with one of them is a broken BVH, not another file
+_KEYWORDS = frozenset(
+    {"ROOT", "JOINT", "OFFSET", "CHANNELS", "END", "MOTION", "FRAMES:", "{", "}"}
+)
+
 
 @dataclass(frozen=True, slots=True)
 class Header:
@@ -180,7 +185,11 @@ def _hierarchy(lines: Lines) -> _Builder:
         raise lines.error("expected HIERARCHY, got end of file (the file is empty)")
     tok, line, col = got
     if tok.upper() != "HIERARCHY":
-        raise lines.error(f"expected HIERARCHY, got {show(tok)}", line, col)
+        printable = "".join(c for c in tok if c.isprintable()).upper()
+        if printable in _KEYWORDS or printable == "HIERARCHY":  # a damaged BVH: show the word
+            raise lines.error(f"expected HIERARCHY, got {show(tok)}", line, col)
+        # not a BVH file: say so without quoting what it holds (it may be anyone's file)
+        raise lines.error("expected HIERARCHY: this is not a BVH file", line, col)
     lines.end_of_line("HIERARCHY")
     b = _Builder(lines)
     stack: list[int] = []

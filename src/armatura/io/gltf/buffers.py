@@ -2,7 +2,9 @@
 
 Every length is checked against the bytes actually present before anything is sliced: a
 buffer shorter than its ``byteLength``, a view past the end of its buffer or a missing
-``.bin`` is a :class:`~armatura.errors.ParseError` naming the pointer.
+``.bin`` is a :class:`~armatura.errors.ParseError` naming the pointer. An external buffer is a
+regular file inside the asset's own folder (after percent-decoding, ``..`` and symbolic links
+are resolved), read no further than its ``byteLength``; anything else is refused unopened.
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ from pathlib import Path
 from urllib.parse import unquote
 
 from armatura.errors import ParseError
-from armatura.io.files import read_bytes
+from armatura.io.files import read_bytes, resolve_inside
 from armatura.io.gltf.document import Ref
 
 __all__ = ["BufferView", "load_buffers", "load_views"]
@@ -45,14 +47,24 @@ def _data_uri(ref: Ref, uri: str) -> bytes:
         raise ref.error(f"data: URI holds invalid base64 ({exc})", "uri") from None
 
 
-def _external(ref: Ref, uri: str, base: Path) -> bytes:
+def _external(ref: Ref, uri: str, base: Path, length: int) -> bytes:
+    """The first ``length`` bytes of the regular file ``uri`` names inside ``base``: a stranger's
+    asset can name only files in its own folder (no absolute path, no ``..`` or symbolic link
+    out of it, no other scheme, no device or FIFO)."""
     if _SCHEME.match(uri):
         raise ref.error(f"unsupported URI {uri[:60]!r}: expected a relative file path", "uri")
-    target = base / unquote(uri)
+    name = unquote(uri)
+    target = resolve_inside(base, name)
+    if target is None:
+        raise ref.error(
+            f"buffer file {uri[:60]!r} is outside the asset's folder; a glTF file may name "
+            "only files beside it",
+            "uri",
+        )
     try:
-        return read_bytes(target, "a glTF buffer file")
+        return read_bytes(target, "a glTF buffer file", limit=length)
     except ParseError as exc:
-        raise ref.error(f"buffer file {str(target)!r}: {exc.message}", "uri") from None
+        raise ref.error(f"buffer file {name!r}: {exc.message}", "uri") from None
 
 
 def load_buffers(doc: Ref, base: Path, binary: bytes | None) -> list[bytes]:
@@ -71,7 +83,7 @@ def load_buffers(doc: Ref, base: Path, binary: bytes | None) -> list[bytes]:
         elif uri.startswith("data:"):
             data, source = _data_uri(ref, uri), "its data: URI"
         else:
-            data, source = _external(ref, uri, base), f"{uri!r}"
+            data, source = _external(ref, uri, base, length), f"{uri!r}"
         if len(data) < length:
             raise ref.error(
                 f"byteLength is {length} but {source} holds only {len(data)} bytes (truncated?)"
