@@ -2,11 +2,11 @@
 timeline of parameters and write the motion.
 
 Clips come from the machine file's optional ``[clips]`` table, one entry per clip name:
-``walk = "walk.bvh"`` (a BVH path, relative to the machine file; all files must share one
-skeleton) or ``walk = { gait = { speed = 1.4 } }`` (a procedural in-place gait on the standard
-humanoid; ``speed = 0`` is standing still; ``speed = 0, crouch = true`` is, until a crouch
-generator exists, a slow flat shuffle). A machine file
-without a ``[clips]`` table (like the shipped locomotion ladder) gets procedural defaults for
+``walk = "walk.bvh"`` (a BVH path, relative to the machine file and inside its folder; all
+files must share one skeleton) or ``walk = { gait = { speed = 1.4 } }`` (a procedural
+in-place gait on the standard humanoid; ``speed = 0`` is standing still; ``speed = 0, crouch =
+true`` is, until a crouch generator exists, a slow flat shuffle). A machine file without a
+``[clips]`` table (like the shipped locomotion ladder) gets procedural defaults for
 the names it uses: ``idle``, ``walk``, ``run``, ``sprint``, ``crouch``.
 
 The script is a CSV with a header: ``time`` and one column per parameter (numbers, or
