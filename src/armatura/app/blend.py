@@ -8,6 +8,7 @@ from pathlib import Path
 
 from armatura.anim.blend_clips import blend_clips
 from armatura.app.motion_file import check_output, read_motion, write_motion
+from armatura.app.outputs import check_outputs
 from armatura.app.units import Units
 from armatura.errors import ValidationError
 
@@ -32,6 +33,7 @@ def blend_files(
     Returns the written path, the units applied (None for BVH) and the result's duration.
     """
     out = check_output(output)
+    check_outputs(output=(out, None))
     if fps is not None and not (math.isfinite(fps) and fps > 0):
         raise ValidationError(f"fps: expected a positive frame rate, got {fps}")
     a, b = read_motion(first), read_motion(second)

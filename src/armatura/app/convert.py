@@ -28,6 +28,7 @@ from pathlib import Path
 
 from armatura._checks import positive
 from armatura.anim.clip import Clip
+from armatura.app.outputs import check_output
 from armatura.app.units import Units, guess_units
 from armatura.errors import ArmaturaWarning, ValidationError
 from armatura.io import bvh, gltf
@@ -141,6 +142,7 @@ def convert(
     """
     src, dst = Path(source), Path(target)
     kind_in, kind_out = _kind(src), _kind(dst)
+    check_output(dst, "")
     if joints_from is not None and kind_out != "BVH":
         raise ValidationError("joints_from: only applies when writing BVH")
     if kind_in == "BVH" and kind_out == "BVH":

@@ -25,7 +25,6 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from armatura._checks import check_suffix
 from armatura.agents.asset import crowd_asset
 from armatura.agents.attention import (
     eye_contact,
@@ -38,6 +37,7 @@ from armatura.agents.bodies import crowd_bodies
 from armatura.agents.run import CrowdRun, Separation, run, separations
 from armatura.agents.scenarios import Scenario, scenario
 from armatura.agents.social import Intrusions, intrusions
+from armatura.app.outputs import PREVIEW_SUFFIXES, all_or_none, check_outputs
 from armatura.errors import ValidationError
 from armatura.io import gltf
 from armatura.io.crowd_files import read_scene, write_trajectories
@@ -102,12 +102,12 @@ def run_crowd(
     progress: Progress | None = None,
 ) -> CrowdResult:
     """Run a scene file or a named scenario and write the requested files."""
-    out = Path(output) if output is not None else None
-    view = Path(preview) if preview is not None else None
-    table = Path(csv) if csv is not None else None
-    check_suffix(out, (".glb", ".gltf"), "output")
-    check_suffix(view, (".gif", ".mp4"), "preview")
-    check_suffix(table, (".csv",), "csv")
+    paths = check_outputs(
+        output=(output, (".glb", ".gltf")),
+        preview=(preview, PREVIEW_SUFFIXES),
+        csv=(csv, (".csv",)),
+    )
+    out, view, table = paths.get("output"), paths.get("preview"), paths.get("csv")
     if (scene is None) == (name is None):
         raise ValidationError("give a SCENE.toml or `name` NAME (one of them)")
     if not (math.isfinite(fps) and 1.0 <= fps <= 60.0):
@@ -136,30 +136,31 @@ def run_crowd(
     comfort = intrusions(positions, times, radii=result.radii, player=player)
     share = float(looking.sum() / max(in_view.sum(), 1))
     files: list[Path] = []
-    if table is not None:
-        files.append(write_trajectories(table, result))
-    if out is not None or view is not None:
-        keep = _frames(times, fps)
-        if out is not None:
-            body = crowd_bodies(times[keep], positions[keep], velocities[keep])
-            asset = crowd_asset(body, radii=result.radii, name=spec.name,
-                                articulated=min(bodies, result.count))  # fmt: skip
-            files.append(gltf.write(out, asset, report=lambda _note: None))
-        if view is not None:
-            files.append(
-                write_crowd_preview(
-                    view,
-                    times[keep],
-                    positions[keep],
-                    result.radii,
-                    player=player[keep] if player is not None else None,
-                    headings=headings[keep],
-                    gaze_yaw=gaze_yaw[keep],
-                    looking=looking[keep],
-                    obstacles=spec.obstacles,
-                    fps=fps,
-                    title=spec.name,
-                    progress=(lambda k, n: progress("rendering", k, n)) if progress else None,
+    with all_or_none(*paths.values()):
+        if table is not None:
+            files.append(write_trajectories(table, result))
+        if out is not None or view is not None:
+            keep = _frames(times, fps)
+            if out is not None:
+                body = crowd_bodies(times[keep], positions[keep], velocities[keep])
+                asset = crowd_asset(body, radii=result.radii, name=spec.name,
+                                    articulated=min(bodies, result.count))  # fmt: skip
+                files.append(gltf.write(out, asset, report=lambda _note: None))
+            if view is not None:
+                files.append(
+                    write_crowd_preview(
+                        view,
+                        times[keep],
+                        positions[keep],
+                        result.radii,
+                        player=player[keep] if player is not None else None,
+                        headings=headings[keep],
+                        gaze_yaw=gaze_yaw[keep],
+                        looking=looking[keep],
+                        obstacles=spec.obstacles,
+                        fps=fps,
+                        title=spec.name,
+                        progress=(lambda k, n: progress("rendering", k, n)) if progress else None,
+                    )
                 )
-            )
     return CrowdResult(result, separations(result), comfort, share, tuple(files))

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from armatura.anim.sample import sample
+from armatura.app.outputs import PREVIEW_SUFFIXES, all_or_none, check_outputs
 from armatura.errors import ValidationError
 from armatura.io import bvh, gltf
 from armatura.motion import GaitParams, generate_gait, humanoid_skeleton, styled_gait_params
@@ -61,6 +62,7 @@ def run_gait(
         raise ValidationError(
             f"{out}: expected a .glb, .gltf or .bvh output, got {out.suffix or '(none)'!r}"
         )
+    paths = check_outputs(output=(out, None), preview=(preview, PREVIEW_SUFFIXES))
     if not (math.isfinite(speed) and speed > 0):
         raise ValidationError(f"speed: expected a positive speed in m/s, got {speed}")
     if not (math.isfinite(fps) and fps > 0):
@@ -74,18 +76,19 @@ def run_gait(
     times = np.arange(0.0, clip.end + 1e-9, 1.0 / fps)
     world = local_to_model(skeleton, sample(clip, skeleton, times))[..., :3, 3]
     travelled = float(np.linalg.norm(world[-1, 0, [0, 2]] - world[0, 0, [0, 2]]))
-    if out.suffix.lower() == ".bvh":
-        bvh.write(out, skeleton, clip, frame_time=1.0 / fps)
-    else:
-        gltf.write(out, motion_to_asset(skeleton, clip), report=lambda _note: None)
-    if preview is not None:
-        frames = world[:: max(1, round(fps / 30.0))]
-        write_preview(
-            preview,
-            frames,
-            skeleton.parents,
-            fps=min(fps, 30.0),
-            names=skeleton.names,
-            progress=progress,
-        )
+    with all_or_none(*paths.values()):
+        if out.suffix.lower() == ".bvh":
+            bvh.write(out, skeleton, clip, frame_time=1.0 / fps)
+        else:
+            gltf.write(out, motion_to_asset(skeleton, clip), report=lambda _note: None)
+        if preview is not None:
+            frames = world[:: max(1, round(fps / 30.0))]
+            write_preview(
+                preview,
+                frames,
+                skeleton.parents,
+                fps=min(fps, 30.0),
+                names=skeleton.names,
+                progress=progress,
+            )
     return out, travelled

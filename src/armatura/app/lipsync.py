@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from armatura._checks import check_suffix
+from armatura.app.outputs import PREVIEW_SUFFIXES, all_or_none, check_outputs
 from armatura.errors import UnsupportedError, ValidationError
 from armatura.face.asset import DrivenMesh, drive_asset, head_asset
 from armatura.face.bind import bind
@@ -273,12 +273,12 @@ def run_lipsync(
     progress: Progress | None = None,
 ) -> LipsyncResult:
     """Run the job (see the module docstring) and write ``output`` (+ ``preview``)."""
-    out = Path(output)
-    check_suffix(out, (".glb", ".gltf"), "output")
-    if preview is not None:
-        check_suffix(Path(preview), (".gif", ".mp4"), "preview")
-    if save_timings is not None:
-        check_suffix(Path(save_timings), (".json",), "save_timings")
+    paths = check_outputs(
+        output=(output, (".glb", ".gltf")),
+        preview=(preview, PREVIEW_SUFFIXES),
+        save_timings=(save_timings, (".json",)),
+    )
+    out = paths["output"]
     if viseme_set not in SET_NAMES:
         raise ValidationError(
             f"viseme_set: expected one of {', '.join(SET_NAMES)}, got {viseme_set!r}"
@@ -319,14 +319,17 @@ def run_lipsync(
         parts.append(eye_look_tracks(times, looks.left, looks.right))
         tracks = combine(parts, times=times)
         asset, driven = drive_asset(user, tracks, viseme_set=viseme_set, source=str(face))
-    gltf.write(out, asset, report=lambda _note: None)
-    if save_timings is not None and speech.timings is not None:
-        write_timings_json(save_timings, speech.timings)
-    if preview is not None:
-        if user is None:
-            write_face_preview(preview, head, weights, eye_rotations, fps=fps, progress=progress)
-        else:
-            _user_preview(Path(preview), asset, times, fps, progress)
+    with all_or_none(*paths.values()):
+        gltf.write(out, asset, report=lambda _note: None)
+        if save_timings is not None and speech.timings is not None:
+            write_timings_json(save_timings, speech.timings)
+        if preview is not None:
+            if user is None:
+                write_face_preview(
+                    preview, head, weights, eye_rotations, fps=fps, progress=progress
+                )
+            else:
+                _user_preview(Path(preview), asset, times, fps, progress)
     return LipsyncResult(
         out,
         Path(preview) if preview is not None else None,

@@ -39,6 +39,14 @@ from armatura.app.units import guess_units
 from armatura.errors import ParseError, ValidationError
 from armatura.io import bvh, gltf
 from armatura.io.files import resolve_inside
+from armatura.limits import (
+    MAX_DURATION,
+    MAX_FIELD,
+    MAX_FPS,
+    MAX_FRAMES,
+    check_file_size,
+    check_frames,
+)
 from armatura.motion import GaitParams, apply_style, generate_gait, humanoid_skeleton
 from armatura.motion.style import EMOTIONS
 from armatura.scene.motion_asset import motion_to_asset
@@ -84,15 +92,28 @@ def read_script(
     path: str | os.PathLike[str], *, text: str | None = None
 ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """``(times (K,), {parameter: (K,) values})`` from a CSV timeline (the file at ``path``,
-    or ``text`` with ``path`` naming it in errors); errors name the line."""
+    or ``text`` with ``path`` naming it in errors); errors name the line. Times are at most
+    :data:`~armatura.limits.MAX_DURATION`, fields at most :data:`~armatura.limits.MAX_FIELD`
+    characters."""
     p = Path(path)
     try:
+        if text is None:
+            check_file_size(p)
         source = p.read_text(encoding="utf-8") if text is None else text
     except FileNotFoundError:
         raise ParseError(p, "no such file") from None
     except (OSError, UnicodeDecodeError) as e:
         raise ParseError(p, f"cannot read the file ({e})") from None
-    rows = list(csv.reader(source.splitlines()))
+    reader = csv.reader(source.splitlines())
+    rows: list[list[str]] = []
+    try:
+        for row in reader:
+            if any(len(cell) > MAX_FIELD for cell in row):
+                raise ParseError(p, _long_field(), line=reader.line_num)
+            rows.append(row)
+    except csv.Error as e:  # a field over the csv module's own limit (MAX_FIELD too)
+        message = _long_field() if "field larger" in str(e) else f"malformed CSV ({e})"
+        raise ParseError(p, message, line=reader.line_num) from None
     if not rows or [h.strip() for h in rows[0]][:1] != ["time"]:
         raise ParseError(p, "expected a header line starting with 'time'", line=1)
     header = [h.strip() for h in rows[0]]
@@ -110,17 +131,27 @@ def read_script(
                 try:
                     number = float(text)
                 except ValueError:
+                    shown = repr(cell) if len(cell) <= 40 else repr(cell[:40]) + "..."
                     raise ParseError(
-                        p, f"{name}: expected a number or true/false, got {cell!r}", line=n
+                        p, f"{name}: expected a number or true/false, got {shown}", line=n
                     ) from None
             if not math.isfinite(number):
                 raise ParseError(p, f"{name}: expected a finite number, got {cell!r}", line=n)
+            if name == "time" and abs(number) > MAX_DURATION:
+                raise ParseError(
+                    p, f"time {number:g} s is past the limit of {MAX_DURATION:,.0f} s "
+                    "(armatura.limits.MAX_DURATION)", line=n,
+                )  # fmt: skip
             (times if name == "time" else values[name]).append(number)
         if len(times) > 1 and times[-1] < times[-2]:
             raise ParseError(p, f"time {times[-1]} is before the previous row's", line=n)
     if not times:
         raise ParseError(p, "expected at least one row of parameters")
     return np.asarray(times), {k: np.asarray(v) for k, v in values.items()}
+
+
+def _long_field() -> str:
+    return f"a field longer than {MAX_FIELD:,} characters (armatura.limits.MAX_FIELD)"
 
 
 def _crouch_pose(skeleton: Skeleton, clip: Clip) -> Clip:
@@ -213,18 +244,23 @@ def run_machine(
     output: str | os.PathLike[str],
     *,
     fps: float = 30.0,
+    max_frames: int = MAX_FRAMES,
 ) -> tuple[Path, list[str]]:
     """Run the machine over the script and write ``output`` (.glb / .gltf / .bvh).
 
     ``machine_path`` may name a shipped machine (``"locomotion"``, see :func:`machine_file`);
     ``script_path=None`` runs :data:`EXAMPLE_SCRIPT`. Returns the path and the state of every
-    frame."""
+    frame. ``fps`` is at most :data:`~armatura.limits.MAX_FPS`; the script's length at ``fps``
+    at most ``max_frames`` frames (:data:`~armatura.limits.MAX_FRAMES`)."""
     out = Path(output)
     if out.suffix.lower() not in (".glb", ".gltf", ".bvh"):
         raise ValidationError(f"{out}: expected a .glb, .gltf or .bvh output, got {out.suffix!r}")
     check_outputs(output=(out, None))
-    if not (math.isfinite(fps) and fps > 0):
-        raise ValidationError(f"fps: expected a positive frame rate, got {fps}")
+    if not (math.isfinite(fps) and 0 < fps <= MAX_FPS):
+        raise ValidationError(
+            f"fps: expected a positive frame rate of at most {MAX_FPS:g} "
+            f"(armatura.limits.MAX_FPS), got {fps:g}"
+        )
     path = machine_file(machine_path)
     machine = load_machine(path)
     skeleton, clips, scale = _clips(path, machine)
@@ -233,6 +269,7 @@ def run_machine(
         key_times, columns = read_script(script_path, text=EXAMPLE_SCRIPT)
     else:
         key_times, columns = read_script(script_path)
+    check_frames(max(float(key_times[-1]), 0.0), fps, name=str(script_path), max_frames=max_frames)
     times = np.arange(0.0, key_times[-1] + 1e-9, 1.0 / fps)
     row = np.clip(np.searchsorted(key_times, times, side="right") - 1, 0, key_times.size - 1)
     params: dict[str, np.ndarray] = {}

@@ -23,6 +23,7 @@ import numpy as np
 from armatura._checks import check_suffix
 from armatura.anim.record import record
 from armatura.anim.sample import sample
+from armatura.app.outputs import PREVIEW_SUFFIXES, all_or_none, check_outputs
 from armatura.app.units import guess_units
 from armatura.errors import ValidationError
 from armatura.io import bvh, gltf
@@ -89,8 +90,7 @@ def run_trace(
     seed: int = 0,
 ) -> tuple[Path, Capture, Trace]:
     """Write the trace of ``source`` (a BVH) to ``output`` (.csv or .json)."""
-    out = Path(output)
-    check_suffix(out, _TRACES, "output")
+    out = check_outputs(output=(output, _TRACES))["output"]
     capture = load_capture(source, scale=scale)
     trace = trace_from_motion(
         capture.skeleton, capture.world, capture.times, offsets=DeviceOffsets(), noise=noise,
@@ -164,10 +164,8 @@ def run_solve(
     progress: Progress | None = None,
 ) -> SolveResult:
     """Solve the avatar for a trace file and write it (.glb, .gltf or .bvh) (+ preview)."""
-    out = Path(output)
-    check_suffix(out, _MOTIONS, "output")
-    if preview is not None:
-        check_suffix(Path(preview), (".gif", ".mp4"), "preview")
+    paths = check_outputs(output=(output, _MOTIONS), preview=(preview, PREVIEW_SUFFIXES))
+    out = paths["output"]
     trace = read_trace(trace_path)
     skeleton, label, height, user = _avatar(
         Path(avatar) if avatar is not None else None, trace, height, arm_span
@@ -177,15 +175,16 @@ def run_solve(
     pose = solve(skeleton, seen, offsets=device)
     local = pose.pose
     clip = record("vr", pose.skeleton, pose.times, local)
-    if out.suffix.lower() == ".bvh":
-        bvh.write(out, pose.skeleton, clip, frame_time=1.0 / max(trace.fps, 1.0))
-    elif user is not None:  # the user's glTF avatar keeps its meshes and skins; the clip drives it
-        asset = dataclasses.replace(user, clips=(clip,))
-        gltf.write(out, asset, report=lambda _note: None)
-    else:
-        gltf.write(out, motion_to_asset(pose.skeleton, clip), report=lambda _note: None)
-    if preview is not None:
-        _preview(Path(preview), pose, trace, fps, progress)
+    with all_or_none(*paths.values()):
+        if out.suffix.lower() == ".bvh":
+            bvh.write(out, pose.skeleton, clip, frame_time=1.0 / max(trace.fps, 1.0))
+        elif user is not None:  # the user's glTF avatar keeps its meshes and skins
+            asset = dataclasses.replace(user, clips=(clip,))
+            gltf.write(out, asset, report=lambda _note: None)
+        else:
+            gltf.write(out, motion_to_asset(pose.skeleton, clip), report=lambda _note: None)
+        if preview is not None:
+            _preview(Path(preview), pose, trace, fps, progress)
     lost = float(1.0 - trace.valid.mean())
     return SolveResult(
         out, Path(preview) if preview is not None else None, label, height, len(pose.times),
@@ -219,8 +218,7 @@ def run_eval(
     progress: Progress | None = None,
 ) -> tuple[Evaluation, Capture]:
     """Evaluate the solver on a BVH capture (see :mod:`armatura.vr.evaluate`)."""
-    if preview is not None:
-        check_suffix(Path(preview), (".gif", ".mp4"), "preview")
+    check_outputs(preview=(preview, PREVIEW_SUFFIXES))
     capture = load_capture(source, scale=scale)
     result, pose, trace = evaluate(
         capture.skeleton, capture.world, capture.times, noise=noise, latency=latency,

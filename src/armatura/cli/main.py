@@ -8,6 +8,7 @@ load neither matplotlib, nor scipy.signal, nor the face (``tests/cli/test_startu
 from __future__ import annotations
 
 import sys
+import unicodedata
 import warnings
 from typing import Any, TextIO
 
@@ -63,29 +64,63 @@ app.add_typer(
 )
 
 
-def _show_warning(
-    message: Warning | str,
-    category: type[Warning],
-    filename: str,
-    lineno: int,
-    file: TextIO | None = None,
-    line: str | None = None,
-) -> None:
-    """A warning as one line, ``armatura: warning: ...``, without the source line."""
-    text = " ".join(str(message).split())
-    (sys.stderr if file is None else file).write(f"armatura: warning: {text}\n")
+def one_line(text: str) -> str:
+    """``text`` fit for one line of a terminal: every control character (newlines, tabs, escape
+    sequences, line and paragraph separators, bidirectional overrides, lone surrogates) written
+    as its Python escape (``\\n``, ``\\x1b``, ``\\u2028``)."""
+    return "".join(
+        ch.encode("unicode_escape", "backslashreplace").decode("ascii")
+        if unicodedata.category(ch) in _CONTROL
+        else ch
+        for ch in text
+    )
+
+
+_CONTROL = frozenset({"Cc", "Cf", "Cs", "Zl", "Zp"})
+
+
+class _Warnings:
+    """The warnings of one run, each as one line ``armatura: warning: ...`` (no source line),
+    held back until the run ends: printed when it succeeds, dropped when it fails, so an error
+    line is never preceded by the warnings that led up to it."""
+
+    def __init__(self) -> None:
+        self.lines: list[str] = []
+
+    def show(
+        self,
+        message: Warning | str,
+        category: type[Warning],
+        filename: str,
+        lineno: int,
+        file: TextIO | None = None,
+        line: str | None = None,
+    ) -> None:
+        text = one_line(" ".join(str(message).split()))
+        self.lines.append(f"armatura: warning: {text}\n")
+
+    def flush(self) -> None:
+        sys.stderr.write("".join(self.lines))
+        self.lines.clear()
 
 
 def main(argv: list[str] | None = None) -> None:
     """Run the CLI; ArmaturaError becomes one line on stderr and exit code 1; warnings print
-    as one line each."""
+    as one line each after a run that succeeds (none before an error)."""
     shown: Any = warnings.showwarning
-    warnings.showwarning = _show_warning
+    held = _Warnings()
+    warnings.showwarning = held.show
     try:
         app(args=argv, prog_name="armatura")
+    except SystemExit as exc:
+        if exc.code in (0, None):
+            held.flush()
+        raise
     except ArmaturaError as exc:
-        sys.stderr.write(f"armatura: error: {exc}\n")
+        sys.stderr.write(f"armatura: error: {one_line(str(exc))}\n")
         sys.exit(1)
+    else:  # typer exits through SystemExit; a return is a success too
+        held.flush()
     finally:
         warnings.showwarning = shown
 
