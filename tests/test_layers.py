@@ -11,7 +11,7 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "armatura"
 # of a lower layer; packages of one layer do not import each other
 LAYERS: tuple[tuple[str, ...], ...] = (
     ("errors",),
-    ("_checks",),
+    ("_checks", "limits"),
     ("math",),
     ("skeleton",),
     ("anim", "skin", "morph"),

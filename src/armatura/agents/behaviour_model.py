@@ -29,7 +29,8 @@ joined by ``and``; an atom is ``VARIABLE OP NUMBER`` (``player_distance``, ``tim
 Top level: ``initial`` (default: the first state) and ``arrival_distance`` (0.3 m).
 
 Errors in a file are :class:`~armatura.errors.ParseError` carrying the JSON pointer of the
-offending value and, for TOML, its line. Conventions: see ``docs/conventions.md``.
+offending value and, for TOML, its line; a file is held to :mod:`armatura.limits` (size,
+nesting, string and integer lengths). Conventions: see ``docs/conventions.md``.
 """
 
 from __future__ import annotations
@@ -46,6 +47,7 @@ from typing import Any
 
 from armatura._checks import PointerError, number
 from armatura.errors import ParseError, ValidationError
+from armatura.limits import check_document, check_file_size, parse_failure
 
 __all__ = [
     "FLAGS",
@@ -321,8 +323,24 @@ def parse_behaviours(data: Mapping[str, Any], *, source: str = "<behaviours>") -
         raise ParseError(source, e.message, pointer=e.pointer or "/") from None
 
 
-_HEADER = re.compile(r"\s*(\[\[?)\s*([^\]]+?)\s*\]\]?\s*(?:#.*)?$")
-_KEY = re.compile(r"\s*([A-Za-z0-9_\-.\"' ]+?)\s*=")
+_KEY = re.compile(r"[A-Za-z0-9_\-.\"' ]+")
+
+
+def _header(line: str) -> tuple[str, str] | None:
+    """``("[" or "[[", name)`` when ``line`` is a TOML table header, else None (in linear
+    time: a hostile line of any length cannot make it backtrack)."""
+    stripped = line.strip()
+    if not stripped.startswith("["):
+        return None
+    opening = "[[" if stripped.startswith("[[") else "["
+    close = stripped.find("]", len(opening))
+    name = stripped[len(opening) : close].strip() if close >= 0 else ""
+    if not name:
+        return None
+    rest = stripped[close + 1 :]
+    rest = rest[1:] if rest.startswith("]") else rest
+    rest = rest.strip()
+    return (opening, name) if not rest or rest.startswith("#") else None
 
 
 def _toml_line(text: str, pointer: str) -> int | None:
@@ -335,15 +353,18 @@ def _toml_line(text: str, pointer: str) -> int | None:
         return tuple(k.strip().strip("\"'") for k in key.split("."))
 
     for lineno, line in enumerate(text.splitlines(), start=1):
-        if m := _HEADER.match(line):
-            path = split(m.group(2))
-            if m.group(1) == "[[":
+        if header := _header(line):
+            path = split(header[1])
+            if header[0] == "[[":
                 counts[path] = counts.get(path, -1) + 1
                 path = (*path, str(counts[path]))
             table = path
             lines.setdefault(table, lineno)
-        elif (m := _KEY.match(line)) and not line.lstrip().startswith("#"):
-            lines.setdefault((*table, *split(m.group(1))), lineno)
+            continue
+        key, equals, _ = line.partition("=")
+        key = key.strip()
+        if equals and key and _KEY.fullmatch(key) and not line.lstrip().startswith("#"):
+            lines.setdefault((*table, *split(key)), lineno)
     parts = tuple(pointer.strip("/").split("/")) if pointer.strip("/") else ()
     for end in range(len(parts), 0, -1):
         if parts[:end] in lines:
@@ -356,6 +377,7 @@ def load_behaviours(path: str | os.PathLike[str]) -> BehaviourMachine:
     JSON pointer and, for TOML, the line number (``agents.toml:12:/states/wander/radius: ...``)."""
     p = Path(path)
     is_json = p.suffix.lower() == ".json"
+    check_file_size(p)
     try:
         text = p.read_text(encoding="utf-8")
     except FileNotFoundError:
@@ -370,6 +392,9 @@ def load_behaviours(path: str | os.PathLike[str]) -> BehaviourMachine:
         m = re.search(r"\(at line (\d+), column (\d+)\)", str(e))
         line, col = (int(m.group(1)), int(m.group(2))) if m else (None, None)
         raise ParseError(p, str(e).split(" (at line")[0], line=line, col=col) from None
+    except (ValueError, RecursionError) as e:  # an integer of 4,300 digits, or too deep
+        raise parse_failure(e, text, p) from None
+    check_document(data, p, line_of=None if is_json else lambda ptr: _toml_line(text, ptr))
     try:
         return _build(data)
     except PointerError as e:

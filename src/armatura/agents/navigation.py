@@ -27,11 +27,11 @@ from numpy.typing import ArrayLike, NDArray
 from armatura._checks import Float, as_float
 from armatura.agents import plane
 from armatura.errors import ValidationError
+from armatura.limits import MAX_GRID_CELLS
 
 __all__ = ["NavGrid", "Walkable", "Waypoints", "follow"]
 
 _CHUNK = 1 << 20  # points x edges per vectorized block
-_MAX_CELLS = 4_000_000
 
 
 def _signed_area(ring: Float) -> float:
@@ -270,9 +270,9 @@ class NavGrid:
             raise ValidationError(f"radius: expected a non-negative radius, got {radius}")
         lo, hi = walkable.outer.min(axis=0), walkable.outer.max(axis=0)
         shape = np.maximum(np.ceil((hi - lo) / cell).astype(np.int64), 1)
-        if int(shape[0]) * int(shape[1]) > _MAX_CELLS:
+        if int(shape[0]) * int(shape[1]) > MAX_GRID_CELLS:
             raise ValidationError(
-                f"cell: expected at most {_MAX_CELLS} cells, got {int(shape[0] * shape[1])}"
+                f"cell: expected at most {MAX_GRID_CELLS} cells, got {int(shape[0] * shape[1])}"
             )
         origin = lo + 0.5 * cell
         i, j = np.meshgrid(np.arange(shape[0]), np.arange(shape[1]), indexing="ij")

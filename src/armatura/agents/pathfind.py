@@ -40,6 +40,7 @@ from scipy.spatial import cKDTree
 from armatura._checks import Float, as_float
 from armatura.agents.navigation import NavGrid, Walkable, Waypoints
 from armatura.errors import ValidationError
+from armatura.limits import MAX_COORDINATE
 
 __all__ = ["Route", "Routes", "plan_path", "plan_paths"]
 
@@ -120,6 +121,11 @@ def _points(value: ArrayLike, name: str, n: int | None = None) -> Float:
     if p.ndim != 2 or (n is not None and len(p) != n) or not np.all(np.isfinite(p)):
         want = f"({'N' if n is None else n}, 2)"
         raise ValidationError(f"{name}: expected finite shape {want}, got {p.shape}")
+    if np.any(np.abs(p) > MAX_COORDINATE):  # far points would make the nearest-cell search fail
+        raise ValidationError(
+            f"{name}: expected coordinates within {MAX_COORDINATE:,.0f} m "
+            f"(armatura.limits.MAX_COORDINATE), got {float(np.max(np.abs(p))):g}"
+        )
     return p
 
 

@@ -33,6 +33,7 @@ from armatura.agents.obstacles import Obstacles
 from armatura.agents.pathfind import plan_paths
 from armatura.agents.scenarios import Scenario
 from armatura.errors import ValidationError
+from armatura.limits import MAX_AGENT_STEPS, MAX_FRAMES
 
 __all__ = ["DEFAULT_BEHAVIOURS", "CrowdRun", "Separation", "run", "separations"]
 
@@ -93,11 +94,31 @@ def run(
     *,
     rng: np.random.Generator | None = None,
     progress: Progress | None = None,
+    max_frames: int = MAX_FRAMES,
+    max_agent_steps: int = MAX_AGENT_STEPS,
 ) -> CrowdRun:
     """Step ``scenario`` for its duration and record it (see the module docstring); a run with
-    fixed goals and no player or behaviours ends early once every agent has arrived."""
+    fixed goals and no player or behaviours ends early once every agent has arrived.
+
+    ValidationError, before anything is allocated, when ``duration / dt`` is more than
+    ``max_frames`` steps or agents times steps more than ``max_agent_steps``
+    (:mod:`armatura.limits`)."""
     if not isinstance(scenario, Scenario):
         raise ValidationError(f"scenario: expected a Scenario, got {type(scenario).__name__}")
+    wanted = scenario.duration / scenario.dt
+    if wanted > max_frames:
+        raise ValidationError(
+            f"duration: {scenario.duration:g} s in steps of dt = {scenario.dt:g} s is "
+            f"{wanted:,.0f} steps, over the limit of {max_frames:,} (armatura.limits.MAX_FRAMES; "
+            "pass max_frames= to raise it)"
+        )
+    if wanted * scenario.state.count > max_agent_steps:
+        raise ValidationError(
+            f"duration: {scenario.state.count:,} agents over {wanted:,.0f} steps are "
+            f"{wanted * scenario.state.count:,.0f} agent-steps, over the limit of "
+            f"{max_agent_steps:,} (armatura.limits.MAX_AGENT_STEPS; pass max_agent_steps= to "
+            "raise it)"
+        )
     rng = np.random.default_rng(0) if rng is None else rng
     state = scenario.state
     # with fixed goals and nothing else moving, the run ends when everyone has arrived

@@ -16,17 +16,19 @@ import numpy as np
 
 from armatura._checks import Float, as_float
 from armatura.errors import ValidationError
+from armatura.limits import MAX_FRAMES, check_frames
 
 __all__ = ["FaceTracks", "combine", "frame_times"]
 
 
-def frame_times(duration: float, fps: float) -> Float:
-    """``0, 1/fps, ...`` up to and including the frame at or just past ``duration``."""
+def frame_times(duration: float, fps: float, *, max_frames: int = MAX_FRAMES) -> Float:
+    """``0, 1/fps, ...`` up to and including the frame at or just past ``duration``;
+    ValidationError when that is more than ``max_frames`` frames (:mod:`armatura.limits`)."""
     if not (np.isfinite(fps) and fps > 0):
         raise ValidationError(f"fps: expected a positive number, got {fps}")
     if not (np.isfinite(duration) and duration >= 0):
         raise ValidationError(f"duration: expected a number >= 0, got {duration}")
-    count = int(np.ceil(duration * fps - 1e-9)) + 1
+    count = check_frames(float(duration), float(fps), name="duration", max_frames=max_frames)
     return np.arange(count, dtype=np.float64) / fps
 
 

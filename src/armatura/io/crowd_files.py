@@ -35,7 +35,11 @@ A **scene** (``SCENE.toml``) becomes a :class:`~armatura.agents.scenarios.Scenar
     radius = 0.3
 
 Errors name the file and, for TOML syntax, the line and column; for bad values the key as a
-JSON pointer (``scene.toml:/agents/3/goal: expected [x, z]``).
+JSON pointer (``scene.toml:/agents/3/goal: expected [x, z]``). A scene is held to
+:mod:`armatura.limits`: ``duration`` at most ``MAX_DURATION`` seconds, ``duration / dt`` at
+most ``max_frames`` steps, agents x steps at most ``max_agent_steps``, at most ``MAX_AGENTS``
+agents, coordinates within ``MAX_COORDINATE`` meters, and the file's size, nesting, strings
+and integers.
 
 **Trajectories** (:func:`write_trajectories`): one CSV row per agent per recorded step with the
 header ``t,agent,x,z,vx,vz,radius``; the player, when there is one, is agent ``-1``.
@@ -57,20 +61,42 @@ from armatura.agents.run import CrowdRun
 from armatura.agents.scenarios import Player, Scenario
 from armatura.errors import ParseError, ValidationError
 from armatura.io.files import read_bytes, replacing
+from armatura.limits import (
+    MAX_AGENT_STEPS,
+    MAX_AGENTS,
+    MAX_COORDINATE,
+    MAX_DURATION,
+    MAX_FRAMES,
+    check_document,
+    check_file_size,
+    parse_failure,
+)
 
-__all__ = ["TRAJECTORY_HEADER", "read_scene", "write_trajectories"]
+__all__ = ["MAX_AGENTS", "TRAJECTORY_HEADER", "read_scene", "write_trajectories"]
 
 TRAJECTORY_HEADER = "t,agent,x,z,vx,vz,radius"
 _TOP = {"duration", "dt", "eye_contact", "behaviours", "crowd", "agents", "spawn", "obstacles",
         "walkable", "player"}  # fmt: skip
-MAX_AGENTS = 100_000
+
+
+def _coordinate(value: Any, pointer: str) -> float:
+    out = number(value, pointer)
+    if abs(out) > MAX_COORDINATE:
+        raise PointerError(
+            pointer, f"{out:g} m is beyond the limit of {MAX_COORDINATE:,.0f} m "
+            "(armatura.limits.MAX_COORDINATE)",
+        )  # fmt: skip
+    return out
 
 
 def _points(value: Any, pointer: str, *, count: int | None = None, minimum: int = 1) -> np.ndarray:
     if not isinstance(value, list) or not all(isinstance(p, list) and len(p) == 2 for p in value):
         raise PointerError(pointer, f"expected a list of [x, z] pairs, got {value!r}")
     out = np.array(
-        [[number(c, f"{pointer}/{i}/{j}") for j, c in enumerate(p)] for i, p in enumerate(value)],
+        [
+            [_coordinate(c, f"{pointer}/{i}/{j}") for j, c in enumerate(p)]
+            for i, p in enumerate(value)
+        ],
         dtype=np.float64,
     ).reshape(-1, 2)
     if count is not None and len(out) != count:
@@ -129,7 +155,7 @@ def _spawn(entry: dict[str, Any], pointer: str) -> tuple[np.ndarray, np.ndarray]
     return positions, goals
 
 
-def _scenario(data: dict[str, Any], path: Path) -> Scenario:
+def _scenario(data: dict[str, Any], path: Path, max_frames: int, max_agent_steps: int) -> Scenario:
     unknown = sorted(set(data) - _TOP)
     if unknown:
         raise PointerError(
@@ -138,7 +164,19 @@ def _scenario(data: dict[str, Any], path: Path) -> Scenario:
     if "duration" not in data:
         raise PointerError("/duration", "missing: the run's length in seconds")
     duration = number(data["duration"], "/duration", low=1e-3)
+    if duration > MAX_DURATION:
+        raise PointerError(
+            "/duration", f"{duration:g} s is over the limit of {MAX_DURATION:,.0f} s "
+            "(armatura.limits.MAX_DURATION)",
+        )  # fmt: skip
     dt = number(data.get("dt", 0.05), "/dt", low=1e-4)
+    steps = duration / dt
+    if steps > max_frames:
+        raise PointerError(
+            "/duration", f"{duration:g} s in steps of dt = {dt:g} s is {steps:,.0f} steps, over "
+            f"the limit of {max_frames:,} (armatura.limits.MAX_FRAMES; pass max_frames= to "
+            "raise it)",
+        )  # fmt: skip
     positions: list[np.ndarray] = []
     goals: list[np.ndarray] = []
     radii: list[np.ndarray] = []
@@ -161,6 +199,18 @@ def _scenario(data: dict[str, Any], path: Path) -> Scenario:
         groups.append(np.full(len(p), int(number(entry.get("group", -1), f"{ptr}/group"))))
     if not positions:
         raise PointerError("/agents", "expected at least one [[agents]] or [[spawn]] table")
+    agents = sum(len(p) for p in positions)
+    if agents > MAX_AGENTS:
+        raise PointerError(
+            "/spawn" if data.get("spawn") else "/agents",
+            f"{agents:,} agents, over the limit of {MAX_AGENTS:,} (armatura.limits.MAX_AGENTS)",
+        )
+    if agents * steps > max_agent_steps:
+        raise PointerError(
+            "/duration", f"{agents:,} agents over {steps:,.0f} steps are {agents * steps:,.0f} "
+            f"agent-steps, over the limit of {max_agent_steps:,} (armatura.limits."
+            "MAX_AGENT_STEPS; pass max_agent_steps= to raise it)",
+        )  # fmt: skip
     obstacles = tuple(
         _points(o.get("polygon"), f"/obstacles/{i}/polygon", minimum=3)
         for i, o in enumerate(_table_list(data, "obstacles"))
@@ -185,8 +235,8 @@ def _scenario(data: dict[str, Any], path: Path) -> Scenario:
         keys = pl["path"]
         if not all(isinstance(k, list) and len(k) == 3 for k in keys) or not keys:
             raise PointerError("/player/path", "expected rows of [t, x, z]")
-        rows = np.array([[number(v, f"/player/path/{i}/{j}") for j, v in enumerate(k)]
-                         for i, k in enumerate(keys)])  # fmt: skip
+        rows = np.array([[(number if j == 0 else _coordinate)(v, f"/player/path/{i}/{j}")
+                          for j, v in enumerate(k)] for i, k in enumerate(keys)])  # fmt: skip
         if np.any(np.diff(rows[:, 0]) <= 0):
             raise PointerError("/player/path", "expected increasing times")
         player = Player(rows, number(pl.get("radius", 0.3), "/player/radius", low=1e-3))
@@ -222,18 +272,30 @@ def _scenario(data: dict[str, Any], path: Path) -> Scenario:
         raise PointerError("/", str(exc)) from None
 
 
-def read_scene(path: str | os.PathLike[str]) -> Scenario:
-    """The scenario a scene file describes (see the module docstring)."""
+def read_scene(
+    path: str | os.PathLike[str],
+    *,
+    max_frames: int = MAX_FRAMES,
+    max_agent_steps: int = MAX_AGENT_STEPS,
+) -> Scenario:
+    """The scenario a scene file describes (see the module docstring); ``max_frames`` bounds
+    its steps (``duration / dt``), ``max_agent_steps`` its agents times steps."""
     p = Path(path)
+    check_file_size(p)
     raw = read_bytes(p, "a TOML scene")
     try:
-        data = tomllib.loads(raw.decode("utf-8"))
+        text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise ParseError(p, f"not UTF-8 text (byte {exc.start})") from None
+    try:
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ParseError(p, str(exc)) from None
+    except (ValueError, RecursionError) as exc:  # an integer of 4,300 digits, or too deep
+        raise parse_failure(exc, text, p) from None
+    check_document(data, p)
     try:
-        return _scenario(data, p)
+        return _scenario(data, p, max_frames, max_agent_steps)
     except PointerError as exc:
         raise ParseError(p, exc.message, pointer=exc.pointer) from None
 

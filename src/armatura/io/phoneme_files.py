@@ -20,6 +20,10 @@ suffix (``.json``; ``.tsv`` / ``.txt``; ``.TextGrid``) or, for other names, by c
   Gentle-derived grids write), else the first IntervalTier. Empty texts are silence. Every
   count is checked against the values present before anything is allocated.
 
+Every time must be finite and at most :data:`armatura.limits.MAX_DURATION` (a day), so no
+file can ask a frame grid for more than a day of frames; a JSON document is held to the
+nesting, string and integer limits of :func:`armatura.limits.check_document`.
+
 Labels are normalized by :class:`Timings` (``AH0`` -> ``AH``, ``sp`` / ``spn`` / ``""`` ->
 ``sil``) and must then be ARPAbet phonemes or ``sil`` (Rhubarb: ``A``-``H``, ``X``). Broken
 files raise :class:`~armatura.errors.ParseError`; :func:`write_timings_json` writes the JSON
@@ -45,6 +49,7 @@ from armatura.errors import ParseError, ValidationError
 from armatura.face.timings import SILENCE, Alphabet, Timings, normalize_label
 from armatura.face.visemes import ARPABET, VISEME_SETS
 from armatura.io.files import decode_text, parse_json, read_bytes, write_bytes
+from armatura.limits import MAX_DURATION, check_document, check_file_size
 
 __all__ = ["read_timings", "write_timings_json"]
 
@@ -55,6 +60,14 @@ _TOKEN = re.compile(
     rf'(?P<str>"(?:[^"]|"")*")|(?P<flag><\w+>)|(?P<num>{_NUMBER})|\[[^\]\n]*\]|![^\n]*'
     r'|[A-Za-z_][\w?]*|"'
 )
+
+
+def _too_late(seconds: float) -> str | None:
+    """Why the time ``seconds`` is refused (past :data:`~armatura.limits.MAX_DURATION`)."""
+    if abs(seconds) <= MAX_DURATION:
+        return None
+    return (f"time {seconds:g} s is past the limit of {MAX_DURATION:,.0f} s "
+            "(armatura.limits.MAX_DURATION)")  # fmt: skip
 
 
 def _text(data: bytes, path: str) -> str:
@@ -72,6 +85,9 @@ def _finish(rows: list[tuple[str, float, float, Any]], alphabet: Alphabet, fail:
             raise fail(where, f"expected {kind}, got {label!r}")
         if start < 0:
             raise fail(where, f"negative start time {start!r}")
+        late = _too_late(start) or _too_late(end)
+        if late:
+            raise fail(where, late)
         if end < start:
             raise fail(where, f"ends at {end!r} s before it starts at {start!r} s")
         if start < previous_end - 1e-9:
@@ -86,6 +102,7 @@ def _finish(rows: list[tuple[str, float, float, Any]], alphabet: Alphabet, fail:
 
 def _read_json(path: str, text: str) -> Timings:
     doc = parse_json(text, path)
+    check_document(doc, path)
 
     def fail(pointer: str, message: str) -> ParseError:
         return ParseError(path, message, pointer=pointer or "/")
@@ -126,6 +143,9 @@ def _read_json(path: str, text: str) -> Timings:
                 raise fail(f"{where}/{name}", f"expected a number of seconds, got {value!r}")
             if not math.isfinite(value):
                 raise fail(f"{where}/{name}", f"expected a finite number, got {value!r}")
+            late = _too_late(float(value))
+            if late:
+                raise fail(f"{where}/{name}", late)
             times.append(float(value))
         rows.append((entry[key], times[0], times[1], f"{where}/start"))
     return _finish(rows, alphabet, fail)
@@ -146,6 +166,9 @@ def _read_tsv(path: str, text: str) -> Timings:
         (time, tcol), (shape, scol) = fields
         if not re.fullmatch(_NUMBER, time) or not math.isfinite(float(time)):
             raise fail((number, tcol), f"expected a time in seconds, got {time!r}")
+        late = _too_late(float(time))
+        if late:
+            raise fail((number, tcol), late)
         if cues and float(time) < cues[-1][1]:
             raise fail((number, tcol), f"time {time} s is before the previous cue at "
                        f"{cues[-1][1]!r} s (cues must be in time order)")  # fmt: skip
@@ -193,7 +216,15 @@ class _Praat:
         return value, line
 
     def number(self, what: str) -> float:
-        return float(self.take("num", what)[0])
+        """A time in seconds: finite and within :data:`~armatura.limits.MAX_DURATION`."""
+        text, line = self.take("num", what)
+        value = float(text)
+        if not math.isfinite(value):
+            raise ParseError(self.path, f"{what}: expected a finite number, got {text}", line=line)
+        late = _too_late(value)
+        if late:
+            raise ParseError(self.path, f"{what}: {late}", line=line)
+        return value
 
     def count(self, what: str, per_item: int) -> int:
         value, line = self.take("num", what)
@@ -264,6 +295,7 @@ def read_timings(path: str | os.PathLike[str], *, tier: str | None = None) -> Ti
     ``tier`` names the TextGrid tier to read (default: the phone tier, else the first).
     """
     name = os.fspath(path)
+    check_file_size(name)
     text = _text(read_bytes(path, "a phoneme timing file"), name)
     suffix = Path(name).suffix.lower()
     head = text.lstrip()[:200]

@@ -3,7 +3,8 @@
 Grammar: ``expr := or``; ``or := and ("or" and)*``; ``and := not ("and" not)*``;
 ``not := "not" not | atom``; ``atom := "(" expr ")" | NAME [op literal]`` with
 ``op`` one of ``< <= > >= == !=`` and ``literal`` a number, ``true`` or ``false``.
-A bare ``NAME`` is true when the parameter is truthy.
+A bare ``NAME`` is true when the parameter is truthy. Parentheses and ``not`` nest at most
+:data:`armatura.limits.MAX_NESTING` deep.
 """
 
 from __future__ import annotations
@@ -11,6 +12,8 @@ from __future__ import annotations
 import re
 from collections.abc import Mapping
 from dataclasses import dataclass
+
+from armatura.limits import MAX_NESTING
 
 __all__ = ["Condition", "ConditionError", "parse_condition"]
 
@@ -86,6 +89,16 @@ def parse_condition(text: str) -> Condition:
     if not tokens:
         raise ConditionError("empty condition")
     i = 0
+    depth = 0
+
+    def deeper(tok: tuple[str, str, int]) -> None:
+        nonlocal depth
+        depth += 1
+        if depth > MAX_NESTING:
+            raise ConditionError(
+                f"nested deeper than {MAX_NESTING} levels at column {tok[2] + 1} "
+                "(armatura.limits.MAX_NESTING)"
+            )
 
     def peek() -> tuple[str, str, int] | None:
         return tokens[i] if i < len(tokens) else None
@@ -117,15 +130,21 @@ def parse_condition(text: str) -> Condition:
 
     def parse_not() -> Condition:
         tok = peek()
+        nonlocal depth
         if tok is not None and tok[:2] == ("name", "not"):
-            take()
-            return Condition("not", args=(parse_not(),))
+            deeper(take())
+            inner = parse_not()
+            depth -= 1
+            return Condition("not", args=(inner,))
         return parse_atom()
 
     def parse_atom() -> Condition:
+        nonlocal depth
         tok = take()
         if tok[:2] == ("paren", "("):
+            deeper(tok)
             inner = parse_or()
+            depth -= 1
             close = take()
             if close[:2] != ("paren", ")"):
                 raise ConditionError(f"expected ')', got {where(close)}")

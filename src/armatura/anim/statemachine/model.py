@@ -31,6 +31,7 @@ from typing import Any
 from armatura._checks import PointerError, number
 from armatura.anim.statemachine.conditions import Condition, ConditionError, parse_condition
 from armatura.errors import ParseError, ValidationError
+from armatura.limits import check_document, check_file_size, parse_failure
 
 __all__ = ["Machine", "State", "Transition", "load_machine"]
 
@@ -112,7 +113,7 @@ def _state(name: str, spec: object, params: Mapping[str, float | bool], ptr: str
     if not isinstance(blend, Mapping):
         raise PointerError(bptr, f"state {name!r}: blend must be a table")
     parameter = blend.get("parameter")
-    if parameter not in params:
+    if not isinstance(parameter, str) or parameter not in params:
         raise PointerError(f"{bptr}/parameter", f"state {name!r}: unknown parameter {parameter!r}")
     clips = blend.get("clips")
     if not isinstance(clips, list) or not clips or not all(isinstance(c, str) for c in clips):
@@ -131,6 +132,10 @@ def _transition(spec: object, names: set[str], params: Mapping[str, Any], ptr: s
         raise PointerError(ptr, "expected a table")
     source = spec.get("from")
     target = spec.get("to")
+    if not isinstance(source, str):
+        raise PointerError(f"{ptr}/from", f"expected a state name or '*', got {source!r}")
+    if target is not None and not isinstance(target, str):
+        raise PointerError(f"{ptr}/to", f"expected a state name, got {target!r}")
     if source != "*" and source not in names:
         raise PointerError(f"{ptr}/from", f"transition from unknown state {source!r}")
     if target is None or target == "":
@@ -138,8 +143,14 @@ def _transition(spec: object, names: set[str], params: Mapping[str, Any], ptr: s
     if target not in names:
         raise PointerError(f"{ptr}/to", f"transition from {source!r} to unknown state {target!r}")
     text = spec.get("conditions", "")
-    if isinstance(text, list):
+    if isinstance(text, list) and all(isinstance(t, str) for t in text):
         text = " and ".join(f"({t})" for t in text) if text else ""
+    if not isinstance(text, str):
+        raise PointerError(
+            f"{ptr}/conditions",
+            f"transition {source!r} -> {target!r}: expected a condition string "
+            f"(or a list of them), got {text!r}",
+        )
     if text == "":
         condition = Condition("true")
     else:
@@ -226,7 +237,7 @@ def _build(
         else:
             states.append(_state(name, spec, params, ptr))
     initial = data.get("initial", items[0][0])
-    if initial not in names:
+    if not isinstance(initial, str) or initial not in names:
         raise PointerError(f"{prefix}/initial", f"unknown initial state {initial!r}")
     raw_transitions = data.get("transitions", [])
     if not isinstance(raw_transitions, list):
@@ -262,8 +273,11 @@ def _no_duplicates(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
 
 
 def load_machine(path: str | os.PathLike[str]) -> Machine:
-    """Load a machine from a ``.toml`` or ``.json`` file; errors are :class:`ParseError`."""
+    """Load a machine from a ``.toml`` or ``.json`` file; errors are :class:`ParseError`.
+
+    The file is held to :mod:`armatura.limits` (size, nesting, string and integer lengths)."""
     p = Path(path)
+    check_file_size(p)
     try:
         text = p.read_text(encoding="utf-8")
         if p.suffix.lower() == ".json":
@@ -274,8 +288,15 @@ def load_machine(path: str | os.PathLike[str]) -> Machine:
         raise ParseError(p, "no such file") from None
     except OSError as e:
         raise ParseError(p, f"cannot read the file ({e.strerror or e})") from None
-    except (ValueError, tomllib.TOMLDecodeError) as e:
+    except UnicodeDecodeError as e:
+        raise ParseError(p, f"expected UTF-8 text, got byte 0x{e.object[e.start]:02x}") from None
+    except (json.JSONDecodeError, tomllib.TOMLDecodeError) as e:
         raise ParseError(p, str(e)) from None
+    except (ValueError, RecursionError) as e:  # a duplicate key, an integer of 4,300 digits
+        if isinstance(e, ValueError) and str(e).startswith("duplicate key"):
+            raise ParseError(p, str(e)) from None
+        raise parse_failure(e, text, p) from None
+    check_document(data, p)
     try:
         return _build(data)
     except PointerError as e:
