@@ -20,6 +20,7 @@ import pytest
 from armatura.errors import ParseError
 from armatura.io import gltf
 from armatura.io.bvh import read as read_bvh
+from armatura.io.crowd_files import read_scene
 from armatura.io.files import read_bytes, resolve_inside
 from cli_run import run_cli
 
@@ -192,3 +193,17 @@ def test_machine_clip_that_is_not_bvh_is_not_quoted(tmp_path: Path) -> None:
     done = run_cli("machine", str(machine), "--script", str(script), "-o", str(tmp_path / "o.glb"))
     assert done.returncode == 1 and "root:x" not in done.stderr
     assert "this is not a BVH file" in done.stderr
+
+
+@pytest.mark.parametrize("name", ["../agents.toml", "/etc/passwd", "sub/../../agents.toml"])
+def test_scene_behaviours_outside_its_folder_is_refused(tmp_path: Path, name: str) -> None:
+    """The fuzzer's case: a crowd scene's ``behaviours =`` named any file on the machine."""
+    (tmp_path / "agents.toml").write_text("initial = 'idle'\n")
+    folder = tmp_path / "scenes"
+    folder.mkdir()
+    scene = folder / "scene.toml"
+    scene.write_text(f"duration = 4\nbehaviours = '{name}'\n[[agents]]\nposition = [0, 0]\n")
+    with pytest.raises(ParseError) as info:
+        read_scene(scene)
+    assert "/behaviours" in str(info.value)
+    assert "outside the scene file's folder" in str(info.value)

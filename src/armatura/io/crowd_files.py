@@ -60,7 +60,7 @@ from armatura.agents.crowd import CrowdParams, CrowdState
 from armatura.agents.run import CrowdRun
 from armatura.agents.scenarios import Player, Scenario
 from armatura.errors import ParseError, ValidationError
-from armatura.io.files import read_bytes, replacing
+from armatura.io.files import read_bytes, replacing, resolve_inside
 from armatura.limits import (
     MAX_AGENT_STEPS,
     MAX_AGENTS,
@@ -247,9 +247,16 @@ def _scenario(data: dict[str, Any], path: Path, max_frames: int, max_agent_steps
                 "/behaviours", f"expected 'default' or a file name, got {behaviours!r}"
             )
         if behaviours != "default":
-            behaviours = str((path.parent / behaviours).resolve())
-            if not Path(behaviours).is_file():
-                raise PointerError("/behaviours", f"no such file: {behaviours}")
+            inside = resolve_inside(path.parent, behaviours)
+            if inside is None:  # a scene from a stranger names only files beside it
+                raise PointerError(
+                    "/behaviours",
+                    f"{behaviours[:80]!r} is outside the scene file's folder; a behaviours "
+                    "file lies beside the scene",
+                )
+            if not inside.is_file():
+                raise PointerError("/behaviours", f"no such file: {inside}")
+            behaviours = str(inside)
     crowd = data.get("crowd", {})
     if not isinstance(crowd, dict):
         raise PointerError("/crowd", "expected a [crowd] table")
