@@ -114,8 +114,9 @@ def check_frames(
     product = seconds * rate  # finite or inf, never an error
     frames = math.ceil(product - 1e-9) + 1 if product < max_frames else max_frames + 1
     if frames > max_frames:
+        count = f"{product + 1:,.0f}" if product < 1e15 else f"{product:.3g}"
         raise ValidationError(
-            f"{name}: {seconds:g} s at {rate:g} fps is {product + 1:,.0f} frames, over the limit "
+            f"{name}: {seconds:g} s at {rate:g} fps is {count} frames, over the limit "
             f"of {max_frames:,} (armatura.limits.MAX_FRAMES; pass max_frames= to raise it)"
         )
     return frames

@@ -172,3 +172,18 @@ def test_crowd_behaviours_file_hostile(tmp_path: Path, name: str, text: str, whe
     done = crowd(tmp_path, scene)
     one_error(done, f"{behaviours.resolve()}{where}")
     assert "MAX_NESTING" in done.stderr or "MAX_INT_DIGITS" in done.stderr
+
+
+@pytest.mark.parametrize(
+    ("flags", "words"),
+    [(("--duration", "1e300"), "6e+301 frames"), (("--fps", "1e9"), "4,000,000,001 frames")],
+    ids=["duration-1e300", "fps-1e9"],
+)
+def test_gait_frame_count_past_the_limit(
+    tmp_path: Path, flags: tuple[str, str], words: str
+) -> None:
+    """``gait --duration 1e300`` (or ``--fps 1e9``) asked numpy for 30 GiB and more."""
+    out = tmp_path / "g.glb"
+    done = run_cli("gait", *flags, "-o", str(out))
+    assert done.returncode == 1 and done.stderr.count("\n") == 1
+    assert words in done.stderr and "MAX_FRAMES" in done.stderr and not out.exists()

@@ -15,6 +15,7 @@ from armatura._checks import Float
 from armatura.anim import Channel, Clip, Track
 from armatura.errors import ValidationError
 from armatura.ik.two_bone import two_bone
+from armatura.limits import check_frames
 from armatura.math import quat
 from armatura.motion.gait_params import RUN_SPEED, GaitParams, ResolvedGait
 from armatura.motion.humanoid import find_chain, joints_named, model_rotations, pre_rotate
@@ -72,6 +73,7 @@ def generate_gait(
         raise ValidationError(f"duration: expected a positive number, got {duration}")
     if not np.isfinite(fps) or fps <= 0.0:
         raise ValidationError(f"fps: expected a positive number, got {fps}")
+    check_frames(duration, fps, name="frames")  # before anything is allocated
     legs = [tuple(skeleton.resolve(j) for j in c) for c in leg_chains] if leg_chains else None
     if legs is None:
         legs = _detect(skeleton, _LEGS)

@@ -23,9 +23,7 @@ _FRAMES = re.compile(r"\s*frames\s*:\s*(\S*)\s*", re.IGNORECASE)
 _FRAME_TIME = re.compile(r"\s*frame\s*time\s*:\s*(\S*)\s*", re.IGNORECASE)
 
 #: words of a BVH header: a file starting with one of them is a broken BVH, not another file
-_KEYWORDS = frozenset(
-    {"ROOT", "JOINT", "OFFSET", "CHANNELS", "END", "MOTION", "FRAMES:", "{", "}"}
-)
+_KEYWORDS = frozenset({"ROOT", "JOINT", "OFFSET", "CHANNELS", "END", "MOTION", "FRAMES:", "{", "}"})
 
 
 @dataclass(frozen=True, slots=True)
