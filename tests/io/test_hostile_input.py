@@ -341,3 +341,42 @@ def test_a_file_too_large_to_read_whole(tmp_path: Path) -> None:
         f.truncate(limits.MAX_FILE_BYTES + 1)  # sparse: no disk used
     assert "MAX_FILE_BYTES" in error(read_script, path).message
     assert "MAX_FILE_BYTES" in error(read_timings, path).message
+
+
+# ---- found by tests/fuzz (runner.py): tracebacks turned into one-line errors ------------------
+
+
+def test_fuzz_gltf_integer_over_the_digit_limit(tmp_path: Path) -> None:
+    from armatura.io import gltf
+
+    path = write(tmp_path, "a.gltf", '{"asset": {"version": "2.0"},\n"extras": ' + LONG_INT + "}")
+    err = error(gltf.read, path)  # was ValueError from json.loads (Python's 4,300 digits)
+    assert err.line == 2 and "MAX_INT_DIGITS" in err.message
+
+
+def test_fuzz_gltf_number_too_large_for_a_float(tmp_path: Path) -> None:
+    from armatura.io import gltf
+
+    doc = '{"asset": {"version": "2.0"}, "nodes": [{"rotation": [0, 0, 0, 1%s]}]}' % ("0" * 400)
+    err = error(gltf.read, write(tmp_path, "a.gltf", doc))  # was OverflowError in float()
+    assert err.pointer == "/nodes/0/rotation/3" and "401 digits" in err.message
+
+
+def test_fuzz_textgrid_count_of_5000_digits(tmp_path: Path) -> None:
+    text = TEXTGRID.format(xmax=1).replace("intervals: size = 1", "intervals: size = " + LONG_INT)
+    err = error(read_timings, write(tmp_path, "a.TextGrid", text))  # was ValueError in int()
+    assert err.line == 14 and "5000 digits" in err.message and LONG_INT not in str(err)
+
+
+@pytest.mark.parametrize(
+    ("extra", "pointer"),
+    [
+        ("group = 1e300\n", "/agents/0/group"),  # was OverflowError in astype(int64)
+        ("group = -3000000000\n", "/agents/0/group"),
+        ("[[spawn]]\ncount = 2\narea = [[0, 0], [4, 4]]\ngoal = [1, 1]\nseed = -1\n",
+         "/spawn/0/seed"),  # was numpy's ValueError for a negative seed
+    ],
+)  # fmt: skip
+def test_fuzz_crowd_integers_out_of_range(tmp_path: Path, extra: str, pointer: str) -> None:
+    err = error(read_scene, write(tmp_path, "scene.toml", SCENE + extra))
+    assert err.pointer == pointer and "expected an integer in" in err.message

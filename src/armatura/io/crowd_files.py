@@ -112,6 +112,18 @@ def _pair(value: Any, pointer: str) -> np.ndarray:
     return _points([value], pointer)[0]
 
 
+def _integer(value: Any, pointer: str, low: int, high: int) -> int:
+    """A number in ``low..high`` (TOML may write it as a float), truncated to an integer."""
+    x = number(value, pointer)
+    if not low <= x <= high:
+        raise PointerError(pointer, f"expected an integer in {low}..{high}, got {x:g}")
+    return int(x)
+
+
+def _group(value: Any, pointer: str) -> int:
+    return _integer(value, pointer, -(2**31), 2**31 - 1)
+
+
 def _table_list(data: dict[str, Any], key: str) -> list[dict[str, Any]]:
     value = data.get(key, [])
     if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
@@ -129,7 +141,7 @@ def _spawn(entry: dict[str, Any], pointer: str) -> tuple[np.ndarray, np.ndarray]
     if np.any(high <= low):
         raise PointerError(f"{pointer}/area", "expected [min corner, max corner] with min < max")
     radius = number(entry.get("radius", 0.25), f"{pointer}/radius", low=1e-3)
-    rng = np.random.default_rng(int(number(entry.get("seed", 0), f"{pointer}/seed")))
+    rng = np.random.default_rng(_integer(entry.get("seed", 0), f"{pointer}/seed", 0, 2**63 - 1))
     size = high - low
     columns = max(1, int(np.ceil(np.sqrt(count * size[0] / size[1]))))
     rows = int(np.ceil(count / columns))
@@ -188,7 +200,7 @@ def _scenario(data: dict[str, Any], path: Path, max_frames: int, max_agent_steps
         goals.append(_pair(agent.get("goal", agent.get("position")), f"{ptr}/goal")[None])
         radii.append(np.array([number(agent.get("radius", 0.25), f"{ptr}/radius", low=1e-3)]))
         speeds.append(np.array([number(agent.get("speed", 1.3), f"{ptr}/speed", low=0.0)]))
-        groups.append(np.array([int(number(agent.get("group", -1), f"{ptr}/group"))]))
+        groups.append(np.array([_group(agent.get("group", -1), f"{ptr}/group")]))
     for i, entry in enumerate(_table_list(data, "spawn")):
         ptr = f"/spawn/{i}"
         p, g = _spawn(entry, ptr)
@@ -196,7 +208,7 @@ def _scenario(data: dict[str, Any], path: Path, max_frames: int, max_agent_steps
         goals.append(g)
         radii.append(np.full(len(p), number(entry.get("radius", 0.25), f"{ptr}/radius", low=1e-3)))
         speeds.append(np.full(len(p), number(entry.get("speed", 1.3), f"{ptr}/speed", low=0.0)))
-        groups.append(np.full(len(p), int(number(entry.get("group", -1), f"{ptr}/group"))))
+        groups.append(np.full(len(p), _group(entry.get("group", -1), f"{ptr}/group")))
     if not positions:
         raise PointerError("/agents", "expected at least one [[agents]] or [[spawn]] table")
     agents = sum(len(p) for p in positions)

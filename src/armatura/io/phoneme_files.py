@@ -230,6 +230,9 @@ class _Praat:
         value, line = self.take("num", what)
         if not re.fullmatch(r"\+?\d+", value):
             raise ParseError(self.path, f"expected a count for {what}, got {value}", line=line)
+        if len(value.lstrip("+0")) > 18:  # more than any file holds; int() refuses 4,300 digits
+            raise ParseError(self.path, f"{what}: a count of {len(value)} digits, but the file "
+                             f"holds at most {self.left() // per_item}", line=line)  # fmt: skip
         n = int(value)
         if n * per_item > self.left():
             raise ParseError(self.path, f"{what} = {n}, but the file holds at most "

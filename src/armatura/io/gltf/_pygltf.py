@@ -18,6 +18,7 @@ from typing import Any
 import pygltflib
 
 from armatura.errors import ArmaturaWarning, ParseError
+from armatura.limits import parse_failure
 
 __all__ = ["Container", "read_container"]
 
@@ -144,4 +145,6 @@ def read_container(data: bytes, path: str, *, expect_glb: bool = False) -> Conta
         raise _json_error(exc, path, where) from None
     except RecursionError:
         raise ParseError(path, f"JSON{where} is nested too deeply") from None
+    except ValueError as exc:  # an integer over Python's 4,300 digits
+        raise parse_failure(exc, text, path) from None
     return Container(document=document, binary=binary, is_glb=is_glb, failure=failure)

@@ -232,7 +232,11 @@ def _item_integer(ref: Ref) -> int:
 def _finite(ref: Ref, key: str | int, value: object) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise ref._expect(key, value, "a number")
-    result = float(value)
+    try:
+        result = float(value)
+    except OverflowError:  # an integer of hundreds of digits
+        result = math.inf
     if not math.isfinite(result):
-        raise ref.error(f"expected a finite number, got {value!r}", key)
+        shown = f"an integer of {len(str(value))} digits" if isinstance(value, int) else repr(value)
+        raise ref.error(f"expected a finite number, got {shown}", key)
     return result
