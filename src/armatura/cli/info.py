@@ -10,6 +10,7 @@ import typer
 
 if TYPE_CHECKING:
     from rich.console import Console
+    from rich.tree import Tree
 
 _SECONDS = ("duration",)
 
@@ -21,20 +22,85 @@ def _human(key: str, value: Any) -> str:
     return str(value)
 
 
+#: tree levels printed as a tree; deeper nodes are listed flat under their ancestor at the
+#: last printed level, each with its depth and parent (a 20,000-level chain would otherwise
+#: print lines 80,000 columns wide: quadratic output, cropped to nothing by the terminal)
+TREE_DEPTH = 12
+
+
+def _tree(
+    root: Tree, labels: list[str], parents: list[int], order: list[int], parent_label: list[str]
+) -> None:
+    """Add the nodes to ``root`` in ``order`` (depth-first: parents before children).
+
+    Iterative: one branch per level of the current path, so depth costs no recursion. The
+    descendants of a node at the last printed level are one block of lines under it.
+    """
+    depth = [0] * len(parents)
+    path: list[Tree] = []  # path[d]: the branch of the current node at depth d
+    flat: dict[int, tuple[Tree, list[str]]] = {}  # id(branch) -> (branch, deeper labels)
+    for i in order:
+        p = parents[i]
+        d = 0 if p < 0 else depth[p] + 1
+        depth[i] = d
+        if d < TREE_DEPTH:
+            del path[d:]
+            path.append((root if d == 0 else path[d - 1]).add(labels[i]))
+        else:
+            anchor = path[TREE_DEPTH - 1]
+            block = flat.setdefault(id(anchor), (anchor, []))[1]
+            block.append(f"{labels[i]} [dim](depth {d}, parent {parent_label[p]})[/dim]")
+    for anchor, block in flat.values():
+        anchor.add("\n".join(block))
+
+
 def _bvh(d: dict[str, Any], console: Console) -> None:
+    from rich.markup import escape
     from rich.tree import Tree
 
-    nodes: list[Tree] = []
     root = Tree(f"[bold]{d['asset']}[/bold]")
+    labels = []
     for joint in d["joints"]:
         label = joint["name"] + (" [dim](end site)[/dim]" if joint["end_site"] else "")
         if joint["channels"]:
             label += f" [dim]{' '.join(joint['channels'])}[/dim]"
-        parent = root if joint["parent"] < 0 else nodes[joint["parent"]]
-        nodes.append(parent.add(label))
+        labels.append(label)
+    parents = [joint["parent"] for joint in d["joints"]]
+    names = [escape(joint["name"]) for joint in d["joints"]]
+    _tree(root, labels, parents, list(range(len(parents))), names)
     console.print(root)
     for key in ("format", "joints_count", "end_sites", "frames", "frame_rate", "duration", "units"):
         console.print(f"{key.replace('_count', '')}: {_human(key, d[key])}")
+
+
+def _display_order(parents: list[int]) -> list[int]:
+    """glTF nodes in the order the tree shows them: depth-first, siblings in the order
+    ``(pass, index)`` where a node's pass is its parent's, plus one when the parent comes
+    after it in the file (the order of the former pass-by-pass listing). Linear but the sort."""
+    n = len(parents)
+    passes = [0] * n
+    known = [False] * n
+    for start in range(n):
+        walk: list[int] = []
+        j = start
+        while j >= 0 and not known[j] and len(walk) <= n:  # the reader rejected cycles
+            walk.append(j)
+            j = parents[j]
+        for j in reversed(walk):
+            p = parents[j]
+            passes[j] = 0 if p < 0 else passes[p] + (1 if p > j else 0)
+            known[j] = True
+    children: list[list[int]] = [[] for _ in range(n)]
+    roots: list[int] = []
+    for i in sorted(range(n), key=lambda i: (passes[i], i)):
+        (roots if parents[i] < 0 else children[parents[i]]).append(i)
+    order: list[int] = []
+    stack = roots[::-1]
+    while stack:
+        i = stack.pop()
+        order.append(i)
+        stack.extend(reversed(children[i]))
+    return order
 
 
 def _gltf(d: dict[str, Any], console: Console) -> None:
@@ -42,24 +108,16 @@ def _gltf(d: dict[str, Any], console: Console) -> None:
     from rich.tree import Tree
 
     root = Tree(f"[bold]{escape(d['asset'])}[/bold]")
-    branches: dict[int, Tree] = {}
-    pending = list(d["nodes"])
-    while pending:  # parents may come after their children in glTF order
-        rest = []
-        for node in pending:
-            parent = node["parent"]
-            if parent >= 0 and parent not in branches:
-                rest.append(node)
-                continue
-            label = f"{node['index']} {escape(node['name']) or '[dim](unnamed)[/dim]'}"
-            if node["mesh"] is not None:
-                label += f" [dim]mesh {node['mesh']}[/dim]"
-            if node["skin"] is not None:
-                label += f" [dim]skin {node['skin']}[/dim]"
-            branches[node["index"]] = (root if parent < 0 else branches[parent]).add(label)
-        if len(rest) == len(pending):  # cannot happen for a file the reader accepted
-            break
-        pending = rest
+    labels = []
+    for node in d["nodes"]:
+        label = f"{node['index']} {escape(node['name']) or '[dim](unnamed)[/dim]'}"
+        if node["mesh"] is not None:
+            label += f" [dim]mesh {node['mesh']}[/dim]"
+        if node["skin"] is not None:
+            label += f" [dim]skin {node['skin']}[/dim]"
+        labels.append(label)
+    parents = [node["parent"] for node in d["nodes"]]
+    _tree(root, labels, parents, _display_order(parents), [str(i) for i in range(len(parents))])
     console.print(root)
     console.print(f"format: {d['format']}")
     console.print(f"nodes: {len(d['nodes'])}")

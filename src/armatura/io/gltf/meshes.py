@@ -207,6 +207,7 @@ def check_nodes(doc: Ref, nodes: Nodes, meshes: list[Mesh], skins: list[Skin]) -
     """Node-level consistency: a skin needs a mesh whose joint indices fit it; node weights
     need a mesh with that many morph targets."""
     mesh_refs = doc.objects("meshes")
+    tops: dict[tuple[int, int], int] = {}  # (mesh, primitive) -> its largest joint index
     for i, ref in enumerate(nodes.refs):
         m, s, w = nodes.mesh[i], nodes.skin[i], nodes.weights[i]
         if s is not None and m is None:
@@ -225,7 +226,9 @@ def check_nodes(doc: Ref, nodes: Nodes, meshes: list[Mesh], skins: list[Skin]) -
         for p, prim in enumerate(meshes[m].primitives):
             if prim.joints is None or not prim.joints.size:
                 continue
-            top = int(prim.joints.max())
+            top = tops.get((m, p), -1)
+            if top < 0:  # once per primitive, not per node using it
+                top = tops[m, p] = int(prim.joints.max())
             if top >= joint_count:
                 column = int(np.flatnonzero((prim.joints >= joint_count).any(axis=0))[0])
                 attrs = mesh_refs[m].objects("primitives")[p].member("attributes")
