@@ -42,9 +42,8 @@ DEFAULT_MUTANTS = {
 # Findings not fixed yet, tolerated by signature whatever the seed: (format, the function the
 # exception was raised in, the exception's type) -> why. Remove an entry with its fix.
 KNOWN_FAILURES: dict[tuple[str, str, str], str] = {
-    # io/gltf/meshes.py (being reworked by someone else): an attribute "JOINTS_<5000 digits>"
-    # reaches int() in _skin_sets, which refuses over 4,300 digits (ValueError).
-    ("gltf", "_skin_sets", "ValueError"): "issue 14: JOINTS_n / WEIGHTS_n with a huge n",
+    # empty: every failure the fuzzer found is fixed (a huge JOINTS_n set index, seed 1
+    # mutant 382 of the glTF batch, now has its regression test in test_hostile_input.py)
 }
 
 

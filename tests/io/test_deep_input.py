@@ -166,19 +166,22 @@ def test_bvh_siblings_of_20000_joints(tmp_path: Path) -> None:
     assert data.skeleton.names[-1] == f"j{n - 1}"
 
 
-def test_info_and_sample_on_a_20000_node_chain(tmp_path: Path) -> None:
-    path = gltf_chain(tmp_path / "chain.gltf", 20_000)
+def test_info_and_sample_on_a_deep_node_chain(tmp_path: Path) -> None:
+    # 5,000 levels: far past the printed tree's depth; the 20,000-node read is tested above
+    # (the suite's time goes to pygltflib's decode, linear but slow)
+    n = 5_000
+    path = gltf_chain(tmp_path / "chain.gltf", n)
     info = run_cli("info", str(path))
     assert info.returncode == 0, info.stderr
-    assert "nodes: 20000" in info.stdout
-    assert "n19999" in info.stdout
+    assert f"nodes: {n}" in info.stdout
+    assert f"n{n - 1}" in info.stdout
     sampled = run_cli("sample", str(path), "--at", "0")
     assert sampled.returncode == 0, sampled.stderr
     nodes = json.loads(sampled.stdout)["samples"][0]["nodes"]
-    assert [node["parent"] for node in nodes] == list(range(-1, 20_000 - 1))
-    assert nodes[-1]["name"] == "n19999"
+    assert [node["parent"] for node in nodes] == list(range(-1, n - 1))
+    assert nodes[-1]["name"] == f"n{n - 1}"
     # at t = 0 the clip puts the root at the origin: the root's own offset drops out
-    expected = _summed_offsets(20_000) - np.array(_offset(0))
+    expected = _summed_offsets(n) - np.array(_offset(0))
     np.testing.assert_allclose(nodes[-1]["world_matrix"][12:15], expected)
 
 

@@ -380,3 +380,20 @@ def test_fuzz_textgrid_count_of_5000_digits(tmp_path: Path) -> None:
 def test_fuzz_crowd_integers_out_of_range(tmp_path: Path, extra: str, pointer: str) -> None:
     err = error(read_scene, write(tmp_path, "scene.toml", SCENE + extra))
     assert err.pointer == pointer and "expected an integer in" in err.message
+
+
+def test_fuzz_gltf_skin_set_index_of_5000_digits(tmp_path: Path) -> None:
+    """The fuzzer's glTF mutant 382 (seed 1): ``JOINTS_<5000 digits>`` reached ``int()``."""
+    from armatura.io import gltf
+
+    doc = {
+        "asset": {"version": "2.0"},
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0, "JOINTS_" + "1" * 5000: 0}}]}],
+        "accessors": [{"componentType": 5126, "count": 1, "type": "VEC3"}],
+    }
+    path = tmp_path / "skin.gltf"
+    path.write_text(json.dumps(doc))
+    with pytest.raises(ParseError) as info:
+        gltf.read(path)
+    assert "/meshes/0/primitives/0/attributes" in str(info.value)
+    assert "set index too large" in str(info.value) and "\n" not in str(info.value)

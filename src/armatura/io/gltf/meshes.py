@@ -51,7 +51,11 @@ def _counts_agree(acc: Accessors, attrs: Ref, vertex_count: int, what: str) -> N
 
 def _skin_sets(acc: Accessors, attrs: Ref) -> tuple[np.ndarray | None, np.ndarray | None]:
     """JOINTS_n and WEIGHTS_n side by side: ``(V, 4 * sets)`` each (None without any)."""
-    sets = sorted({int(k.split("_")[1]) for k in attrs.value if _SKIN_SET.fullmatch(k)})
+    names = [k for k in attrs.value if _SKIN_SET.fullmatch(k)]
+    for k in names:
+        if len(k.split("_")[1]) > 4:  # before int(): a set index of thousands of digits
+            raise attrs.error(f"attribute {k[:20]}...: set index too large (at most 4 digits)")
+    sets = sorted({int(k.split("_")[1]) for k in names})
     if sets != list(range(len(sets))):
         raise attrs.error(f"JOINTS_n / WEIGHTS_n sets {sets} are not numbered 0, 1, ...")
     for n in sets:
