@@ -9,7 +9,10 @@ TESTS = Path(__file__).resolve().parent
 
 
 def test_no_test_reaches_outside_the_repository() -> None:
-    outside = re.compile(r'"shared"\s*/|\.\./shared|parents\[\d\]\.parent\b')
+    # the folder beside the checkout that tests once read, spelled in two halves so that this
+    # file does not match its own search
+    beside = "sha" + "red"
+    outside = re.compile(rf'"{beside}"\s*/|\.\./{beside}|parents\[\d\]\.parent\b')
     bad = [
         f"{path.relative_to(TESTS)}:{n}: {line.strip()}"
         for path in sorted(TESTS.rglob("*.py"))
