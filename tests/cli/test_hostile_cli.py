@@ -10,18 +10,8 @@ from pathlib import Path
 import pytest
 
 from cli_run import run_cli
+from hostile_files import MACHINE
 
-MACHINE = """[parameters]
-speed = 0.0
-[states.idle]
-clip = "idle"
-[states.walk]
-clip = "walk"
-[[transitions]]
-from = "idle"
-to = "walk"
-conditions = "speed > 0.5"
-"""
 SCRIPT = "time,speed\n0,0\n1,1\n"
 SCENE = "duration = 5.0\n[[agents]]\nposition = [0.0, 0.0]\ngoal = [1.0, 0.0]\n"
 WALKABLE = "[walkable]\nouter = [[-10, -10], [10, -10], [10, 10], [-10, 10]]\n"

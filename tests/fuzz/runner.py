@@ -41,10 +41,13 @@ from typing import Any
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
 sys.path.insert(0, str(HERE))
+sys.path.insert(1, str(ROOT / "tests" / "io"))  # the seed documents of the reader tests
 if str(ROOT / "src") not in sys.path:
     sys.path.insert(0, str(ROOT / "src"))
 
 from mutators import mutate  # noqa: E402
+from test_crowd_files import SCENE  # noqa: E402
+from test_phoneme_files import MFA_LONG, PRAAT_SHORT, RHUBARB_JSON, RHUBARB_TSV  # noqa: E402
 
 MEMORY_CAP = 2 << 30  # bytes of address space for the whole batch
 
@@ -76,110 +79,10 @@ Frame Time: 0.033333
 1.0 91.0 0.0 2.0 0.0 0.0 2.0 2.0 3.0 5.0 5.0 6.0
 """
 
-PRAAT_SHORT = b"""File type = "ooTextFile"
-Object class = "TextGrid"
-
-0
-2.3
-<exists>
-2
-"TextTier"
-"bell"
-0
-2.3
-2
-0.9
-"ding"
-1.3
-"dong ""q"" bell"
-"IntervalTier"
-"Mary"
-0
-2.3
-3
-0
-0.7
-""
-0.7
-1.8
-"M"
-1.8
-2.3
-"EH1"
-"""
-
-PRAAT_LONG = b"""File type = "ooTextFile"
-Object class = "TextGrid"
-
-xmin = 0
-xmax = 0.6
-tiers? <exists>
-size = 1
-item []:
-    item [1]:
-        class = "IntervalTier"
-        name = "phones"
-        xmin = 0
-        xmax = 0.6
-        intervals: size = 3
-        intervals [1]:
-            xmin = 0
-            xmax = 0.2
-            text = "HH"
-        intervals [2]:
-            xmin = 0.2
-            xmax = 0.45
-            text = "AY1"
-        intervals [3]:
-            xmin = 0.45
-            xmax = 0.6
-            text = ""
-"""
-
-RHUBARB_TSV = b"0.00\tX\n0.05\tD\n0.27\tC\n0.31\tB\n0.43\tX\n0.47\tX\n"
-RHUBARB_JSON = b"""{
-  "metadata": {"soundFile": "hello.wav", "duration": 0.47},
-  "mouthCues": [
-    { "start": 0.00, "end": 0.05, "value": "X" },
-    { "start": 0.05, "end": 0.27, "value": "D" },
-    { "start": 0.27, "end": 0.31, "value": "C" },
-    { "start": 0.31, "end": 0.43, "value": "B" },
-    { "start": 0.43, "end": 0.47, "value": "X" }
-  ]
-}
-"""
 TIMINGS_JSON = (
     b'[{"word": "hi", "start": 0.1, "end": 0.4}, {"phoneme": "HH", "start": 0.1, "end": 0.2},'
     b' {"label": "AY1", "start": 0.2, "end": 0.4}]'
 )
-
-SCENE = b"""duration = 4.0
-dt = 0.1
-eye_contact = 0.4
-
-[crowd]
-time_horizon = 1.5
-
-[[agents]]
-position = [0.0, 0.0]
-goal = [3.0, 0.0]
-radius = 0.3
-speed = 1.0
-group = 2
-
-[[spawn]]
-count = 12
-area = [[-5.0, -5.0], [-1.0, -1.0]]
-goal = [4.0, 4.0]
-seed = 4
-
-[[obstacles]]
-polygon = [[1.0, 1.0], [2.0, 1.0], [2.0, 2.0], [1.0, 2.0]]
-
-[player]
-path = [[0.0, -3.0, 3.0], [4.0, 3.0, 3.0]]
-radius = 0.35
-"""
 
 
 @dataclass(frozen=True)
@@ -257,10 +160,10 @@ def _trace_seeds() -> list[Seed]:
 
 def _phoneme_seeds() -> list[Seed]:
     return [
-        Seed("short.TextGrid", PRAAT_SHORT, True),
-        Seed("long.TextGrid", PRAAT_LONG, True),
-        Seed("mouth.tsv", RHUBARB_TSV, True),
-        Seed("mouth.json", RHUBARB_JSON, True),
+        Seed("short.TextGrid", PRAAT_SHORT.encode(), True),
+        Seed("long.TextGrid", MFA_LONG.encode(), True),
+        Seed("mouth.tsv", RHUBARB_TSV.encode(), True),
+        Seed("mouth.json", RHUBARB_JSON.encode(), True),
         Seed("hi.json", TIMINGS_JSON, True),
     ]
 
@@ -298,9 +201,10 @@ def _machine_seeds() -> list[Seed]:
 
 def _crowd_seeds() -> list[Seed]:
     agents = _data("agents.toml")
-    beside = b'behaviours = "agents.toml"\n' + SCENE
+    scene = SCENE.encode()
+    beside = b'behaviours = "agents.toml"\n' + scene
     return [
-        Seed("scene.toml", SCENE, True),
+        Seed("scene.toml", scene, True),
         Seed("scene.toml", beside, True, {"agents.toml": agents}),
     ]
 

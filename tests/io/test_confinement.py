@@ -8,14 +8,14 @@ folder is opened. A file that is not BVH is refused without quoting what it hold
 
 from __future__ import annotations
 
-import base64
 import json
 import os
-import struct
 import sys
 from pathlib import Path
+from typing import Any
 
 import pytest
+from gltf_fixtures.builder import Builder, slide, write_gltf
 
 from armatura.errors import ParseError
 from armatura.io import gltf
@@ -27,36 +27,19 @@ from cli_run import run_cli
 SECRET = b"root:x:0:0:root:/root:/bin/bash\n" * 8
 
 
-def _gltf(folder: Path, uri: str, *, length: int = 32) -> Path:
-    """A one-node glTF whose translation keys live in an external buffer named ``uri``."""
-    doc = {
-        "asset": {"version": "2.0"},
-        "scene": 0,
-        "scenes": [{"nodes": [0]}],
-        "nodes": [{"name": "box"}],
-        "buffers": [{"byteLength": length, "uri": uri}],
-        "bufferViews": [
-            {"buffer": 0, "byteOffset": 0, "byteLength": 8},
-            {"buffer": 0, "byteOffset": 8, "byteLength": 24},
-        ],
-        "accessors": [
-            {
-                "bufferView": 0,
-                "componentType": 5126,
-                "count": 2,
-                "type": "SCALAR",
-                "min": [0.0],
-                "max": [1.0],
-            },
-            {"bufferView": 1, "componentType": 5126, "count": 2, "type": "VEC3"},
-        ],
-        "animations": [
-            {
-                "channels": [{"sampler": 0, "target": {"node": 0, "path": "translation"}}],
-                "samplers": [{"input": 0, "output": 1}],
-            }
-        ],
-    }
+def _keys() -> tuple[dict[str, Any], bytes]:
+    """A one-node glTF sliding from the origin to (1, 2, 3), and its buffer's bytes."""
+    b = Builder()
+    animation = slide(b, to=(1.0, 2.0, 3.0))
+    doc, payload = b.finish()
+    doc.update(scene=0, scenes=[{"nodes": [0]}], nodes=[{"name": "box"}], animations=[animation])
+    return doc, payload
+
+
+def _gltf(folder: Path, uri: str) -> Path:
+    """The sliding glTF with its buffer ``uri`` set to ``uri`` (nothing written there)."""
+    doc, _ = _keys()
+    doc["buffers"][0]["uri"] = uri
     path = folder / "asset.gltf"
     path.write_text(json.dumps(doc))
     return path
@@ -113,19 +96,20 @@ def test_gltf_buffer_fifo_is_refused_without_blocking(asset_dir: Path) -> None:
 
 
 def test_gltf_buffer_inside_the_folder_reads_only_its_byte_length(asset_dir: Path) -> None:
-    keys = struct.pack("<2f", 0.0, 1.0) + struct.pack("<6f", 0, 0, 0, 1, 2, 3)
+    doc, payload = _keys()
     sub = asset_dir / "bin"
     sub.mkdir()
-    (sub / "keys.bin").write_bytes(keys + b"\0" * 4096)  # longer than its byteLength
-    asset = gltf.read(_gltf(asset_dir, "bin/keys.bin", length=len(keys)))
+    (sub / "keys.bin").write_bytes(payload + b"\0" * 4096)  # longer than its byteLength
+    doc["buffers"][0]["uri"] = "bin/keys.bin"
+    (asset_dir / "asset.gltf").write_text(json.dumps(doc))
+    asset = gltf.read(asset_dir / "asset.gltf")
     track = asset.clips[0].channels[0].track
     assert track.values.tolist() == [[0.0, 0.0, 0.0], [1.0, 2.0, 3.0]]
 
 
 def test_gltf_data_uri_still_works(asset_dir: Path) -> None:
-    keys = struct.pack("<2f", 0.0, 1.0) + struct.pack("<6f", 0, 0, 0, 1, 2, 3)
-    uri = "data:application/octet-stream;base64," + base64.b64encode(keys).decode()
-    asset = gltf.read(_gltf(asset_dir, uri))
+    doc, payload = _keys()
+    asset = gltf.read(write_gltf(asset_dir / "asset.gltf", doc, payload, embed=True))
     assert asset.clips[0].channels[0].track.times.tolist() == [0.0, 1.0]
 
 

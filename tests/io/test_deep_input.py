@@ -8,12 +8,11 @@ offsets) and that nothing recurses per level. ``bench/deep.py`` prints the times
 
 from __future__ import annotations
 
-import base64
 import json
-import struct
 from pathlib import Path
 
 import numpy as np
+from gltf_fixtures.builder import Builder, slide, write_gltf
 
 from armatura.io import bvh, gltf
 from armatura.skeleton.fk import local_to_model
@@ -36,42 +35,15 @@ def gltf_chain(path: Path, n: int, *, animated: bool = True) -> Path:
         if j + 1 < n:
             node["children"] = [j + 1]
         nodes.append(node)
-    doc: dict[str, object] = {
-        "asset": {"version": "2.0"},
-        "scene": 0,
-        "scenes": [{"nodes": [0]}],
-        "nodes": nodes,
-    }
+    b = Builder()
+    animations = [slide(b)] if animated else []
+    doc, payload = b.finish()
+    doc.update(scene=0, scenes=[{"nodes": [0]}], nodes=nodes)
     if animated:
-        times = struct.pack("<2f", 0.0, 1.0)
-        values = struct.pack("<6f", 0.0, 0.0, 0.0, 1.0, 0.0, 0.0)
-        blob = times + values
-        uri = "data:application/octet-stream;base64," + base64.b64encode(blob).decode()
-        doc["buffers"] = [{"byteLength": len(blob), "uri": uri}]
-        doc["bufferViews"] = [
-            {"buffer": 0, "byteOffset": 0, "byteLength": 8},
-            {"buffer": 0, "byteOffset": 8, "byteLength": 24},
-        ]
-        doc["accessors"] = [
-            {
-                "bufferView": 0,
-                "componentType": 5126,
-                "count": 2,
-                "type": "SCALAR",
-                "min": [0.0],
-                "max": [1.0],
-            },
-            {"bufferView": 1, "componentType": 5126, "count": 2, "type": "VEC3"},
-        ]
-        doc["animations"] = [
-            {
-                "name": "slide",
-                "samplers": [{"input": 0, "output": 1}],
-                "channels": [{"sampler": 0, "target": {"node": 0, "path": "translation"}}],
-            }
-        ]
-    path.write_text(json.dumps(doc))
-    return path
+        doc["animations"] = animations
+    else:
+        del doc["buffers"], doc["bufferViews"], doc["accessors"]
+    return write_gltf(path, doc, payload, embed=True)
 
 
 def _bvh(path: Path, n: int, chain: bool) -> Path:

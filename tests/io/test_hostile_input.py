@@ -24,18 +24,7 @@ from armatura.errors import ParseError, ValidationError
 from armatura.face.tracks import frame_times
 from armatura.io.crowd_files import read_scene
 from armatura.io.phoneme_files import read_timings
-
-MACHINE = """[parameters]
-speed = 0.0
-[states.idle]
-clip = "idle"
-[states.walk]
-clip = "walk"
-[[transitions]]
-from = "idle"
-to = "walk"
-conditions = "speed > 0.5"
-"""
+from hostile_files import MACHINE
 
 TEXTGRID = """File type = "ooTextFile"
 Object class = "TextGrid"

@@ -15,14 +15,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
-import numpy as np
-
 from armatura.anim.reduce import Progress, Reduction, reduce_clip
 from armatura.app.motion_file import read_motion, write_motion
-from armatura.app.units import units_hint
+from armatura.app.units import rest_height, units_hint
 from armatura.errors import ParseError, ValidationError
 from armatura.io import clip_json
-from armatura.skeleton.fk import model_positions
 
 __all__ = ["OUTPUTS", "ReduceResult", "reduce_file"]
 
@@ -101,7 +98,7 @@ def reduce_file(
     else:
         rate = motion.fps or 30.0
         write_motion(out, motion, result.clip, fps=rate)
-    height = float(np.ptp(model_positions(motion.skeleton)[:, 1])) if len(motion.skeleton) else 0.0
+    height = rest_height(motion.skeleton)
     return ReduceResult(
         Path(file), out, result, tol, interpolation, scale, height, rate, motion.asset is not None
     )

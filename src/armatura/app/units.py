@@ -9,14 +9,25 @@ for a scale. Only the application layer guesses units; the library takes ``scale
 
 from __future__ import annotations
 
+import dataclasses
+import os
 from dataclasses import dataclass
 
 import numpy as np
 
+from armatura.io import bvh
+from armatura.scene.motion_asset import scale_motion
 from armatura.skeleton.fk import local_to_model
 from armatura.skeleton.skeleton import Skeleton
 
-__all__ = ["CMU_TO_METERS", "Units", "guess_units", "rest_height", "units_hint"]
+__all__ = [
+    "CMU_TO_METERS",
+    "Units",
+    "guess_units",
+    "read_bvh_in_meters",
+    "rest_height",
+    "units_hint",
+]
 
 #: CMU cgspeed BVH units to meters: the conversion scaled inches by 1/0.45.
 CMU_TO_METERS = (1.0 / 0.45) * 2.54 / 100.0
@@ -61,3 +72,15 @@ def guess_units(skeleton: Skeleton) -> Units:
         if low <= height <= high:
             return Units(scale, f"{what}; rest height {height:.4g}")
     return Units(1.0, f"units unknown, rest height {height:.4g}: left as they are; use --scale")
+
+
+def read_bvh_in_meters(
+    path: str | os.PathLike[str], *, scale: float | None = None
+) -> tuple[bvh.Bvh, Units]:
+    """A BVH read once and scaled to meters: by ``scale`` when given, else by the rule."""
+    data = bvh.read(path)
+    units = guess_units(data.skeleton) if scale is None else Units(float(scale), "--scale")
+    if units.scale == 1.0:
+        return data, units
+    skeleton, clip = scale_motion(data.skeleton, data.clip, units.scale)
+    return dataclasses.replace(data, skeleton=skeleton, clip=clip), units

@@ -24,7 +24,7 @@ from armatura._checks import check_suffix
 from armatura.anim.record import record
 from armatura.anim.sample import sample
 from armatura.app.outputs import PREVIEW_SUFFIXES, all_or_none, check_outputs
-from armatura.app.units import guess_units
+from armatura.app.units import read_bvh_in_meters, rest_height
 from armatura.errors import ValidationError
 from armatura.io import bvh, gltf
 from armatura.io.trace_files import read_trace, write_trace
@@ -54,7 +54,7 @@ class Capture:
 
     path: Path
     skeleton: Skeleton
-    world: np.ndarray
+    model: np.ndarray
     times: np.ndarray
     scale: float
     units: str
@@ -65,18 +65,14 @@ def load_capture(path: str | os.PathLike[str], *, scale: float | None = None) ->
     p = Path(path)
     if p.suffix.lower() != ".bvh":
         raise ValidationError(f"{p}: expected a .bvh motion capture file, got {p.suffix!r}")
-    raw = bvh.read(p)
-    if scale is None:
-        units = guess_units(raw.skeleton)
-        factor, why = units.scale, str(units)
-    else:
-        if not (np.isfinite(scale) and scale > 0):
-            raise ValidationError(f"scale: expected a positive number, got {scale}")
-        factor, why = float(scale), f"scale {scale:g} (given)"
-    data = bvh.read(p, scale=factor) if factor != 1.0 else raw
+    if scale is not None and not (np.isfinite(scale) and scale > 0):
+        raise ValidationError(f"scale: expected a positive number, got {scale}")
+    data, units = read_bvh_in_meters(p, scale=scale)
+    factor = units.scale
+    why = str(units) if scale is None else f"scale {scale:g} (given)"
     times = np.arange(data.frame_count) * data.frame_time
-    world = local_to_model(data.skeleton, sample(data.clip, data.skeleton, times))
-    return Capture(p, data.skeleton, world, times, factor, why)
+    model = local_to_model(data.skeleton, sample(data.clip, data.skeleton, times))
+    return Capture(p, data.skeleton, model, times, factor, why)
 
 
 def run_trace(
@@ -93,7 +89,7 @@ def run_trace(
     out = check_outputs(output=(output, _TRACES))["output"]
     capture = load_capture(source, scale=scale)
     trace = trace_from_motion(
-        capture.skeleton, capture.world, capture.times, offsets=DeviceOffsets(), noise=noise,
+        capture.skeleton, capture.model, capture.times, offsets=DeviceOffsets(), noise=noise,
         latency=latency, dropout=dropout, rng=np.random.default_rng(seed),
     )  # fmt: skip
     return write_trace(out, trace), capture, trace
@@ -141,13 +137,11 @@ def _avatar(
     check_suffix(path, _MOTIONS, "avatar")
     asset = None
     if path.suffix.lower() == ".bvh":
-        raw = bvh.read(path).skeleton
-        skeleton = bvh.read(path, scale=guess_units(raw).scale).skeleton
+        skeleton = read_bvh_in_meters(path)[0].skeleton
     else:
         asset = gltf.read(path)
         skeleton = asset.skeleton
-    rest = local_to_model(skeleton)[:, :3, 3]
-    return skeleton, f"{path.name}", float(np.ptp(rest[:, 1])), asset
+    return skeleton, f"{path.name}", rest_height(skeleton), asset
 
 
 def run_solve(
@@ -221,7 +215,7 @@ def run_eval(
     check_outputs(preview=(preview, PREVIEW_SUFFIXES))
     capture = load_capture(source, scale=scale)
     result, pose, trace = evaluate(
-        capture.skeleton, capture.world, capture.times, noise=noise, latency=latency,
+        capture.skeleton, capture.model, capture.times, noise=noise, latency=latency,
         dropout=dropout, rng=np.random.default_rng(seed),
     )  # fmt: skip
     if preview is not None:

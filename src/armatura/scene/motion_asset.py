@@ -17,7 +17,7 @@ from armatura.scene.model import Asset, Mesh
 from armatura.skeleton.pose import Pose
 from armatura.skeleton.skeleton import Skeleton
 
-__all__ = ["motion_to_asset"]
+__all__ = ["motion_to_asset", "scale_motion"]
 
 
 def motion_to_asset(
@@ -25,7 +25,7 @@ def motion_to_asset(
 ) -> Asset:
     """A skeleton and its clip (BVH, generated gait, blends) as an Asset for the glTF writer,
     lengths times ``scale``; with ``body`` a last root node carries a skinned capsule body."""
-    skeleton, clip = _scaled(skeleton, clip, positive(scale, "scale"))
+    skeleton, clip = scale_motion(skeleton, clip, positive(scale, "scale"))
     count = len(skeleton)
     nodes = np.arange(count, dtype=np.int32)
     if not body:
@@ -59,7 +59,9 @@ def motion_to_asset(
     )
 
 
-def _scaled(skeleton: Skeleton, clip: Clip, scale: float) -> tuple[Skeleton, Clip]:
+def scale_motion(skeleton: Skeleton, clip: Clip, scale: float) -> tuple[Skeleton, Clip]:
+    """``skeleton`` and ``clip`` with every length (rest offsets, translation keys) times
+    ``scale``; rotations and scale keys unchanged."""
     rest = skeleton.rest
     pose = Pose(rest.translation * scale, rest.rotation, rest.scale)
     channels = tuple(

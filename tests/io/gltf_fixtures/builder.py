@@ -185,3 +185,15 @@ def small() -> tuple[dict[str, Any], bytes]:
         }
     )
     return b.finish()
+
+
+def slide(b: Builder, node: int = 0, to: tuple[float, float, float] = (1.0, 0.0, 0.0)) -> Any:
+    """Add a 2-key LINEAR translation clip of ``node`` (from the origin at 0 s to ``to`` at 1 s)
+    to ``b``'s accessors; returns the animation's JSON, named ``"slide"``."""
+    times = b.floats([0.0, 1.0], "SCALAR")
+    values = b.floats([[0.0, 0.0, 0.0], list(to)], "VEC3")
+    return {
+        "name": "slide",
+        "samplers": [{"input": times, "output": values}],
+        "channels": [{"sampler": 0, "target": {"node": node, "path": "translation"}}],
+    }
