@@ -117,6 +117,24 @@ class Blender:
             raise RuntimeError("Blender could not import:\n" + "\n".join(failed.values()))
         return out
 
+    def make_rigify(self, work: Path) -> Path:
+        """Blender's Rigify human, animated and exported (see tests/tools/blender_rigify.py):
+        the folder holding ``rig_zup.bvh``, ``rig.glb`` and ``pose.json``."""
+        out = work / "rigify"
+        self.run(TOOLS / "blender_rigify.py", "make", str(out))
+        return out
+
+    def import_bvh(self, requests: list[dict[str, Any]], work: Path) -> dict[str, Any]:
+        """Import each ``{"path"}`` with Blender's BVH importer (tests/tools/blender_rigify.py)."""
+        request, result = work / "blender_bvh_in.json", work / "blender_bvh_out.json"
+        request.write_text(json.dumps(requests))
+        self.run(TOOLS / "blender_rigify.py", "import-bvh", str(request), str(result))
+        out: dict[str, Any] = json.loads(result.read_text())
+        failed = {p: r["error"] for p, r in out.items() if "error" in r}
+        if failed:
+            raise RuntimeError("Blender could not import:\n" + "\n".join(failed.values()))
+        return out
+
 
 def _blender_has_numpy(executable: str, env: dict[str, str]) -> bool:
     cmd = [executable, "-b", "--factory-startup", "--python-exit-code", "1"]
