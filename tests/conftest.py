@@ -28,7 +28,10 @@ ROOT = Path(__file__).resolve().parents[1]
 TOOLS = ROOT / "tests" / "tools"
 NODE_PREFIX = ROOT / ".ci" / "node"
 VALIDATOR = "gltf-validator@2.0.0-dev.3.10"
-INSTALL_VALIDATOR = f"npm install --prefix .ci/node --no-save --silent {VALIDATOR}"
+THREE = "three@0.187.0"  # tests/io/test_bvh_threejs.py
+#: both in one command: `npm install --no-save` of one package removes the other (.ci/run)
+NODE_PACKAGES = (VALIDATOR, THREE)
+INSTALL_VALIDATOR = "npm install --prefix .ci/node --no-save --silent " + " ".join(NODE_PACKAGES)
 
 
 class Validator:
@@ -79,7 +82,7 @@ def gltf_validator() -> Validator:
                 f"gltf-validator not installed and npm not found: run `{INSTALL_VALIDATOR}`"
             )
         done = subprocess.run(
-            [npm, "install", "--prefix", str(NODE_PREFIX), "--no-save", "--silent", VALIDATOR],
+            [npm, "install", "--prefix", str(NODE_PREFIX), "--no-save", "--silent", *NODE_PACKAGES],
             capture_output=True,
             text=True,
             timeout=300,

@@ -52,12 +52,18 @@ class Reference:
         start = sum(len(c) for c in self.channels[:j])
         return list(range(start, start + len(self.channels[j])))
 
-    def local(self, frame_values: NDArray[np.float64]) -> list[NDArray[np.float64]]:
-        """Local 4x4 matrices of every joint for one frame's values (C,)."""
+    def local(
+        self, frame_values: NDArray[np.float64], add: bool = False
+    ) -> list[NDArray[np.float64]]:
+        """Local 4x4 matrices of every joint for one frame's values (C,).
+
+        Position channels replace OFFSET (Blender's importer: every axis starts at 0 once the
+        joint has one), or with ``add`` are added to it (three.js's BVHLoader)."""
         out = []
         for j, chans in enumerate(self.channels):
             cols = self.columns(j)
-            t = self.offsets[j].copy()
+            has_position = any(n.lower().endswith("position") for n in chans)
+            t = self.offsets[j].copy() if add or not has_position else np.zeros(3)
             rot_axes = ""
             rot_angles = []
             for name, c in zip(chans, cols, strict=True):
@@ -73,9 +79,11 @@ class Reference:
             out.append(m)
         return out
 
-    def world_positions(self, frame_values: NDArray[np.float64]) -> NDArray[np.float64]:
+    def world_positions(
+        self, frame_values: NDArray[np.float64], add: bool = False
+    ) -> NDArray[np.float64]:
         """World positions (J, 3) by plain matrix products down the tree."""
-        local = self.local(frame_values)
+        local = self.local(frame_values, add)
         world: list[NDArray[np.float64]] = []
         for j, p in enumerate(self.parents):
             world.append(local[j] if p < 0 else world[p] @ local[j])
@@ -377,6 +385,10 @@ def test_read_multiple_roots(make_bvh: MakeBvh) -> None:
     assert list(data.skeleton.parents) == [-1, -1, 1]
     assert data.skeleton.names == ("A", "B", "B_End")
     world = local_to_model(data.skeleton, sample(data.clip, data.skeleton, [0.0]))[0, :, :3, 3]
+    np.testing.assert_allclose(world, [[1, 1, 1], [0, 2, 0], [0, 3, 0]], atol=1e-12)
+    added = bvh.read(make_bvh(text), positions="add")  # three.js adds A's OFFSET
+    pose = sample(added.clip, added.skeleton, [0.0])
+    world = local_to_model(added.skeleton, pose)[0, :, :3, 3]
     np.testing.assert_allclose(world, [[2, 1, 1], [0, 2, 0], [0, 3, 0]], atol=1e-12)
 
 
@@ -413,10 +425,22 @@ Frame Time: 0.25
     ref = reference_read(path)
     r = data.clip.channel("R", "translation")
     assert r is not None
-    np.testing.assert_array_equal(r.track.values, [[2, 4, 3], [5, 7, 3]])  # Z keeps OFFSET
+    # position channels replace OFFSET; Z has none, so it is 0 (Blender's importer)
+    np.testing.assert_array_equal(r.track.values, [[1, 2, 0], [4, 5, 0]])
     c = data.clip.channel("C", "translation")
     assert c is not None
+    np.testing.assert_array_equal(c.track.values, [[0, 0, 3], [0, 0, 6]])
+    added = bvh.read(path, positions="add")
+    r = added.clip.channel("R", "translation")
+    assert r is not None
+    np.testing.assert_array_equal(r.track.values, [[2, 4, 3], [5, 7, 3]])  # Z keeps OFFSET
+    c = added.clip.channel("C", "translation")
+    assert c is not None
     np.testing.assert_array_equal(c.track.values, [[0, 0, 4], [0, 0, 7]])
+    for k in range(2):
+        pose = sample(added.clip, added.skeleton, [0.25 * k])
+        world = local_to_model(added.skeleton, pose)[0, :, :3, 3]
+        np.testing.assert_allclose(world, ref.world_positions(ref.motion[k], add=True), atol=1e-12)
     assert data.clip.channel("B", "rotation") is None
     assert data.clip.channel("B", "translation") is None
     rot = data.clip.channel("R", "rotation")
@@ -829,8 +853,8 @@ def test_write_default_layout_text(tmp_path: Path) -> None:
     path = tmp_path / "out.bvh"
     bvh.write(path, simple_skeleton(), simple_clip())
     text = path.read_text()
-    assert text.startswith(
-        "HIERARCHY\nROOT root\n{\n\tOFFSET 0.0 1.0 0.0\n"
+    assert text.startswith(  # portable: a joint with position channels gets OFFSET 0
+        "HIERARCHY\nROOT root\n{\n\tOFFSET 0.0 0.0 0.0\n"
         "\tCHANNELS 6 Xposition Yposition Zposition Zrotation Yrotation "
         "Xrotation\n\tJOINT spine\n"
     )
@@ -840,6 +864,45 @@ def test_write_default_layout_text(tmp_path: Path) -> None:
     assert data.end_site == (False, False, True, False, True)
     assert data.channels[1] == ("Zrotation", "Yrotation", "Xrotation")
     assert data.skeleton.names == ("root", "spine", "spine_End", "arm", "arm_End")
+
+
+@pytest.mark.parametrize(
+    ("written", "read_as", "root_offset"),
+    [
+        ("portable", "replace", 0.0),
+        ("portable", "add", 0.0),
+        ("replace", "replace", 1.0),
+        ("add", "add", 1.0),
+    ],
+)
+def test_write_position_modes_read_back(
+    tmp_path: Path, written: str, read_as: str, root_offset: float
+) -> None:
+    skeleton, clip = simple_skeleton(), simple_clip()
+    path = tmp_path / "out.bvh"
+    bvh.write(path, skeleton, clip, positions=written)  # type: ignore[arg-type]
+    ref = reference_read(path)
+    assert ref.offsets[0, 1] == root_offset
+    first = clip.channel("root", "translation")
+    assert first is not None
+    expected = first.track.values[0] - (ref.offsets[0] if written == "add" else 0.0)
+    np.testing.assert_allclose(ref.motion[0, :3], expected, atol=1e-6)
+    back = bvh.read(path, positions=read_as)  # type: ignore[arg-type]
+    times = np.array([0.0, 0.04, 0.08])
+    want = local_to_model(skeleton, sample(clip, skeleton, times))[..., :3, 3]
+    got = local_to_model(back.skeleton, sample(back.clip, back.skeleton, times))[..., :3, 3]
+    np.testing.assert_allclose(got, want, atol=1e-5)
+    for k in range(3):  # the naive reader with the same rule sees the same joints
+        world = ref.world_positions(ref.motion[k], add=read_as == "add")
+        np.testing.assert_allclose(world, want[k], atol=1e-5)
+
+
+def test_write_positions_mode_is_checked(tmp_path: Path) -> None:
+    with pytest.raises(ValidationError, match="positions: expected 'portable'"):
+        bvh.write(tmp_path / "o.bvh", simple_skeleton(), simple_clip(), positions="x")  # type: ignore[arg-type]
+    assert not (tmp_path / "o.bvh").exists()
+    with pytest.raises(ValidationError, match="positions: expected 'replace' or 'add'"):
+        bvh.read(DATA / "cmu_01_01_forward_jumps.bvh", positions="sum")  # type: ignore[arg-type]
 
 
 def test_write_read_reproduces_motion(tmp_path: Path) -> None:
@@ -1065,8 +1128,16 @@ def test_property_write_read_reproduces_channel_values(
 ) -> None:
     data = bvh.read(make_bvh(text, "random.bvh"))
     out = tmp_path / "again.bvh"
-    bvh.write(out, data.skeleton, data.clip, channels=data.channels, frame_time=data.frame_time)
+    kept = {"channels": data.channels, "frame_time": data.frame_time}
+    bvh.write(out, data.skeleton, data.clip, positions="replace", **kept)  # type: ignore[arg-type]
     a, b = reference_read(tmp_path / "random.bvh"), reference_read(out)
+    portable = tmp_path / "portable.bvh"
+    bvh.write(portable, data.skeleton, data.clip, **kept)  # type: ignore[arg-type]
+    c = reference_read(portable)
+    for k in range(a.motion.shape[0] if a.motion.shape[1] else 0):  # Blender's = three.js's
+        want = a.world_positions(a.motion[k])
+        np.testing.assert_allclose(c.world_positions(c.motion[k]), want, atol=1e-5)
+        np.testing.assert_allclose(c.world_positions(c.motion[k], add=True), want, atol=1e-5)
     assert b.channels == a.channels and b.parents == a.parents
     np.testing.assert_array_equal(b.offsets, a.offsets)
     if a.motion.shape[1] == 0:  # no channels: the clip is empty and has no frame count to keep

@@ -19,8 +19,12 @@ What a loaded file becomes:
   quaternions, the rotation channels taken in their file order as *intrinsic* rotations, so
   ``Zrotation Xrotation Yrotation`` is ``q = qz(a) * qx(b) * qy(c)``; one, two or three
   rotation channels in any order. Per joint with position channels: a ``'translation'``
-  channel with ``(OFFSET + position values) * scale``, where an axis without a position
-  channel keeps its OFFSET (three.js semantics). Joints without channels get no channel.
+  channel. **Position channels replace OFFSET**, as Blender's importer reads them (and as
+  Blender's exporter and most capture tools write them): the translation is ``position values
+  * scale``, an axis without a position channel is 0. ``positions="add"`` reads them as
+  three.js's BVHLoader does: ``(OFFSET + position values) * scale``, an axis without a position
+  channel keeping its OFFSET. The two agree whenever such a joint's OFFSET is zero (CMU files;
+  every file :func:`write` makes). Joints without channels get no channel.
   ``Bvh.channels`` lists each joint's channel names in file order (normalized to
   ``Xposition`` ... ``Zrotation``; empty for End Sites).
 - **Tolerated.** CRLF or LF line ends, tabs, blank lines, trailing whitespace, a UTF-8 byte
@@ -51,6 +55,7 @@ import os
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -67,7 +72,9 @@ from armatura.math.euler import from_euler
 from armatura.skeleton.pose import Pose
 from armatura.skeleton.skeleton import Skeleton
 
-__all__ = ["Bvh", "read", "write"]
+__all__ = ["POSITIONS", "Bvh", "read", "write"]
+
+POSITIONS = ("replace", "add")  # how position channels combine with OFFSET (module docstring)
 
 
 @dataclass(frozen=True, slots=True)
@@ -111,7 +118,9 @@ class Bvh:
         yield self.clip
 
 
-def _channels(header: Header, values: NDArray[np.float64], scale: float) -> tuple[Channel, ...]:
+def _channels(
+    header: Header, values: NDArray[np.float64], scale: float, add: bool
+) -> tuple[Channel, ...]:
     frames = values.shape[0]
     if frames == 0:
         return ()
@@ -130,7 +139,8 @@ def _channels(header: Header, values: NDArray[np.float64], scale: float) -> tupl
         ]
         rot = [k for c, k in zip(chans, cols, strict=True) if c.endswith("rotation")]
         if pos:
-            translation = np.repeat(header.offsets[j][None], frames, axis=0)
+            start = header.offsets[j] if add else np.zeros(3)
+            translation = np.repeat(start[None], frames, axis=0)
             for axis, k in pos:
                 translation[:, axis] += values[:, k]
             translations[j] = translation * scale
@@ -155,15 +165,26 @@ def _channels(header: Header, values: NDArray[np.float64], scale: float) -> tupl
     return tuple(out)
 
 
-def read(path: str | os.PathLike[str], *, scale: float = 1.0) -> Bvh:
+def read(
+    path: str | os.PathLike[str],
+    *,
+    scale: float = 1.0,
+    positions: Literal["replace", "add"] = "replace",
+) -> Bvh:
     """Load a BVH file: skeleton (End Sites included), clip and channel layout.
 
     ``skeleton, clip = read(path)`` works (see :class:`Bvh`). ``scale`` (a positive finite
-    number) multiplies offsets and positions; units are the file's otherwise. Broken files raise
+    number) multiplies offsets and positions; units are the file's otherwise. ``positions``:
+    ``"replace"`` (Blender's reading: position channels are the joint's local translation) or
+    ``"add"`` (three.js's: they are added to its OFFSET). Broken files raise
     :class:`~armatura.errors.ParseError`; more frame lines than declared warn with
     :class:`~armatura.errors.ArmaturaWarning`. The module docstring states the full semantics.
     """
     factor = positive(scale, "scale")
+    if positions not in POSITIONS:
+        raise ValidationError(
+            f"positions: expected {' or '.join(map(repr, POSITIONS))}, got {positions!r}"
+        )
     data = read_bytes(path, "a BVH file")
     where = os.fspath(path)
     header = parse_header(data, where)
@@ -179,7 +200,7 @@ def read(path: str | os.PathLike[str], *, scale: float = 1.0) -> Bvh:
     )
     rest = Pose.from_arrays(header.offsets * factor)
     skeleton = Skeleton(header.names, np.asarray(header.parents, dtype=np.int32), rest)
-    clip = Clip(Path(where).stem, _channels(header, values, factor))
+    clip = Clip(Path(where).stem, _channels(header, values, factor, positions == "add"))
     return Bvh(
         skeleton=skeleton,
         clip=clip,

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Sequence
+from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -18,7 +19,9 @@ from armatura.math import quat
 from armatura.math.euler import as_euler, from_euler
 from armatura.skeleton.skeleton import Skeleton
 
-__all__ = ["euler_order", "write"]
+__all__ = ["WRITE_POSITIONS", "euler_order", "write"]
+
+WRITE_POSITIONS = ("portable", "replace", "add")  # see write()
 
 ROOT_CHANNELS = ("Xposition", "Yposition", "Zposition", "Zrotation", "Yrotation", "Xrotation")
 JOINT_CHANNELS = ("Zrotation", "Yrotation", "Xrotation")
@@ -79,12 +82,26 @@ def _fmt(x: float) -> str:
     return np.format_float_positional(x, unique=True, trim="0")
 
 
+def _offsets(
+    skeleton: Skeleton, channels: tuple[tuple[str, ...], ...], positions: str
+) -> NDArray[np.float64]:
+    """The OFFSET written per joint: the rest translation, zero on joints with position
+    channels when ``positions="portable"``."""
+    offsets = np.array(skeleton.rest.translation, dtype=np.float64)
+    if positions == "portable":
+        moving = [any(c.endswith("position") for c in chans) for chans in channels]
+        offsets[np.asarray(moving, dtype=bool)] = 0.0
+    return offsets
+
+
 def _hierarchy_text(
-    skeleton: Skeleton, channels: tuple[tuple[str, ...], ...], ends: tuple[bool, ...]
+    skeleton: Skeleton,
+    channels: tuple[tuple[str, ...], ...],
+    ends: tuple[bool, ...],
+    offsets: NDArray[np.float64],
 ) -> list[str]:
     out = ["HIERARCHY"]
     parents = skeleton.parents
-    offsets = skeleton.rest.translation
     open_joints: list[int] = []
     for j, name in enumerate(skeleton.names):
         while open_joints and open_joints[-1] != parents[j]:
@@ -134,22 +151,28 @@ def _columns(
     ends: tuple[bool, ...],
     times: NDArray[np.float64],
     precision: int,
+    offsets: NDArray[np.float64],
+    add: bool,
 ) -> NDArray[np.float64]:
-    """Motion values ``(frames, channels)``; raises where the layout cannot hold the motion."""
+    """Motion values ``(frames, channels)``; raises where the layout cannot hold the motion.
+
+    ``add``: position values are ``translation - OFFSET`` (three.js's reading); otherwise they
+    are the translation itself and an axis without a position channel must stay at 0 when the
+    joint has any (Blender's reading), at its OFFSET when it has none."""
     pose = sample(clip, skeleton, times)
-    offsets = skeleton.rest.translation
     tolerance = 10.0 ** (-precision)
     animated = {(c.target, c.path) for c in clip.channels}
     columns: list[NDArray[np.float64]] = []
     for j, (name, chans) in enumerate(zip(skeleton.names, channels, strict=True)):
-        position = pose.translation[:, j] - offsets[j]
         kept = [("xyz".index(c[0].lower())) for c in chans if c.endswith("position")]
         dropped = [a for a in range(3) if a not in kept]
+        position = pose.translation[:, j] - (offsets[j] if add or not kept else 0.0)
         lost = np.abs(position[:, dropped])
         limit = tolerance + 1e-12 * np.abs(pose.translation[:, j, dropped])
         if np.any(lost > limit):
+            where = "its OFFSET" if add or not kept else "0 (a joint with position channels)"
             raise ValidationError(
-                f"channels: joint {name!r} moves away from its OFFSET along an axis it has no "
+                f"channels: joint {name!r} moves away from {where} along an axis it has no "
                 f"position channel for (by up to {float(lost.max()):.3g}); add position "
                 "channels for it"
             )
@@ -210,6 +233,7 @@ def write(
     channels: Sequence[Sequence[str]] | None = None,
     frame_time: float | None = None,
     precision: int = 6,
+    positions: Literal["portable", "replace", "add"] = "portable",
 ) -> None:
     """Write ``clip`` on ``skeleton`` as a BVH file, sampled every ``frame_time`` seconds.
 
@@ -222,18 +246,30 @@ def write(
     joint, e.g. ``Bvh.channels``) reproduce that layout exactly; a non-root leaf with no
     channels is written as an End Site (its name is then not stored in the file).
 
-    OFFSET is the rest translation (written exactly); position values are ``translation -
-    OFFSET``; rotation values are the intrinsic Euler angles in the joint's channel order, in
-    degrees, with ``precision`` decimals. A motion the layout cannot hold (translation along an
-    axis without a position channel, rotation about axes without rotation channels, any
-    scale; End Sites are exempt from rotation and scale) is a ValidationError, raised before
-    anything is written. The file is written to a temporary file in the same directory and
-    renamed over ``path``, so a failure never leaves half a file.
+    OFFSET is the rest translation (written exactly). Position channels, by ``positions``:
+    ``"portable"`` (the default) writes OFFSET 0 on every joint that has position channels and
+    the full translation as their values, so Blender's importer (which takes position channels
+    as the local translation) and three.js's BVHLoader (which adds them to OFFSET) read the
+    same motion; ``"replace"`` keeps the rest OFFSET and writes the full translation (Blender's
+    own exporter does this; three.js then reads the joint OFFSET too far); ``"add"`` keeps the
+    rest OFFSET and writes ``translation - OFFSET`` (for three.js-style readers; Blender then
+    reads the joint without its OFFSET). Read a file back with the matching ``read(...,
+    positions=)``: ``"replace"`` for the first two. Rotation values are the intrinsic Euler
+    angles in the joint's channel order, in degrees, with ``precision`` decimals. A motion the
+    layout cannot hold (translation along an axis without a position channel, rotation about
+    axes without rotation channels, any scale; End Sites are exempt from rotation and scale) is
+    a ValidationError, raised before anything is written. The file is written to a temporary
+    file in the same directory and renamed over ``path``, so a failure never leaves half a
+    file.
     """
     if not isinstance(skeleton, Skeleton):
         raise ValidationError(f"skeleton: expected a Skeleton, got {type(skeleton).__name__}")
     if not isinstance(clip, Clip):
         raise ValidationError(f"clip: expected a Clip, got {type(clip).__name__}")
+    if positions not in WRITE_POSITIONS:
+        raise ValidationError(
+            f"positions: expected {' or '.join(map(repr, WRITE_POSITIONS))}, got {positions!r}"
+        )
     if isinstance(precision, bool) or not isinstance(precision, int) or not 0 <= precision <= 17:
         raise ValidationError(f"precision: expected an integer from 0 to 17, got {precision!r}")
     for j, name in enumerate(skeleton.names):
@@ -251,9 +287,10 @@ def write(
             f"frames, expected at most {_MAX_FRAMES}"
         )
     times = np.asarray(clip.start + np.arange(count) * step, dtype=np.float64)
-    values = _columns(skeleton, clip, layout, ends, times, precision)
+    offsets = _offsets(skeleton, layout, positions)
+    values = _columns(skeleton, clip, layout, ends, times, precision, offsets, positions == "add")
 
-    lines = _hierarchy_text(skeleton, layout, ends)
+    lines = _hierarchy_text(skeleton, layout, ends, offsets)
     lines += ["MOTION", f"Frames: {count}", f"Frame Time: {_fmt(step)}"]
     text = "\n".join(lines) + "\n"
     if values.shape[1]:
