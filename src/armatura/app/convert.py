@@ -25,11 +25,12 @@ import warnings
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Literal
 
 from armatura._checks import positive
 from armatura.anim.clip import Clip
 from armatura.app.outputs import check_output
-from armatura.app.units import Units, guess_units
+from armatura.app.units import Units, guess_units, upright
 from armatura.errors import ArmaturaWarning, ValidationError
 from armatura.io import bvh, gltf
 from armatura.io.bvh.from_asset import BvhExport, asset_to_bvh
@@ -85,6 +86,26 @@ class Conversion:
         return lines
 
 
+def _read_positions(positions: str | None) -> Literal["replace", "add"]:
+    if positions is None or positions == "replace":
+        return "replace"
+    if positions == "add":
+        return "add"
+    raise ValidationError(
+        f"positions: reading BVH expects 'replace' (Blender) or 'add' (three.js), got {positions!r}"
+    )
+
+
+def _write_positions(positions: str | None) -> Literal["portable", "replace", "add"]:
+    if positions is None or positions == "portable":
+        return "portable"
+    if positions in ("replace", "add"):
+        return "replace" if positions == "replace" else "add"
+    raise ValidationError(
+        f"positions: writing BVH expects 'portable', 'replace' or 'add', got {positions!r}"
+    )
+
+
 @contextlib.contextmanager
 def _warnings_to(notes: list[str]) -> Iterator[None]:
     """ArmaturaWarnings raised inside the block become notes (the summary prints them)."""
@@ -131,14 +152,21 @@ def convert(
     joints_from: str | None = None,
     fps: float | None = None,
     body: bool = True,
+    up: str | None = None,
+    positions: str | None = None,
 ) -> Conversion:
     """Convert ``source`` to ``target`` (BVH -> glTF/GLB, glTF/GLB -> BVH or glTF/GLB).
 
     ``scale`` overrides the unit rule; ``clip`` picks a clip by name or index; ``joints_from``
     (``"skin"`` or ``"nodes"``) chooses the BVH joints of a glTF; ``fps`` is the BVH frame
     rate, or the rate at which tracks glTF cannot hold are baked. ``body=False`` leaves the
-    generated body out of a BVH -> glTF conversion. Warnings of the readers and notes of the
-    writer (baked tracks, dropped features) end up in ``Conversion.notes``.
+    generated body out of a BVH -> glTF conversion. ``up`` (``"y"`` or ``"z"``) names a BVH
+    input's up axis (default: detected from its rest pose; a Z-up file is turned to +Y up, with
+    a note). ``positions``: how a BVH input's position channels are read (``"replace"``, the
+    default, as Blender does; ``"add"``, as three.js does) or how a BVH output's are written
+    (``"portable"``, the default, ``"replace"`` or ``"add"``; see :func:`armatura.io.bvh.write`).
+    Warnings of the readers and notes of the writer (baked tracks, dropped features) end up in
+    ``Conversion.notes``.
     """
     src, dst = Path(source), Path(target)
     kind_in, kind_out = _kind(src), _kind(dst)
@@ -151,7 +179,9 @@ def convert(
     notes: list[str] = []
     if kind_in == "BVH":
         with _warnings_to(notes):
-            data = bvh.read(src)
+            data = bvh.read(src, positions=_read_positions(positions))
+        data, _, turned = upright(data, src.name, up)
+        notes += [turned] if turned else []
         units = (
             guess_units(data.skeleton)
             if scale is None
@@ -164,9 +194,13 @@ def convert(
         ends = sum(data.end_site)
         clips = tuple((c.name, c.duration, data.frame_count) for c in asset.clips)
         return Conversion(src, dst, units, len(data.skeleton), ends, clips, tuple(notes), vertices)
+    if up is not None:
+        raise ValidationError("up: applies to BVH input only (glTF is +Y up)")
     with _warnings_to(notes):
         asset = gltf.read(src)
     if kind_out != "BVH":
+        if positions is not None:
+            raise ValidationError("positions: applies to BVH input or BVH output only")
         if scale is not None:
             raise ValidationError("scale: applies to BVH input or BVH output only")
         asset = dataclasses.replace(asset, clips=_pick(asset.clips, clip))
@@ -178,7 +212,12 @@ def convert(
     factor = 1.0 if scale is None else positive(scale, "scale")
     export = asset_to_bvh(asset, clip=clip, joints_from=joints_from, scale=factor, fps=fps)
     bvh.write(
-        dst, export.skeleton, export.clip, channels=export.channels, frame_time=export.frame_time
+        dst,
+        export.skeleton,
+        export.clip,
+        channels=export.channels,
+        frame_time=export.frame_time,
+        positions=_write_positions(positions),
     )
     units = Units(factor, "--scale" if scale is not None else "glTF meters -> BVH meters")
     frames = round(export.clip.end / export.frame_time) + 1

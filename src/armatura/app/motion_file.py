@@ -5,7 +5,8 @@
 ``sample`` and ``convert`` do; its frame time is the key spacing when the keys lie on a grid).
 :func:`write_motion` writes a clip on that skeleton as ``.bvh`` (a BVH source keeps its channel
 layout; a glTF source gets the layout ``convert`` writes), or as ``.glb`` / ``.gltf`` (a BVH
-source in meters by the unit rule of :mod:`armatura.app.units` or ``scale``; a glTF source
+source turned +Y up when it stands along Z, in meters by the unit rule of
+:mod:`armatura.app.units` or ``scale``; a glTF source
 keeps its meshes and skins, in meters). Writers write a temporary file and rename it.
 """
 
@@ -23,6 +24,7 @@ from armatura.io import bvh, gltf
 from armatura.io.bvh.from_asset import asset_to_bvh, frame_time
 from armatura.scene.model import Asset
 from armatura.scene.motion_asset import motion_to_asset
+from armatura.scene.up_axis import detect_up, to_y_up
 from armatura.skeleton.skeleton import Skeleton
 
 __all__ = ["MOTION_SUFFIXES", "MotionFile", "check_output", "read_motion", "write_motion"]
@@ -123,7 +125,12 @@ def write_motion(
             raise ValidationError(f"scale: applies to BVH input; {source.path.name} is in meters")
         gltf.write(out, dataclasses.replace(source.asset, clips=(clip,)), report=lambda _n: None)
         return out, Units(1.0, "glTF meters, unchanged"), ()
-    units = guess_units(source.skeleton) if scale is None else Units(float(scale), "--scale")
-    gltf.write(out, motion_to_asset(source.skeleton, clip, scale=units.scale),
-               report=lambda _n: None)  # fmt: skip
-    return out, units, ()
+    skeleton = source.skeleton
+    notes: tuple[str, ...] = ()
+    if detect_up(skeleton) == "z":  # glTF is +Y up
+        skeleton, turned = to_y_up(skeleton, clip)
+        assert turned is not None
+        clip, notes = turned, (f"{source.path.name}: Z-up rest pose turned to +Y up for glTF",)
+    units = guess_units(skeleton) if scale is None else Units(float(scale), "--scale")
+    gltf.write(out, motion_to_asset(skeleton, clip, scale=units.scale), report=lambda _n: None)
+    return out, units, notes

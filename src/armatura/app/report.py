@@ -21,6 +21,7 @@ from armatura.anim.sample import sample
 from armatura.app.units import rest_height, units_hint
 from armatura.errors import ParseError, ValidationError
 from armatura.io import bvh
+from armatura.scene.up_axis import detect_up
 from armatura.skeleton.fk import local_to_model
 
 if TYPE_CHECKING:  # the glTF side (meshes, skinning) loads only for glTF files
@@ -64,7 +65,9 @@ def describe(path: str | os.PathLike[str]) -> dict[str, Any]:
         return describe_gltf(p)
     data = bvh.read(p)
     skeleton = data.skeleton
-    height = rest_height(skeleton)
+    up = detect_up(skeleton)
+    height = rest_height(skeleton, up)
+    along = "" if up == "y" else " along Z (Z-up: convert turns it to +Y up)"
     joints = [
         {
             "name": skeleton.names[j],
@@ -83,7 +86,7 @@ def describe(path: str | os.PathLike[str]) -> dict[str, Any]:
         "frames": data.frame_count,
         "frame_rate": round(1.0 / data.frame_time, 6),
         "duration": data.clip.duration,
-        "units": f"file units, rest height {height:.4g} ({units_hint(height)})",
+        "units": f"file units, rest height {height:.4g}{along} ({units_hint(height)})",
     }
 
 

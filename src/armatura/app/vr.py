@@ -61,15 +61,17 @@ class Capture:
 
 
 def load_capture(path: str | os.PathLike[str], *, scale: float | None = None) -> Capture:
-    """Read a BVH and scale it to meters (``scale=None``: guessed from its height)."""
+    """Read a BVH, turned +Y up when its rest pose stands along Z, and scale it to meters
+    (``scale=None``: guessed from its height)."""
     p = Path(path)
     if p.suffix.lower() != ".bvh":
         raise ValidationError(f"{p}: expected a .bvh motion capture file, got {p.suffix!r}")
     if scale is not None and not (np.isfinite(scale) and scale > 0):
         raise ValidationError(f"scale: expected a positive number, got {scale}")
-    data, units = read_bvh_in_meters(p, scale=scale)
+    notes: list[str] = []
+    data, units = read_bvh_in_meters(p, scale=scale, notes=notes)
     factor = units.scale
-    why = str(units) if scale is None else f"scale {scale:g} (given)"
+    why = "; ".join([str(units) if scale is None else f"scale {scale:g} (given)", *notes])
     times = np.arange(data.frame_count) * data.frame_time
     model = local_to_model(data.skeleton, sample(data.clip, data.skeleton, times))
     return Capture(p, data.skeleton, model, times, factor, why)

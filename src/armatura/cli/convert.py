@@ -45,11 +45,37 @@ def convert(
     body: Annotated[
         bool, typer.Option("--body/--no-body", help="BVH -> glTF: add the generated body.")
     ] = True,
+    up: Annotated[
+        str | None,
+        typer.Option(
+            "--up",
+            help="BVH input's up axis, y or z (default: detected from the rest pose; a Z-up "
+            "file, as Blender exports, is turned to +Y up and a note says so).",
+        ),
+    ] = None,
+    positions: Annotated[
+        str | None,
+        typer.Option(
+            "--bvh-positions",
+            help="BVH position channels. Input: 'replace' (default; the joint's translation, "
+            "as Blender reads them) or 'add' (added to OFFSET, as three.js reads them). "
+            "Output: 'portable' (default; OFFSET 0 where they are, read alike by both), "
+            "'replace' or 'add'.",
+        ),
+    ] = None,
 ) -> None:
     from armatura.app.convert import convert as run_convert
 
     result = run_convert(
-        source, target, scale=scale, clip=clip, joints_from=joints_from, fps=fps, body=body
+        source,
+        target,
+        scale=scale,
+        clip=clip,
+        joints_from=joints_from,
+        fps=fps,
+        body=body,
+        up=up,
+        positions=positions,
     )
     for line in result.summary():
         typer.echo(line)
