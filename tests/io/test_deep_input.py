@@ -140,7 +140,6 @@ def test_bvh_siblings_of_20000_joints(tmp_path: Path) -> None:
 
 def test_info_and_sample_on_a_deep_node_chain(tmp_path: Path) -> None:
     # 5,000 levels: far past the printed tree's depth; the 20,000-node read is tested above
-    # (the suite's time goes to pygltflib's decode, linear but slow)
     n = 5_000
     path = gltf_chain(tmp_path / "chain.gltf", n)
     info = run_cli("info", str(path))

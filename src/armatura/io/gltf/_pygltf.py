@@ -1,10 +1,12 @@
 """The glTF container, and the one module that imports pygltflib.
 
-pygltflib reads the container: the GLB chunks and the JSON document. armatura checks the GLB
-header and chunk lengths itself first (a truncated chunk is a :class:`ParseError`, not a short
-read), and keeps the raw JSON beside pygltflib's document: pygltflib's dataclasses coerce wrong
-types silently (``"translation": "123"`` becomes ``[1.0, 2.0, 3.0]``), so every value armatura
-uses is validated from the raw JSON by :mod:`armatura.io.gltf.document`, with its JSON pointer.
+armatura splits the GLB chunks itself (a truncated chunk is a :class:`ParseError`, not a short
+read) and parses the JSON once with :mod:`json`. Every value armatura uses is validated from
+that raw JSON by :mod:`armatura.io.gltf.document`, with its JSON pointer (pygltflib's
+dataclasses coerce wrong types silently: ``"translation": "123"`` becomes ``[1.0, 2.0,
+3.0]``). pygltflib builds the parts armatura does not read (:data:`OWN_PARTS` are the others),
+and its complaint about them is an error too, raised only when armatura's own checks find
+nothing.
 """
 
 from __future__ import annotations
@@ -107,6 +109,32 @@ def _json_error(exc: json.JSONDecodeError, path: str, where: str) -> ParseError:
     return ParseError(path, f"invalid JSON{where}: {exc.msg}", line=exc.lineno, col=exc.colno)
 
 
+#: the top-level parts armatura reads and validates itself, pointer by pointer
+#: (:mod:`armatura.io.gltf.document`); pygltflib builds the rest (materials, textures, images,
+#: samplers, cameras, extensions), which armatura does not read. Building those alone keeps a
+#: large node tree linear: pygltflib takes 0.6 ms a node (12 s for 20,000).
+OWN_PARTS = frozenset(
+    {"accessors", "animations", "buffers", "bufferViews", "meshes", "nodes", "scene", "scenes"}
+    | {"skins"}
+)
+
+
+def _failure(document: Any, where: str, path: str) -> str | None:
+    """pygltflib's complaint about the parts armatura does not read, or None."""
+    if not isinstance(document, dict):
+        return None  # armatura's own check names the problem
+    rest = {k: v for k, v in document.items() if k not in OWN_PARTS}
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            pygltflib.GLTF2.from_dict(rest, infer_missing=True)
+    except RecursionError:
+        raise ParseError(path, f"JSON{where} is nested too deeply") from None
+    except Exception as exc:  # the adapter boundary: pygltflib's own failures become data
+        return f"{type(exc).__name__}: {exc}"
+    return None
+
+
 def read_container(data: bytes, path: str, *, expect_glb: bool = False) -> Container:
     """Split and parse a .gltf or .glb file's bytes (GLB is recognized by its magic).
 
@@ -117,28 +145,12 @@ def read_container(data: bytes, path: str, *, expect_glb: bool = False) -> Conta
         _glb_chunks(data, path)  # raises with the reason
     where = ""
     if is_glb:
-        json_chunk, binary, length = _glb_chunks(data, path)
+        json_chunk, binary, _ = _glb_chunks(data, path)
         text = _text(json_chunk, path, "the GLB JSON chunk")
         where = " in the GLB JSON chunk"
     else:
         text = _text(data, path, "the file")
-        binary, length = None, len(data)
-    failure: str | None = None
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # pygltflib warns about chunks armatura checked
-            if is_glb:
-                gltf = pygltflib.GLTF2.load_from_bytes(data[:length])
-                blob = gltf.binary_blob() if gltf is not None else None
-                binary = bytes(blob) if blob is not None else binary
-            else:
-                pygltflib.GLTF2.from_json(text, infer_missing=True)
-    except json.JSONDecodeError as exc:
-        raise _json_error(exc, path, where) from None
-    except RecursionError:
-        raise ParseError(path, f"JSON{where} is nested too deeply") from None
-    except Exception as exc:  # the adapter boundary: pygltflib's own failures become data
-        failure = f"{type(exc).__name__}: {exc}"
+        binary = None
     try:
         document = json.loads(text)
     except json.JSONDecodeError as exc:
@@ -147,4 +159,5 @@ def read_container(data: bytes, path: str, *, expect_glb: bool = False) -> Conta
         raise ParseError(path, f"JSON{where} is nested too deeply") from None
     except ValueError as exc:  # an integer over Python's 4,300 digits
         raise parse_failure(exc, text, path) from None
+    failure = _failure(document, where, path)
     return Container(document=document, binary=binary, is_glb=is_glb, failure=failure)
