@@ -26,17 +26,20 @@ constant             value           what it bounds
                                      behaviours, scenes)
 ==================== =============== ========================================================
 
-:func:`check_frames` checks a frame count before a grid is allocated; :func:`check_document`
-walks a parsed JSON or TOML document (iteratively) for depth, long strings and long integers;
-:func:`parse_failure` turns what ``json`` and ``tomllib`` raise for input they cannot hold
-(nesting too deep for the parser, an integer over Python's 4,300 digits) into a
-:class:`~armatura.errors.ParseError`; :func:`check_file_size` refuses a file too large to
-read whole. Conventions: see ``docs/conventions.md`` (Limits).
+:func:`check_frames` checks a frame count before a grid is allocated; its message, like every
+frame cap's, ends with :data:`RAISE_FRAMES`, whose backticked ``max_frames`` a command shows as
+its flag ("pass --max-frames to raise it"); :func:`check_max_frames` checks a ``max_frames=``
+argument. :func:`check_document` walks a parsed JSON or TOML document (iteratively) for depth,
+long strings and long integers; :func:`parse_failure` turns what ``json`` and ``tomllib`` raise
+for input they cannot hold (nesting too deep for the parser, an integer over Python's 4,300
+digits) into a :class:`~armatura.errors.ParseError`; :func:`check_file_size` refuses a file too
+large to read whole. Conventions: see ``docs/conventions.md`` (Limits).
 """
 
 from __future__ import annotations
 
 import math
+import operator
 import os
 import re
 import stat
@@ -58,9 +61,11 @@ __all__ = [
     "MAX_GRID_CELLS",
     "MAX_INT_DIGITS",
     "MAX_NESTING",
+    "RAISE_FRAMES",
     "check_document",
     "check_file_size",
     "check_frames",
+    "check_max_frames",
     "parse_failure",
 ]
 
@@ -100,12 +105,35 @@ def _real(value: object) -> float | None:
         return None
 
 
+#: The end of every message of a frame cap: the CLI reads the backticked name as its flag
+#: (``--max-frames``, :mod:`armatura.cli._command`).
+RAISE_FRAMES = "(armatura.limits.MAX_FRAMES; pass `max_frames` to raise it)"
+
+
+def check_max_frames(max_frames: object) -> int:
+    """``max_frames`` as an int when it is a positive whole number (not a bool);
+    ValidationError otherwise. Every function that takes ``max_frames=`` checks it here."""
+    if not isinstance(max_frames, bool):
+        try:
+            count = operator.index(max_frames)  # type: ignore[arg-type]
+        except TypeError:
+            pass
+        else:
+            if count > 0:
+                return int(count)
+    raise ValidationError(
+        f"max_frames: expected a positive whole number of frames, got {max_frames!r}"
+    )
+
+
 def check_frames(
     duration: float, fps: float, *, name: str = "frames", max_frames: int = MAX_FRAMES
 ) -> int:
     """The frame count ``ceil(duration * fps) + 1`` of ``duration`` seconds at ``fps``;
     ValidationError naming ``name`` when it is over ``max_frames`` (or ``duration`` and ``fps``
-    are not finite, ``fps > 0``, ``duration >= 0``)."""
+    are not finite, ``fps > 0``, ``duration >= 0``, or ``max_frames`` is not a positive int:
+    :func:`check_max_frames`)."""
+    max_frames = check_max_frames(max_frames)
     rate, seconds = _real(fps), _real(duration)
     if rate is None or not (math.isfinite(rate) and rate > 0):
         raise ValidationError(f"fps: expected a positive frame rate, got {fps!r}")
@@ -117,7 +145,7 @@ def check_frames(
         count = f"{product + 1:,.0f}" if product < 1e15 else f"{product:.3g}"
         raise ValidationError(
             f"{name}: {seconds:g} s at {rate:g} fps is {count} frames, over the limit "
-            f"of {max_frames:,} (armatura.limits.MAX_FRAMES; pass max_frames= to raise it)"
+            f"of {max_frames:,} {RAISE_FRAMES}"
         )
     return frames
 

@@ -106,7 +106,7 @@ def test_frame_times_checks_the_count_before_allocating() -> None:
     for duration in (1e9, 1e308):
         with pytest.raises(ValidationError, match=r"over the limit of 1,000,000 .*MAX_FRAMES"):
             frame_times(duration, 30.0)
-    with pytest.raises(ValidationError, match="max_frames="):
+    with pytest.raises(ValidationError, match=r"pass `max_frames` to raise it\)$"):
         frame_times(40_000.0, 30.0)
     assert frame_times(40_000.0, 30.0, max_frames=2_000_000).size == 1_200_001
     assert frame_times(1.0, 30.0).size == 31
@@ -154,7 +154,7 @@ def test_crowd_scene_steps_are_checked(tmp_path: Path) -> None:
     path = write(tmp_path, "s.toml", "dt = 0.001\n" + SCENE.replace("5.0", "86400"))
     err = error(read_scene, path)
     assert err.pointer == "/duration" and "86,400,000 steps" in err.message
-    assert "max_frames=" in err.message
+    assert err.message.endswith("pass `max_frames` to raise it)")
     assert read_scene(path, max_frames=100_000_000, max_agent_steps=10**9).duration == 86_400
 
 

@@ -33,7 +33,7 @@ from armatura.agents.obstacles import Obstacles
 from armatura.agents.pathfind import plan_paths
 from armatura.agents.scenarios import Scenario
 from armatura.errors import ValidationError
-from armatura.limits import MAX_AGENT_STEPS, MAX_FRAMES
+from armatura.limits import MAX_AGENT_STEPS, MAX_FRAMES, RAISE_FRAMES, check_max_frames
 
 __all__ = ["DEFAULT_BEHAVIOURS", "CrowdRun", "Separation", "run", "separations"]
 
@@ -103,14 +103,14 @@ def run(
     ValidationError, before anything is allocated, when ``duration / dt`` is more than
     ``max_frames`` steps or agents times steps more than ``max_agent_steps``
     (:mod:`armatura.limits`)."""
+    max_frames = check_max_frames(max_frames)
     if not isinstance(scenario, Scenario):
         raise ValidationError(f"scenario: expected a Scenario, got {type(scenario).__name__}")
     wanted = scenario.duration / scenario.dt
     if wanted > max_frames:
         raise ValidationError(
             f"duration: {scenario.duration:g} s in steps of dt = {scenario.dt:g} s is "
-            f"{wanted:,.0f} steps, over the limit of {max_frames:,} (armatura.limits.MAX_FRAMES; "
-            "pass max_frames= to raise it)"
+            f"{wanted:,.0f} steps, over the limit of {max_frames:,} {RAISE_FRAMES}"
         )
     if wanted * scenario.state.count > max_agent_steps:
         raise ValidationError(

@@ -41,6 +41,7 @@ from armatura.app.outputs import PREVIEW_SUFFIXES, all_or_none, check_outputs
 from armatura.errors import ValidationError
 from armatura.io import gltf
 from armatura.io.crowd_files import read_scene, write_trajectories
+from armatura.limits import MAX_FRAMES, check_max_frames
 from armatura.render.crowd_preview import write_crowd_preview
 
 __all__ = ["CrowdResult", "run_crowd"]
@@ -100,8 +101,11 @@ def run_crowd(
     bodies: int = 50,
     seed: int = 0,
     progress: Progress | None = None,
+    max_frames: int = MAX_FRAMES,
 ) -> CrowdResult:
-    """Run a scene file or a named scenario and write the requested files."""
+    """Run a scene file or a named scenario and write the requested files; the run has at
+    most ``max_frames`` steps (:data:`~armatura.limits.MAX_FRAMES`)."""
+    max_frames = check_max_frames(max_frames)
     paths = check_outputs(
         output=(output, (".glb", ".gltf")),
         preview=(preview, PREVIEW_SUFFIXES),
@@ -114,10 +118,13 @@ def run_crowd(
         raise ValidationError(f"fps: expected frames per second in 1..60, got {fps:g}")
     if bodies < 0:
         raise ValidationError(f"bodies: expected a count >= 0, got {bodies}")
-    spec: Scenario = read_scene(scene) if scene is not None else scenario(str(name))
+    if scene is not None:
+        spec: Scenario = read_scene(scene, max_frames=max_frames)
+    else:
+        spec = scenario(str(name))
     rng = np.random.default_rng(seed)
     result = run(spec, rng=rng, progress=(lambda k, n: progress("simulating", k, n))
-                 if progress else None)  # fmt: skip
+                 if progress else None, max_frames=max_frames)  # fmt: skip
     times, positions, velocities = result.times, result.positions, result.velocities
     headings = headings_from_velocities(velocities)
     looking = np.zeros(headings.shape, dtype=bool)

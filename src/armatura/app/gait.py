@@ -14,6 +14,7 @@ from armatura.anim.sample import sample
 from armatura.app.outputs import PREVIEW_SUFFIXES, all_or_none, check_outputs
 from armatura.errors import ValidationError
 from armatura.io import bvh, gltf
+from armatura.limits import MAX_FRAMES, check_max_frames
 from armatura.motion import GaitParams, generate_gait, humanoid_skeleton, styled_gait_params
 from armatura.motion.mix import parse_mix
 from armatura.motion.style import EMOTIONS, Emotion
@@ -49,14 +50,17 @@ def run_gait(
     height: float = 1.75,
     preview: str | os.PathLike[str] | None = None,
     progress: Callable[[int, int], None] | None = None,
+    max_frames: int = MAX_FRAMES,
 ) -> tuple[Path, float]:
     """Generate the gait on the standard humanoid and write ``output`` (.glb / .gltf, or .bvh
     in meters with the humanoid's channels).
 
     The character travels at ``speed`` m/s whatever the emotion (the emotion changes stride,
     posture, arm swing and bounce; cadence follows from speed and stride). Returns the path
-    and the distance the root travelled.
+    and the distance the root travelled. ``duration`` at ``fps`` is at most ``max_frames``
+    frames (:data:`~armatura.limits.MAX_FRAMES`).
     """
+    max_frames = check_max_frames(max_frames)
     out = Path(output)
     if out.suffix.lower() not in (".glb", ".gltf", ".bvh"):
         raise ValidationError(
@@ -72,7 +76,7 @@ def run_gait(
     if emotions:
         styled = styled_gait_params(params, emotions)
         params = dataclasses.replace(styled, speed=speed, cadence=None)
-    clip = generate_gait(skeleton, params, duration=duration, fps=fps)
+    clip = generate_gait(skeleton, params, duration=duration, fps=fps, max_frames=max_frames)
     times = np.arange(0.0, clip.end + 1e-9, 1.0 / fps)
     world = local_to_model(skeleton, sample(clip, skeleton, times))[..., :3, 3]
     travelled = float(np.linalg.norm(world[-1, 0, [0, 2]] - world[0, 0, [0, 2]]))

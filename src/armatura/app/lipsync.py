@@ -50,6 +50,7 @@ from armatura.face.visemes import SET_NAMES, VisemeSet
 from armatura.io import gltf
 from armatura.io.phoneme_files import read_timings, write_timings_json
 from armatura.io.wav import read_wav
+from armatura.limits import MAX_FRAMES, check_max_frames
 from armatura.render.face_preview import write_face_preview
 from armatura.render.mesh_preview import framing_camera, mesh_frames
 from armatura.render.video import write_frames
@@ -160,8 +161,11 @@ def speech_timings(
     rate: float = 150.0,
     fps: float = 30.0,
     recognize: bool = True,
+    max_frames: int = MAX_FRAMES,
 ) -> Speech:
-    """Step 1 of the job (see the module docstring)."""
+    """Step 1 of the job (see the module docstring); the loudness track of ``audio`` has at
+    most ``max_frames`` frames (:mod:`armatura.limits`)."""
+    max_frames = check_max_frames(max_frames)
     if text is not None and phonemes is not None:
         raise ValidationError("give the text or `phonemes`, not both")
     if phonemes is not None and audio is not None:
@@ -192,7 +196,7 @@ def speech_timings(
         if found is not None:
             how = "aligned to the text" if text is not None else "phonemes recognized"
             return Speech(found, None, f"{name} ({how})", rules)
-    loudness = jaw_from_loudness(samples, sample_rate, fps=fps)
+    loudness = jaw_from_loudness(samples, sample_rate, fps=fps, max_frames=max_frames)
     if text is None:
         return Speech(None, loudness, f"{name} (loudness drives the jaw)")
     timings = timings_from_words(words, rate=rate)
@@ -271,8 +275,11 @@ def run_lipsync(
     recognize: bool = True,
     seed: int = 0,
     progress: Progress | None = None,
+    max_frames: int = MAX_FRAMES,
 ) -> LipsyncResult:
-    """Run the job (see the module docstring) and write ``output`` (+ ``preview``)."""
+    """Run the job (see the module docstring) and write ``output`` (+ ``preview``); the
+    result has at most ``max_frames`` frames (:data:`~armatura.limits.MAX_FRAMES`)."""
+    max_frames = check_max_frames(max_frames)
     paths = check_outputs(
         output=(output, (".glb", ".gltf")),
         preview=(preview, PREVIEW_SUFFIXES),
@@ -291,17 +298,24 @@ def run_lipsync(
     user = gltf.read(face) if face is not None else None
 
     speech = speech_timings(
-        text, phonemes=phonemes, audio=audio, rate=rate, fps=fps, recognize=recognize
+        text,
+        phonemes=phonemes,
+        audio=audio,
+        rate=rate,
+        fps=fps,
+        recognize=recognize,
+        max_frames=max_frames,
     )
     end = speech.duration + TAIL
-    times = frame_times(end, fps)
+    times = frame_times(end, fps, max_frames=max_frames)
     parts: list[FaceTracks] = []
     if speech.timings is not None:
-        parts.append(lipsync(speech.timings, viseme_set=viseme_set, fps=fps))
+        parts.append(lipsync(speech.timings, viseme_set=viseme_set, fps=fps, max_frames=max_frames))
     if speech.loudness is not None:
         parts.append(speech.loudness)
     if blink:
-        parts.append(blinks(end, fps=fps, rng=np.random.default_rng([seed, 0])))
+        rng = np.random.default_rng([seed, 0])
+        parts.append(blinks(end, fps=fps, rng=rng, max_frames=max_frames))
     if feelings:
         parts.append(emotion_tracks(times, feelings))
 

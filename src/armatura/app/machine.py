@@ -46,6 +46,7 @@ from armatura.limits import (
     MAX_FRAMES,
     check_file_size,
     check_frames,
+    check_max_frames,
 )
 from armatura.motion import GaitParams, apply_style, generate_gait, humanoid_skeleton
 from armatura.motion.style import EMOTIONS
@@ -252,6 +253,7 @@ def run_machine(
     ``script_path=None`` runs :data:`EXAMPLE_SCRIPT`. Returns the path and the state of every
     frame. ``fps`` is at most :data:`~armatura.limits.MAX_FPS`; the script's length at ``fps``
     at most ``max_frames`` frames (:data:`~armatura.limits.MAX_FRAMES`)."""
+    max_frames = check_max_frames(max_frames)
     out = Path(output)
     if out.suffix.lower() not in (".glb", ".gltf", ".bvh"):
         raise ValidationError(f"{out}: expected a .glb, .gltf or .bvh output, got {out.suffix!r}")

@@ -32,10 +32,15 @@ def crowd(
         int, typer.Option(help="Agents exported with walking skeletons (others as capsules).")
     ] = 50,
     seed: Annotated[int, typer.Option(help="Seed of behaviours and gaze.")] = 0,
+    max_frames: Annotated[
+        int | None,
+        typer.Option(help="Most steps of the run (default 1,000,000, limits.MAX_FRAMES)."),
+    ] = None,
 ) -> None:
     from rich.progress import Progress, TaskID
 
     from armatura.app.crowd import run_crowd  # the heavy layers load only when used
+    from armatura.limits import MAX_FRAMES
 
     with Progress(transient=True) as bar:
         tasks: dict[str, TaskID] = {}
@@ -45,7 +50,9 @@ def crowd(
                 tasks[name] = bar.add_task(name, total=total)
             bar.update(tasks[name], completed=done)
 
+        cap = MAX_FRAMES if max_frames is None else max_frames
         result = run_crowd(scene, name=name, output=output, preview=preview, csv=csv,
-                           fps=fps, bodies=bodies, seed=seed, progress=progress)  # fmt: skip
+                           fps=fps, bodies=bodies, seed=seed, progress=progress,
+                           max_frames=cap)  # fmt: skip
     for line in result.summary():
         typer.echo(line)

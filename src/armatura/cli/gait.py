@@ -19,8 +19,15 @@ def gait(
     fps: Annotated[float, typer.Option(help="Key rate.")] = 60.0,
     in_place: Annotated[bool, typer.Option("--in-place", help="No root travel.")] = False,
     preview: Annotated[Path | None, typer.Option(help="Also write a .gif or .mp4.")] = None,
+    max_frames: Annotated[
+        int | None,
+        typer.Option(
+            help="Most frames of the result (default 1,000,000: armatura.limits.MAX_FRAMES)."
+        ),
+    ] = None,
 ) -> None:
     from armatura.app.gait import parse_emotions, run_gait
+    from armatura.limits import MAX_FRAMES
 
     path, travelled = run_gait(
         output,
@@ -30,6 +37,7 @@ def gait(
         fps=fps,
         in_place=in_place,
         preview=preview,
+        max_frames=MAX_FRAMES if max_frames is None else max_frames,
     )
     typer.echo(f"gait at {speed:g} m/s for {duration:g} s: root travelled {travelled:.3f} m")
     typer.echo(f"wrote {path}")

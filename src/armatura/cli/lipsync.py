@@ -51,10 +51,17 @@ def lipsync(
         typer.Option("--recognize/--loudness", help="Audio alone: phonemes or loudness."),
     ] = True,
     seed: Annotated[int, typer.Option(help="Seed of the blinks and gaze.")] = 0,
+    max_frames: Annotated[
+        int | None,
+        typer.Option(
+            help="Most frames of the result (default 1,000,000: armatura.limits.MAX_FRAMES)."
+        ),
+    ] = None,
 ) -> None:
     from rich.progress import Progress
 
     from armatura.app.lipsync import run_lipsync
+    from armatura.limits import MAX_FRAMES
 
     with Progress(transient=True) as bar:
         task = bar.add_task("rendering preview", total=None)
@@ -79,6 +86,7 @@ def lipsync(
             recognize=recognize,
             seed=seed,
             progress=progress,
+            max_frames=MAX_FRAMES if max_frames is None else max_frames,
         )
     for line in result.summary():
         typer.echo(line)

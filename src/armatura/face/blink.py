@@ -32,6 +32,7 @@ from scipy import optimize, special
 from armatura._checks import Float, as_float, positive
 from armatura.errors import ValidationError
 from armatura.face.tracks import FaceTracks, frame_times
+from armatura.limits import MAX_FRAMES, check_max_frames
 
 __all__ = ["BLINK_CHANNELS", "blink_curve", "blink_times", "blinks"]
 
@@ -135,17 +136,20 @@ def blinks(
     hold: float = 0.03,
     opening: float = 0.3,
     eye_offset: float = 0.0,
+    max_frames: int = MAX_FRAMES,
 ) -> FaceTracks:
     """``eyeBlinkLeft`` / ``eyeBlinkRight`` sampled at ``fps`` over ``duration`` seconds.
 
     Onsets come from :func:`blink_times`, the shape from :func:`blink_curve`; the right eye
     lags the left by ``eye_offset`` seconds (0 to 0.05). Overlapping blinks (intervals shorter
-    than a blink) take the larger closure.
+    than a blink) take the larger closure. ValidationError for more than ``max_frames`` frames
+    (:mod:`armatura.limits`).
     """
+    max_frames = check_max_frames(max_frames)
     eye_offset = positive(eye_offset, "eye_offset", zero=True)
     if eye_offset > 0.05:
         raise ValidationError(f"eye_offset: expected a number in [0, 0.05] s, got {eye_offset}")
-    times = frame_times(duration, fps)
+    times = frame_times(duration, fps, max_frames=max_frames)
     onsets = blink_times(
         duration,
         rng=rng,

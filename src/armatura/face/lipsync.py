@@ -57,6 +57,7 @@ from armatura.face.visemes import (
     VisemeSet,
     convert,
 )
+from armatura.limits import MAX_FRAMES, check_max_frames
 
 __all__ = [
     "DOMINANCE",
@@ -246,19 +247,22 @@ def lipsync(
     anticipation: float = ANTICIPATION,
     smoothing: float = SMOOTHING,
     coarticulation: float = COARTICULATION,
+    max_frames: int = MAX_FRAMES,
 ) -> FaceTracks:
     """Viseme tracks for ``timings`` at ``fps``, over ``timings.duration + tail`` seconds.
 
     Channels are all of ``VISEME_SETS[viseme_set]`` (silence included); the weights are
-    :func:`viseme_weights` at :func:`~armatura.face.tracks.frame_times`.
+    :func:`viseme_weights` at :func:`~armatura.face.tracks.frame_times` (at most ``max_frames``
+    frames, :mod:`armatura.limits`).
     """
+    max_frames = check_max_frames(max_frames)
     rate = positive(fps, "fps")
     extra = float(tail)
     if not (np.isfinite(extra) and extra >= 0):
         raise ValidationError(f"tail: expected a finite number of seconds >= 0, got {tail}")
     if not isinstance(timings, Timings):
         raise ValidationError(f"timings: expected Timings, got {type(timings).__name__}")
-    times = frame_times(timings.duration + extra, rate)
+    times = frame_times(timings.duration + extra, rate, max_frames=max_frames)
     weights = viseme_weights(
         timings,
         times,

@@ -35,6 +35,7 @@ from scipy import signal
 from armatura._checks import Float, as_float, positive
 from armatura.errors import ValidationError
 from armatura.face.tracks import FaceTracks, frame_times
+from armatura.limits import MAX_FRAMES, check_max_frames
 
 __all__ = ["jaw_from_loudness"]
 
@@ -95,6 +96,7 @@ def jaw_from_loudness(
     percentile: float = 95.0,
     attack: float = 0.05,
     release: float = 0.1,
+    max_frames: int = MAX_FRAMES,
 ) -> FaceTracks:
     """``"jawOpen"`` in [0, 1] at ``fps`` from the loudness of mono ``samples`` at ``rate`` Hz.
 
@@ -102,8 +104,10 @@ def jaw_from_loudness(
     ``gate_db``: absolute level (dB of the mean square) below which a frame is silent.
     ``range_db``: dB below the reference level (the ``percentile`` of the non-silent frames)
     at which the jaw is closed. ``attack`` / ``release``: seconds for a full opening ahead of a
-    rise / a full closing after a fall (0: follow the level exactly). See the module docstring.
+    rise / a full closing after a fall (0: follow the level exactly). ValidationError for more
+    than ``max_frames`` frames (:mod:`armatura.limits`). See the module docstring.
     """
+    max_frames = check_max_frames(max_frames)
     x = as_float(samples, "samples")
     if x.ndim != 1:
         raise ValidationError(f"samples: expected shape (N,) (mono), got {x.shape}")
@@ -119,7 +123,7 @@ def jaw_from_loudness(
         raise ValidationError(f"gate_db: expected a finite number, got {gate_db!r}")
     if not 0.0 < float(percentile) <= 100.0:
         raise ValidationError(f"percentile: expected a number in (0, 100], got {percentile!r}")
-    times = frame_times(x.size / rate, fps)
+    times = frame_times(x.size / rate, fps, max_frames=max_frames)
     if band is not None:
         x = _band_pass(x, rate, band)
     level = _level_db(x, rate, times, window)

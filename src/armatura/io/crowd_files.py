@@ -67,8 +67,10 @@ from armatura.limits import (
     MAX_COORDINATE,
     MAX_DURATION,
     MAX_FRAMES,
+    RAISE_FRAMES,
     check_document,
     check_file_size,
+    check_max_frames,
     parse_failure,
 )
 
@@ -186,8 +188,7 @@ def _scenario(data: dict[str, Any], path: Path, max_frames: int, max_agent_steps
     if steps > max_frames:
         raise PointerError(
             "/duration", f"{duration:g} s in steps of dt = {dt:g} s is {steps:,.0f} steps, over "
-            f"the limit of {max_frames:,} (armatura.limits.MAX_FRAMES; pass max_frames= to "
-            "raise it)",
+            f"the limit of {max_frames:,} {RAISE_FRAMES}",
         )  # fmt: skip
     positions: list[np.ndarray] = []
     goals: list[np.ndarray] = []
@@ -299,6 +300,7 @@ def read_scene(
 ) -> Scenario:
     """The scenario a scene file describes (see the module docstring); ``max_frames`` bounds
     its steps (``duration / dt``), ``max_agent_steps`` its agents times steps."""
+    max_frames = check_max_frames(max_frames)
     p = Path(path)
     check_file_size(p)
     raw = read_bytes(p, "a TOML scene")

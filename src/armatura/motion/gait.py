@@ -15,7 +15,7 @@ from armatura._checks import Float
 from armatura.anim import Channel, Clip, Track
 from armatura.errors import ValidationError
 from armatura.ik.two_bone import two_bone
-from armatura.limits import check_frames
+from armatura.limits import MAX_FRAMES, check_frames, check_max_frames
 from armatura.math import quat
 from armatura.motion.gait_params import RUN_SPEED, GaitParams, ResolvedGait
 from armatura.motion.humanoid import find_chain, joints_named, model_rotations, pre_rotate
@@ -61,6 +61,7 @@ def generate_gait(
     leg_chains: Sequence[Sequence[int | str]] | None = None,
     arm_chains: Sequence[Sequence[int | str]] | None = None,
     name: str = "gait",
+    max_frames: int = MAX_FRAMES,
 ) -> Clip:
     """A walk (or run, above :data:`RUN_SPEED`) of ``duration`` s keyed at ``fps``.
 
@@ -68,12 +69,15 @@ def generate_gait(
     ``(shoulder, elbow, wrist)``; both auto-detected from common names. The skeleton's root is
     the pelvis; it faces +Z with its left at +X; the ground is ``y = 0`` and the lowest rest
     joint of each foot touches it in stance. Returns root translation and joint rotations.
+    ValidationError, before anything is allocated, for more than ``max_frames`` frames
+    (:mod:`armatura.limits`).
     """
+    max_frames = check_max_frames(max_frames)
     if not np.isfinite(duration) or duration <= 0.0:
         raise ValidationError(f"duration: expected a positive number, got {duration}")
     if not np.isfinite(fps) or fps <= 0.0:
         raise ValidationError(f"fps: expected a positive number, got {fps}")
-    check_frames(duration, fps, name="frames")  # before anything is allocated
+    check_frames(duration, fps, name="frames", max_frames=max_frames)  # before any allocation
     legs = [tuple(skeleton.resolve(j) for j in c) for c in leg_chains] if leg_chains else None
     if legs is None:
         legs = _detect(skeleton, _LEGS)

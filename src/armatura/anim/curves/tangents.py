@@ -41,7 +41,8 @@ def align_hemispheres(q: ArrayLike) -> Float:
     if q.shape[0] < 2:
         return q.copy()
     sign = np.where(np.einsum("...i,...i->...", q[1:], q[:-1]) < 0, -1.0, 1.0)
-    flips = np.concatenate([np.ones((1, *sign.shape[1:])), np.cumprod(sign, axis=0)])
+    turns: Float = np.cumprod(sign, axis=0, dtype=np.float64)
+    flips = np.concatenate([np.ones((1, *sign.shape[1:])), turns])
     return q * flips[..., None]
 
 
