@@ -168,8 +168,8 @@ def _elastic(
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):  # extreme parameters
         angle = (tau * duration - phase) * (2 * np.pi) / period
         wave = swing * 2.0 ** (10 * tau) * np.sin(angle)
-    rises = (mode == "out") | ((mode == "in_out") & (2 * a - 1 >= 0))
-    out = weight * wave / change + rises
+        rises = (mode == "out") | ((mode == "in_out") & (2 * a - 1 >= 0))
+        out = weight * wave / change + rises
     return np.where(a == 0, 0.0, np.where(a == 1, 1.0, out))
 
 
