@@ -1,0 +1,162 @@
+"""Single-call (batch of one) solves equal the batched ones, and both equal the outputs
+recorded from the solvers before their fast paths existed (``reference_outputs.npz``, written
+by ``make_reference.py``); two-bone also against its closed form (reach, law of cosines)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from ik_helpers import limits_for, naive_fk
+
+from armatura.app.ik_bench import setup
+from armatura.ik.ccd import ccd
+from armatura.ik.fabrik import fabrik
+from armatura.ik.jacobian import dls
+from armatura.ik.two_bone import two_bone
+from armatura.skeleton import Pose, Skeleton, local_to_model
+
+REF = np.load(Path(__file__).resolve().parent / "reference_outputs.npz")
+SOLVERS = {"fabrik": fabrik, "dls": dls, "ccd": ccd}
+TOL = 1e-12
+
+
+def _quat_close(a: np.ndarray, b: np.ndarray) -> float:
+    """Largest difference between quaternions up to sign."""
+    return float(np.max(np.minimum(np.abs(a - b).max(-1), np.abs(a + b).max(-1))))
+
+
+def _leg() -> Skeleton:
+    return Skeleton.from_offsets(
+        ["hips", "thigh", "shin", "foot"],
+        [-1, 0, 1, 2],
+        [[0, 1, 0], [0.1, 0, 0], [0, -0.45, 0.02], [0, -0.42, 0]],
+    )
+
+
+def _chain_case(tag: str):
+    problem = setup(10, 24, 7)
+    sk = problem.skeleton
+    rot = REF["chain_rotation"]
+    posed = Pose(
+        np.broadcast_to(sk.rest.translation, (*rot.shape[:-1], 3)).copy(),
+        rot,
+        np.ones((*rot.shape[:-1], 3)),
+    )
+    pose = sk.rest if tag == "rest" else posed
+    kw = {"limits": limits_for(10)} if tag == "limits" else {}
+    return sk, pose, problem.chain, REF["chain_targets"], kw
+
+
+def _row(pose: Pose, i: int) -> Pose:
+    if pose.shape == ():
+        return pose
+    return Pose(pose.translation[i], pose.rotation[i], pose.scale[i])
+
+
+@pytest.mark.parametrize("tag", ["rest", "posed", "limits"])
+@pytest.mark.parametrize("name", ["fabrik", "dls", "ccd"])
+def test_chain_solvers_match_recorded_outputs(name: str, tag: str) -> None:
+    sk, pose, chain, targets, kw = _chain_case(tag)
+    res = SOLVERS[name](sk, pose, chain, targets, **kw)
+    ref = f"{name}_{tag}_"
+    assert _quat_close(res.rotations_local, REF[ref + "rotations_local"]) < 1e-9
+    assert np.abs(res.positions - REF[ref + "positions"]).max() < 1e-9
+    assert np.abs(res.error - REF[ref + "error"]).max() < 1e-9
+    np.testing.assert_array_equal(res.iterations, REF[ref + "iterations"])
+
+
+@pytest.mark.parametrize("tag", ["rest", "posed", "limits"])
+@pytest.mark.parametrize("name", ["fabrik", "dls", "ccd"])
+def test_chain_single_calls_equal_the_batch(name: str, tag: str) -> None:
+    sk, pose, chain, targets, kw = _chain_case(tag)
+    batch = SOLVERS[name](sk, pose, chain, targets, **kw)
+    for i in range(0, len(targets), 3):
+        one = SOLVERS[name](sk, _row(pose, i), chain, targets[i], **kw)
+        assert one.rotations_local.shape == (9, 4)
+        assert one.positions.shape == (10, 3)
+        assert one.error.shape == () and one.iterations.shape == ()
+        assert _quat_close(one.rotations_local, batch.rotations_local[i]) < TOL
+        assert np.abs(one.positions - batch.positions[i]).max() < TOL
+        assert abs(float(one.error) - float(batch.error[i])) < TOL
+        assert int(one.iterations) == int(batch.iterations[i])
+        assert bool(one.reached) == bool(batch.reached[i])
+        # the positions are the FK of the rotations (an independent FK with scipy)
+        pos = naive_fk(sk, one.rotations_local[None])[0] if tag == "rest" else None
+        if pos is not None:
+            assert np.abs(pos - one.positions).max() < 1e-12
+
+
+def test_chain_single_call_list_target_and_batch_shape_one() -> None:
+    problem = setup(10, 4, 3)
+    sk, chain = problem.skeleton, problem.chain
+    t = problem.targets[1]
+    for fn in SOLVERS.values():
+        a = fn(sk, sk.rest, chain, list(map(float, t)))
+        b = fn(sk, sk.rest, chain, t[None])
+        assert b.rotations_local.shape == (1, 9, 4)
+        assert _quat_close(a.rotations_local, b.rotations_local[0]) < TOL
+
+
+def _two_bone_case(tag: str):
+    sk = _leg()
+    rot = REF["two_bone_rotation"]
+    posed = Pose(
+        np.broadcast_to(sk.rest.translation, (*rot.shape[:-1], 3)).copy(),
+        rot,
+        np.ones((*rot.shape[:-1], 3)),
+    )
+    if tag == "plain":
+        return sk, sk.rest, {}
+    if tag == "pole":
+        return sk, posed, {"pole": REF["two_bone_poles"]}
+    return sk, posed, {"swivel": REF["two_bone_swivel"], "soft": 0.1}
+
+
+@pytest.mark.parametrize("tag", ["plain", "pole", "swivel_soft"])
+def test_two_bone_matches_recorded_and_batch(tag: str) -> None:
+    sk, pose, kw = _two_bone_case(tag)
+    targets = REF["two_bone_targets"]
+    chain = ("thigh", "shin", "foot")
+    batch = two_bone(sk, pose, chain, targets, **kw)
+    ref = f"two_bone_{tag}_"
+    assert _quat_close(batch.rotations_local, REF[ref + "rotations_local"]) < 1e-12
+    assert np.abs(batch.positions - REF[ref + "positions"]).max() < 1e-12
+    for i in range(len(targets)):
+        one_kw = {k: (v if k == "soft" else v[i]) for k, v in kw.items()}
+        one = two_bone(sk, _row(pose, i), chain, targets[i], **one_kw)
+        assert one.rotations_local.shape == (2, 4) and one.positions.shape == (3, 3)
+        assert _quat_close(one.rotations_local, batch.rotations_local[i]) < TOL
+        assert np.abs(one.positions - batch.positions[i]).max() < TOL
+        assert abs(float(one.error) - float(batch.error[i])) < TOL
+        assert bool(one.reached) == bool(batch.reached[i])
+
+
+def test_two_bone_single_call_closed_form() -> None:
+    """Reach and the law of cosines, computed here from the bone lengths alone."""
+    sk = _leg()
+    chain = ("thigh", "shin", "foot")
+    model = local_to_model(sk, sk.rest)[:, :3, 3]
+    a, b, c = model[1], model[2], model[3]
+    la, lb = np.linalg.norm(b - a), np.linalg.norm(c - b)
+    rng = np.random.default_rng(5)
+    for _ in range(40):
+        target = a + rng.normal(size=3) * 0.5
+        d = float(np.linalg.norm(target - a))
+        res = two_bone(sk, sk.rest, chain, target)
+        pa, pb, pc = res.positions
+        assert np.abs(pa - a).max() < 1e-12
+        assert abs(np.linalg.norm(pb - pa) - la) < 1e-12
+        assert abs(np.linalg.norm(pc - pb) - lb) < 1e-12
+        if abs(la - lb) < d < la + lb:
+            assert np.abs(pc - target).max() < 1e-12 and bool(res.reached)
+            cos_knee = (la**2 + lb**2 - d**2) / (2 * la * lb)
+            u, v = pa - pb, pc - pb
+            got = float(u @ v) / (np.linalg.norm(u) * np.linalg.norm(v))
+            assert abs(got - cos_knee) < 1e-10
+        elif d >= la + lb:  # fully extended, pointing at the target
+            assert not bool(res.reached)
+            assert abs(float(res.error) - (d - la - lb)) < 1e-12
+            direction = (target - pa) / d
+            assert np.abs(pc - (pa + direction * (la + lb))).max() < 1e-10
