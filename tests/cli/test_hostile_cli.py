@@ -5,8 +5,10 @@ nothing written."""
 from __future__ import annotations
 
 import subprocess
+import wave
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from cli_run import run_cli
@@ -51,6 +53,21 @@ def test_lipsync_timings_past_the_limit(tmp_path: Path, name: str, text: str, wh
     path = write(tmp_path, name, text)
     one_error(lipsync(tmp_path, path), f"{path}{where}time ", "MAX_DURATION")
     assert not (tmp_path / "talk.glb").exists()
+
+
+@pytest.mark.parametrize("recognize", ["--recognize", "--loudness"])
+def test_lipsync_audio_rate_too_low_names_the_file(tmp_path: Path, recognize: str) -> None:
+    """A 400 Hz WAV cannot hold the 300-3000 Hz speech band: the error names the file, not the
+    band-pass's internal ``band:`` argument."""
+    audio = tmp_path / "low.wav"
+    with wave.open(str(audio), "wb") as out:
+        out.setnchannels(1)
+        out.setsampwidth(2)
+        out.setframerate(400)
+        out.writeframes(np.round(1e4 * np.sin(0.3 * np.arange(800))).astype("<i2").tobytes())
+    done = run_cli("lipsync", "--audio", str(audio), recognize, "-o", str(tmp_path / "t.glb"))
+    one_error(done, f"{audio}: a sample rate of 400 Hz is too low", "667 Hz")
+    assert not (tmp_path / "t.glb").exists()
 
 
 def test_lipsync_textgrid_xmax_of_1e12(tmp_path: Path) -> None:
@@ -177,3 +194,15 @@ def test_gait_frame_count_past_the_limit(
     done = run_cli("gait", *flags, "-o", str(out))
     assert done.returncode == 1 and done.stderr.count("\n") == 1
     assert words in done.stderr and "MAX_FRAMES" in done.stderr and not out.exists()
+
+
+def test_vr_solve_trace_position_of_1e308(tmp_path: Path) -> None:
+    """Was ``translation: expected finite numbers`` (the solver's arithmetic overflowed): now
+    the reader refuses the coordinate and names the file, line and column."""
+    q = "0,0,0,1"
+    rows = [f"{t / 10},{d},{'1e308' if d == 'head' else 0},1.6,0,{q}" for t in range(3)
+            for d in ("head", "left", "right")]  # fmt: skip
+    trace = write(tmp_path, "t.csv", "time,device,x,y,z,qx,qy,qz,qw\n" + "\n".join(rows) + "\n")
+    done = run_cli("vr", "solve", str(trace), "-o", str(tmp_path / "o.glb"))
+    one_error(done, f"{trace}:2:10: x: expected a coordinate within 1,000,000 m")
+    assert not (tmp_path / "o.glb").exists()

@@ -156,6 +156,12 @@ BROKEN_CSV = {
     "text_in_invalid_row": (f"{HEADER},valid\n0,head,a,,,,,,,0\n", 2, 8, "nan or nothing"),
     "bad_valid_flag": (f"{HEADER},valid\n0,head,0,0,0,{Q},yes\n", 2, 22, "valid: expected 1, 0"),
     "zero_quaternion": (f"{HEADER}\n0,head,0,0,0,0,0,0,0\n", 2, 14, "zero quaternion"),
+    "position_past_the_limit": (
+        f"{HEADER}\n0,head,0,-1e308,0,{Q}\n",  # the solver's arithmetic would overflow to inf
+        2,
+        10,
+        "y: expected a coordinate within 1,000,000 m (armatura.limits.MAX_COORDINATE), got -1e+308",
+    ),
     "duplicate_sample": (
         f"{HEADER}\n0,head,0,0,0,{Q}\n0,left,0,0,0,{Q}\n0,head,1,0,0,{Q}\n",
         4,
@@ -244,6 +250,11 @@ BROKEN_JSON = {
         doc({**GOOD, "rotation": [0, 0, "0", 1]}),
         "/samples/0/rotation/2",
         "expected a finite number",
+    ),
+    "position_past_the_limit": (
+        doc({**GOOD, "position": [0, 0, 2e6]}),
+        "/samples/0/position/2",
+        "expected a coordinate within 1,000,000 m",
     ),
     "zero_quaternion": (
         doc({**GOOD, "rotation": [0, 0, 0, 0]}),

@@ -41,7 +41,7 @@ from armatura.face.eye_shapes import eye_look_tracks
 from armatura.face.gaze import Gaze, gaze
 from armatura.face.head import Head, procedural_head
 from armatura.face.lipsync import lipsync
-from armatura.face.loudness import jaw_from_loudness
+from armatura.face.loudness import SPEECH_BAND, jaw_from_loudness
 from armatura.face.speech_timing import timings_from_words
 from armatura.face.text import text_to_words
 from armatura.face.timings import SILENCE, Timings
@@ -196,6 +196,12 @@ def speech_timings(
         if found is not None:
             how = "aligned to the text" if text is not None else "phonemes recognized"
             return Speech(found, None, f"{name} ({how})", rules)
+    if sample_rate * 0.45 <= SPEECH_BAND[0]:  # the band-pass needs its low edge below Nyquist
+        raise ValidationError(
+            f"{audio}: a sample rate of {sample_rate:g} Hz is too low for the loudness of "
+            f"speech (its {SPEECH_BAND[0]:g}-{SPEECH_BAND[1]:g} Hz band needs over "
+            f"{SPEECH_BAND[0] / 0.45:.0f} Hz)"
+        )
     loudness = jaw_from_loudness(samples, sample_rate, fps=fps, max_frames=max_frames)
     if text is None:
         return Speech(None, loudness, f"{name} (loudness drives the jaw)")

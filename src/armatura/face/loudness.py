@@ -37,7 +37,10 @@ from armatura.errors import ValidationError
 from armatura.face.tracks import FaceTracks, frame_times
 from armatura.limits import MAX_FRAMES, check_max_frames
 
-__all__ = ["jaw_from_loudness"]
+__all__ = ["SPEECH_BAND", "jaw_from_loudness"]
+
+#: The default band-pass of :func:`jaw_from_loudness`, Hz (the telephone band).
+SPEECH_BAND = (300.0, 3000.0)
 
 
 def _band_pass(x: Float, rate: float, band: tuple[float, float]) -> Float:
@@ -90,7 +93,7 @@ def jaw_from_loudness(
     *,
     fps: float = 30.0,
     window: float = 0.04,
-    band: tuple[float, float] | None = (300.0, 3000.0),
+    band: tuple[float, float] | None = SPEECH_BAND,
     gate_db: float = -60.0,
     range_db: float = 30.0,
     percentile: float = 95.0,

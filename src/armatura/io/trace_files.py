@@ -20,8 +20,9 @@ there. Per device the times must increase strictly in file order. Errors are
 :class:`~armatura.errors.ParseError` with ``file:line:col`` (CSV) or a JSON pointer
 (``/samples/3/rotation``): undecodable bytes, NUL characters, an empty file, a wrong header, a
 wrong field count, an unknown device, a field that is not a number (or NaN / infinite in a
-valid row), a zero quaternion, a duplicate or out-of-order sample. A quaternion that is not of
-unit length is renormalized by :class:`~armatura.vr.trace.Trace` with a warning.
+valid row), a position farther than ``armatura.limits.MAX_COORDINATE`` (1,000 km) from the
+origin on any axis, a zero quaternion, a duplicate or out-of-order sample. A quaternion that
+is not of unit length is renormalized by :class:`~armatura.vr.trace.Trace` with a warning.
 
 :func:`write_trace` writes every sample of every device (invalid ones with empty numbers or
 ``null``), numbers in ``repr`` precision, atomically; a write-read round trip is exact.
@@ -41,6 +42,7 @@ import numpy as np
 from armatura.errors import ParseError, ValidationError
 from armatura.io.bvh.tokens import NUMBER, show
 from armatura.io.files import decode_text, parse_json, read_bytes, write_bytes
+from armatura.limits import MAX_COORDINATE
 from armatura.vr.trace import DEVICES, Trace
 
 __all__ = ["read_trace", "write_trace"]
@@ -154,6 +156,8 @@ def _read_csv(path: str, text: str) -> Trace:
         for (field, col), name in zip(fields[2:9], _COLUMNS[2:], strict=True):
             if NUMBER.fullmatch(field) and math.isfinite(float(field)):
                 values.append(float(field))
+                if len(values) <= 3 and abs(values[-1]) > MAX_COORDINATE:
+                    raise fail((number, col), f"{name}: {_far(values[-1])}")
             elif not valid and (field == "" or field.lower() == "nan"):
                 values.append(math.nan)
             else:
@@ -165,6 +169,13 @@ def _read_csv(path: str, text: str) -> Trace:
             raise fail((number, fields[5][1]), "qx,qy,qz,qw: zero quaternion, expected a unit one")
         samples.add(float(time_text), DEVICES.index(device), values, valid, (number, time_col))
     return samples.trace(fail, (len(lines), 1))
+
+
+def _far(value: float) -> str:
+    return (
+        f"expected a coordinate within {MAX_COORDINATE:,.0f} m (armatura.limits.MAX_COORDINATE), "
+        f"got {value:g}"
+    )
 
 
 def _split(line: str) -> list[tuple[str, int]]:
@@ -227,6 +238,8 @@ def _read_json(path: str, text: str) -> Trace:
             for i, v in enumerate(value):
                 if not _number(v):
                     raise fail(f"{at}/{key}/{i}", f"expected a finite number, got {v!r}")
+                if key == "position" and abs(float(v)) > MAX_COORDINATE:
+                    raise fail(f"{at}/{key}/{i}", _far(float(v)))
             values.extend(float(v) for v in value)
         if not _check_rotation(values, valid):
             raise fail(f"{at}/rotation", "zero quaternion, expected a unit one")
