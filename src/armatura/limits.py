@@ -13,6 +13,8 @@ constant             value           what it bounds
                                      steps = duration / dt): 9 h 15 min at 30 fps
 ``MAX_DURATION``     86,400 s        a time in a timing file, script or scene (one day)
 ``MAX_FPS``          1,000           a frame rate given by a flag or a file
+``MIN_FRAME_TIME``   0.00001 s       a BVH ``Frame Time`` (100 kHz; glTF's float32 key times
+                                     stop increasing at shorter steps)
 ``MAX_COORDINATE``   1,000,000 m     a position in a scene file (agents, goals, obstacles)
 ``MAX_AGENTS``       100,000         agents of one crowd scene
 ``MAX_AGENT_STEPS``  50,000,000      agents x steps of one crowd run (its recorded
@@ -61,6 +63,7 @@ __all__ = [
     "MAX_GRID_CELLS",
     "MAX_INT_DIGITS",
     "MAX_NESTING",
+    "MIN_FRAME_TIME",
     "RAISE_FRAMES",
     "check_document",
     "check_file_size",
@@ -73,6 +76,7 @@ __all__ = [
 MAX_FRAMES = 1_000_000
 #: Seconds: the latest time a timing file, machine script or crowd scene may name.
 MAX_DURATION = 86_400.0
+MIN_FRAME_TIME = 1e-5
 #: Frames per second a flag or a file may ask for.
 MAX_FPS = 1_000.0
 #: Meters: the largest coordinate a scene file may give a position (1,000 km).

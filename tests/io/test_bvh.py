@@ -640,6 +640,28 @@ def test_read_bad_frame_time(make_bvh: MakeBvh, small_text: str, value: str) -> 
     assert err.line == 18 and "Frame Time: expected a positive number" in err.message
 
 
+@pytest.mark.parametrize(
+    ("value", "words"),
+    [
+        ("1e308", "Frame Time: expected at most 86,400 s"),  # the key times were inf
+        ("86400.5", "Frame Time: expected at most 86,400 s (armatura.limits.MAX_DURATION), got"),
+        ("1e-300", "Frame Time: expected at least 1e-05 s (100 kHz"),
+        ("0.000009", "Frame Time: expected at least 1e-05 s"),
+    ],
+)
+def test_read_frame_time_past_the_limits(
+    make_bvh: MakeBvh, small_text: str, value: str, words: str
+) -> None:
+    err = parse_error(make_bvh(small_text.replace("Frame Time: 0.5", f"Frame Time: {value}")))
+    assert err.line == 18 and err.col == 13 and err.message.startswith(words), err.message
+
+
+def test_read_frame_time_at_the_limits(make_bvh: MakeBvh, small_text: str) -> None:
+    for value in ("1e-5", "86400"):
+        text = small_text.replace("Frame Time: 0.5", f"Frame Time: {value}")
+        assert bvh.read(make_bvh(text)).frame_time == float(value)
+
+
 @pytest.mark.parametrize("token", ["nan", "NaN", "-inf", "inf", "Infinity", "1e999"])
 def test_read_non_finite_value(make_bvh: MakeBvh, small_text: str, token: str) -> None:
     err = parse_error(make_bvh(small_text.replace("4 5 6 15", f"4 5 {token} 15")))

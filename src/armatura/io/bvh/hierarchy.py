@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from armatura.io.bvh.tokens import CHANNEL_NAMES, NUMBER, Lines, canonical_channel, show
+from armatura.limits import MAX_DURATION, MIN_FRAME_TIME
 
 __all__ = ["Header", "parse_header"]
 
@@ -251,6 +252,18 @@ def parse_header(data: bytes, path: str) -> Header:
         raise lines.error(
             "Frame Time: expected a positive number of seconds, got "
             f"{show(value) if value else 'nothing'}",
+            col=m.start(1) + 1,
+        )
+    if frame_time < MIN_FRAME_TIME:
+        raise lines.error(
+            f"Frame Time: expected at least {MIN_FRAME_TIME:g} s (100 kHz, "
+            f"armatura.limits.MIN_FRAME_TIME), got {value}",
+            col=m.start(1) + 1,
+        )
+    if frame_time > MAX_DURATION:
+        raise lines.error(
+            f"Frame Time: expected at most {MAX_DURATION:,.0f} s "
+            f"(armatura.limits.MAX_DURATION), got {value}",
             col=m.start(1) + 1,
         )
     return Header(

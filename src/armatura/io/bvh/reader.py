@@ -40,7 +40,8 @@ What a loaded file becomes:
   present before anything is allocated), as are short or long frame lines, NaN / inf or
   non-numeric values, unknown keywords or channel names, duplicate channels, a ``JOINT``
   without ``CHANNELS``, a ``CHANNELS`` count that disagrees with its names, unbalanced braces,
-  bytes that are not UTF-8, and a missing, zero or negative ``Frame Time``. ``OFFSET`` must
+  bytes that are not UTF-8, and a missing, zero or negative ``Frame Time`` (or one outside
+  ``armatura.limits.MIN_FRAME_TIME`` .. ``MAX_DURATION``). ``OFFSET`` must
   come first in a joint and ``CHANNELS`` second; one frame per line. A missing file or a
   directory is a ParseError too.
 
