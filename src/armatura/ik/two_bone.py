@@ -7,6 +7,7 @@ local rotations of ``upper`` and ``lower`` change.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import NamedTuple
 
@@ -15,6 +16,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from armatura._checks import Float, broadcast, finite
 from armatura.errors import ValidationError
+from armatura.ik import _small as S
 from armatura.ik.limits import Limits, project
 from armatura.ik.result import IKResult
 from armatura.math import quat
@@ -280,6 +282,16 @@ def two_bone(
     rotations (bend, then swing about the root), limited; the positions they give.
     """
     joints, t, p, sw, batch = _check(skeleton, pose, chain, target, pole, swivel, soft)
+    if (
+        batch == ()
+        and limits is None
+        and t.ndim == 1
+        and (p is None or p.ndim == 1)
+        and (sw is None or sw.ndim == 0)
+    ):
+        one = _single(skeleton, pose, joints, t, p, sw, soft, tolerance)
+        if one is not None:
+            return one
     ch = _measure(skeleton, pose, joints, batch)
     u, v, dist, knee_now = _bend_plane(ch, t, p, sw)
     _, root_angle, interior = _triangle(ch, dist, soft)
@@ -313,3 +325,124 @@ def _apply_limits(
         )
     rest = skeleton.rest.rotation[list(joints)]
     return project(rotations, limits, rest=rest)
+
+
+def _unit_or_s(v: S.Vec, fallback: S.Vec, scale: float = 1.0) -> S.Vec:
+    n = S.norm(v)
+    if n <= 1e-9 * scale:
+        return fallback
+    return (v[0] / n, v[1] / n, v[2] / n)
+
+
+def _reject_s(v: S.Vec, u: S.Vec) -> S.Vec:
+    d = S.dot(v, u)
+    return (v[0] - d * u[0], v[1] - d * u[1], v[2] - d * u[2])
+
+
+def _single(
+    skeleton: Skeleton,
+    pose: Pose,
+    joints: tuple[int, int, int],
+    t: Float,
+    pole: Float | None,
+    swivel: Float | None,
+    soft: float,
+    tolerance: float | None,
+) -> IKResult | None:
+    """The solve of one target on one pose, in Python floats (:mod:`armatura.ik._small`): the
+    steps of the batched path, operation for operation. None where it does not apply (a pose
+    with non-unit scales on the chain's path: the batched path handles those)."""
+    ju, jl, je = joints
+    path = [je, *skeleton.ancestors(je)][::-1]
+    if not (pose.scale[path] == 1.0).all():
+        return None
+    rows = pose.rotation[path].tolist()
+    offsets = pose.translation[path].tolist()
+    parents = skeleton.parents
+    model_rot: dict[int, S.Quat] = {}
+    model_pos: dict[int, S.Vec] = {}
+    for j, r, o in zip(path, rows, offsets, strict=True):
+        pj = int(parents[j])
+        q = (r[0], r[1], r[2], r[3])
+        if pj < 0:
+            model_rot[j], model_pos[j] = q, (o[0], o[1], o[2])
+        else:
+            model_rot[j] = S.qmul(model_rot[pj], q)
+            model_pos[j] = S.add(model_pos[pj], S.qrot(model_rot[pj], (o[0], o[1], o[2])))
+    a, b, c = model_pos[ju], model_pos[jl], model_pos[je]
+    pu, pl = int(parents[ju]), int(parents[jl])
+    upper_model = model_rot[ju]
+    parent_upper = model_rot[pu] if pu >= 0 else S.IDENTITY
+    parent_lower = model_rot[pl]
+    r = rows[path.index(jl)]
+    lower_local = (r[0], r[1], r[2], r[3])
+    ab, bc = S.sub(b, a), S.sub(c, b)
+    len_a, len_b = S.norm(ab), S.norm(bc)
+    if len_a <= _EPS or len_b <= _EPS:
+        return None  # the batched path raises the error
+    target = (float(t[0]), float(t[1]), float(t[2]))
+    pole_s = None if pole is None else (float(pole[0]), float(pole[1]), float(pole[2]))
+    # bend plane
+    reach = len_a + len_b
+    ab_u = (ab[0] / len_a, ab[1] / len_a, ab[2] / len_a)
+    to_target = S.sub(target, a)
+    dist = S.norm(to_target)
+    current_dir = _unit_or_s(S.sub(c, a), ab_u, reach)
+    u = _unit_or_s(to_target, current_dir, reach)
+    ref_side = S.least_axis_perpendicular(u)
+    knee_now = _unit_or_s(_reject_s(ab, current_dir), ref_side, reach)
+    carried = S.qrot(S.from_two_vectors(current_dir, u), knee_now)
+    v = _unit_or_s(_reject_s(carried, u), ref_side)
+    if pole_s is not None:
+        v = _unit_or_s(_reject_s(S.sub(pole_s, a), u), v, reach)
+    if swivel is not None:
+        v = S.qrot(S.from_axis_angle(u, float(swivel)), v)
+    # triangle
+    if soft <= 0.0:
+        d_soft = min(dist, reach)
+    else:
+        s_len = soft * reach
+        h = reach - s_len
+        d_soft = h + s_len * (1.0 - math.exp(-(dist - h) / s_len)) if dist > h else dist
+    d_eff = min(max(d_soft, abs(len_a - len_b)), reach)
+    long_gap = len_a + len_b - d_eff
+    one_minus_cos_root = (len_b - len_a + d_eff) * long_gap / max(2.0 * len_a * d_eff, _EPS)
+    root_angle = 2.0 * math.asin(math.sqrt(min(max(0.5 * one_minus_cos_root, 0.0), 1.0)))
+    if not d_eff > _EPS:
+        root_angle = 0.0
+    one_plus_cos_int = long_gap * (len_a + len_b + d_eff) / (2.0 * len_a * len_b)
+    interior = math.pi - 2.0 * math.asin(math.sqrt(min(max(0.5 * one_plus_cos_int, 0.0), 1.0)))
+    # rotations
+    cr, sr = math.cos(root_angle), math.sin(root_angle)
+    b_dir = (cr * u[0] + sr * v[0], cr * u[1] + sr * v[1], cr * u[2] + sr * v[2])
+    if pole_s is not None:
+        normal_pref = S.cross(_reject_s(S.sub(pole_s, a), ab_u), ab_u)
+    else:
+        normal_pref = S.cross(_reject_s(knee_now, ab_u), ab_u)
+    normal_fallback = _unit_or_s(normal_pref, S.least_axis_perpendicular(ab_u), reach)
+    normal = _unit_or_s(S.cross(ab, bc), normal_fallback, len_a * len_b)
+    minus_ab = (-ab[0], -ab[1], -ab[2])
+    interior_now = math.atan2(S.norm(S.cross(minus_ab, bc)), S.dot(minus_ab, bc))
+    bend = S.from_axis_angle(normal, interior_now - interior)
+    target_normal = S.cross(v, u)
+    z1, z2 = S.cross(b_dir, target_normal), S.cross(ab_u, normal)
+    m = tuple(
+        tuple(b_dir[i] * ab_u[k] + target_normal[i] * normal[k] + z1[i] * z2[k] for k in range(3))
+        for i in range(3)
+    )
+    swing = S.from_matrix(m)  # type: ignore[arg-type]
+    upper_local = S.qmul(S.qconj(parent_upper), S.qmul(swing, upper_model))
+    lower_model = S.qmul(bend, S.qmul(parent_lower, lower_local))
+    lower_new = S.qmul(S.qconj(parent_lower), lower_model)
+    # positions (forward kinematics below upper's parent)
+    upper_to_lower_parent = S.qmul(S.qconj(upper_model), parent_lower)
+    lower_model_old = S.qmul(parent_lower, lower_local)
+    off1 = S.qrot(S.qconj(upper_model), ab)
+    off2 = S.qrot(S.qconj(lower_model_old), bc)
+    rot0 = S.qmul(parent_upper, upper_local)
+    pos1 = S.add(a, S.qrot(rot0, off1))
+    rot1 = S.qmul(rot0, S.qmul(upper_to_lower_parent, lower_new))
+    pos2 = S.add(pos1, S.qrot(rot1, off2))
+    error = S.norm(S.sub(pos2, target))
+    tol = 1e-6 * reach if tolerance is None else float(tolerance)
+    return S.result(np.array([upper_local, lower_new]), np.array([a, pos1, pos2]), error, tol, 0)
