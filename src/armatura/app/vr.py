@@ -6,8 +6,9 @@
 - :func:`run_solve`: a trace to an animated avatar (glTF with a skinned body, or BVH): the
   built-in humanoid sized from the headset's height, or the user's avatar (BVH or glTF; its
   joints found by name); optional one-euro smoothing first, and a preview with the trackers.
-- :func:`run_eval`: a BVH capture against the solve of its own trace
-  (:func:`armatura.vr.evaluate.evaluate`).
+- :func:`run_eval`: a BVH capture against the solve of its own trace and the naive baseline
+  (:func:`armatura.vr.evaluate.evaluate`); :func:`eval_table` lays the figures out side by
+  side (solve, baseline, capture) as ``armatura vr eval`` prints them.
 """
 
 from __future__ import annotations
@@ -34,14 +35,16 @@ from armatura.scene.model import Asset
 from armatura.scene.motion_asset import motion_to_asset
 from armatura.skeleton import Skeleton, local_to_model
 from armatura.vr.calibrate import DRILLIS_CONTINI, calibrate_from_height, scale_avatar
-from armatura.vr.evaluate import Evaluation, evaluate
+from armatura.vr.evaluate import FIGURES, Evaluation, evaluate
 from armatura.vr.rig import rig_from_skeleton
 from armatura.vr.simulate import DeviceOffsets, trace_from_motion
 from armatura.vr.smoothing import Smoothing, smooth_trace
 from armatura.vr.solver import AvatarPose, solve
 from armatura.vr.trace import Trace
 
-__all__ = ["Capture", "SolveResult", "load_capture", "run_eval", "run_solve", "run_trace"]
+__all__ = [
+    "Capture", "SolveResult", "eval_table", "load_capture", "run_eval", "run_solve", "run_trace",
+]  # fmt: skip
 
 Progress = Callable[[int, int], None]
 _TRACES = (".csv", ".json")
@@ -213,7 +216,8 @@ def run_eval(
     fps: float = 30.0,
     progress: Progress | None = None,
 ) -> tuple[Evaluation, Capture]:
-    """Evaluate the solver on a BVH capture (see :mod:`armatura.vr.evaluate`)."""
+    """Evaluate the solver on a BVH capture, beside the baseline (see
+    :mod:`armatura.vr.evaluate`)."""
     check_outputs(preview=(preview, PREVIEW_SUFFIXES))
     capture = load_capture(source, scale=scale)
     result, pose, trace = evaluate(
@@ -223,3 +227,38 @@ def run_eval(
     if preview is not None:
         _preview(Path(preview), pose, trace, fps, progress)
     return result, capture
+
+
+def _cell(key: str, value: object) -> str:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return str(value)
+    if isinstance(value, int):
+        return str(value)
+    return f"{value:.3f}" if key.endswith("_mm") else f"{value:.2f}"
+
+
+def eval_table(result: Evaluation) -> list[str]:
+    """The figures of ``result`` as text rows: each figure, the solve's value, the baseline's
+    (the capture's first pose carried by the head) and the capture's own where it has one."""
+    rows = [("figure", "solve", "baseline", "capture")]
+    base = result.baseline
+    for key, label, truth in FIGURES:
+        value = getattr(result, key)
+        rows.append((
+            label, _cell(key, value),
+            _cell(key, getattr(base, key)) if base is not None else "-",
+            "" if truth is None else _cell(key, 0 if truth == "jumps" else getattr(result, truth)),
+        ))  # fmt: skip
+    width = [max(len(r[k]) for r in rows) for k in range(4)]
+    lines = [
+        f"{r[0]:<{width[0]}}  {r[1]:>{width[1]}}  {r[2]:>{width[2]}}  {r[3]:>{width[3]}}".rstrip()
+        for r in rows
+    ]
+    lines.append(
+        f"hand error over the frames where the controller tracks and the solve reaches "
+        f"({result.reachable_share:.0%} reachable); {result.dropped_share:.0%} of controller "
+        "samples lost"
+    )
+    lines.append("baseline: the capture's first pose, carried rigidly by the true head")
+    lines.append(f"{result.avatar_frames_per_s:,.0f} avatar-frames/s")
+    return lines

@@ -93,7 +93,9 @@ def solve(
 
 
 @app.command(
-    "eval", cls=Command, help="Solve a BVH capture's own trace and compare with the capture."
+    "eval",
+    cls=Command,
+    help="Solve a BVH capture's own trace; compare it and a naive baseline with the capture.",
 )
 def evaluate(
     source: Annotated[Path, typer.Argument(help="A .bvh motion capture.")],
@@ -105,7 +107,7 @@ def evaluate(
     seed: Seed = 0,
     preview: Annotated[Path | None, typer.Option(help="Also write a .gif or .mp4.")] = None,
 ) -> None:
-    from armatura.app.vr import run_eval
+    from armatura.app.vr import eval_table, run_eval
 
     result, capture = run_eval(
         source, scale=scale, noise=noise, latency=latency, dropout=dropout, seed=seed,
@@ -114,16 +116,8 @@ def evaluate(
     if as_json:
         typer.echo(json.dumps(result.as_json()))
         return
-    r = result
-    typer.echo(f"{capture.path.name}: {capture.units}; {r.frames} frames")
-    typer.echo(f"MPJPE {r.mpjpe_cm:.2f} cm (upper body {r.upper_mpjpe_cm:.2f}, "
-               f"lower body {r.lower_mpjpe_cm:.2f})")  # fmt: skip
-    typer.echo(f"joint rotations off by {r.rotation_error_deg:.1f} deg on average")
-    typer.echo(f"hands {r.hand_error_mm:.3f} mm off where tracked and reachable (max "
-               f"{r.hand_error_max_mm:.3f}; {r.reachable_share:.0%} reachable)")  # fmt: skip
-    typer.echo(f"jitter {r.jitter_ratio:.2f}x the capture's; largest elbow step "
-               f"{r.elbow_step_deg:.1f} deg (capture {r.truth_elbow_step_deg:.1f}), knee "
-               f"{r.knee_step_deg:.1f} deg (capture {r.truth_knee_step_deg:.1f})")  # fmt: skip
-    typer.echo(f"{r.avatar_frames_per_s:,.0f} avatar-frames/s")
+    typer.echo(f"{capture.path.name}: {capture.units}; {result.frames} frames")
+    for line in eval_table(result):
+        typer.echo(line)
     if preview is not None:
         typer.echo(f"wrote {preview}")
