@@ -32,6 +32,22 @@ def sliding(p: np.ndarray) -> float:
     return max(float(np.max(np.linalg.norm(p[s] - p[s[0]], axis=1))) for s in contacts(p))
 
 
+def heel_and_toe(
+    clip: Clip, skeleton: Skeleton, t: np.ndarray
+) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """Left and right heels and toes ``(T, 3)``; the heel is the gait's (docs/gait.md): on the
+    toe's level, a quarter of the ankle-to-toe length behind the ankle, in the foot's frame."""
+    model = local_to_model(skeleton, sample(clip, skeleton, t))
+    heels, toes = [], []
+    for side in ("Left", "Right"):
+        foot, toe = skeleton.index(side + "Foot"), skeleton.index(side + "Toes")
+        offset = skeleton.rest.translation[toe]  # the humanoid's rest rotations are identity
+        heel = np.array([0.0, offset[1], -0.25 * np.hypot(offset[0], offset[2]), 1.0])
+        heels.append((model[:, foot] @ heel)[:, :3])
+        toes.append(model[:, toe, :3, 3])
+    return heels, toes
+
+
 def cycle_duration(t: np.ndarray, p: np.ndarray) -> float:
     """Mean time between successive landings of one foot (full runs only)."""
     onsets = [t[s[0]] for s in contacts(p) if s[0] > 0]
@@ -106,10 +122,11 @@ def test_knees_bend_forward(walk: tuple[float, np.ndarray, np.ndarray], skeleton
 def test_duty_factor_walk_and_run(
     walk: tuple[float, np.ndarray, np.ndarray], skeleton: Skeleton
 ) -> None:
-    speed, _, p = walk
-    left = p[:, skeleton.index("LeftToes"), 1]
-    right = p[:, skeleton.index("RightToes"), 1]
-    down_l, down_r = left < 5e-4, right < 5e-4
+    # a foot is down while its toe or its heel is (the toe is up just after heel strike)
+    speed, t, _ = walk
+    clip = generate_gait(skeleton, GaitParams(speed=speed), duration=DURATION)
+    heels, toes = heel_and_toe(clip, skeleton, t)
+    down_l, down_r = (np.minimum(h[:, 1], p[:, 1]) < 5e-4 for h, p in zip(heels, toes, strict=True))
     if speed > 2.2:
         assert down_l.mean() < 0.5 and np.any(~down_l & ~down_r)  # flight phases
     else:

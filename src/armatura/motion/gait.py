@@ -1,13 +1,22 @@
-"""A parametric walk / run cycle: planted feet in world space, hips over them, two-bone legs.
+"""A parametric walk / run cycle: rolling feet on the ground, hips over them, two-bone legs.
 
-Each foot alternates stance (fixed on the ground, the body moving over it) and swing (a smooth
-arc of ``step_height``); the hips travel at ``speed`` with bounce and sway; both legs are solved
-with :func:`armatura.ik.two_bone.two_bone` over all frames in one call each. See ``docs/gait.md``.
+Each foot's cycle (``docs/gait.md``, "Foot phases"): **heel strike** (the heel lands with the
+foot pitched toe up by ``heel_strike_angle``), the foot rolls about the heel to **foot flat**
+(at 15% of the stance), stands flat, and at **heel off** (60%) pivots about the toe joint,
+heel rising, until **toe off** (the end of the stance) at ``toe_off_angle``; the toes stay flat
+on the ground while the foot rolls over them. In **swing** the toe rises straight up for the
+first 8% of it, a sole point (the toe, then the heel) keeps ``swing_clearance`` (plus a
+``step_height`` arc) above the ground, and the heel comes straight down to the next strike.
+Nothing on the ground moves: the pivot of each roll is fixed, so the gait scores near zero on
+:func:`armatura.motion.skating.foot_skating`. The hips travel at ``speed`` with bounce and
+sway; both legs are solved with :func:`armatura.ik.two_bone.two_bone` over all frames in one
+call each, then each foot is pitched in model space.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 
@@ -21,7 +30,7 @@ from armatura.motion.gait_params import RUN_SPEED, GaitParams, ResolvedGait
 from armatura.motion.humanoid import find_chain, joints_named, model_rotations, pre_rotate
 from armatura.skeleton import Pose, Skeleton, local_to_model, model_positions
 
-__all__ = ["RUN_SPEED", "GaitParams", "ResolvedGait", "generate_gait"]
+__all__ = ["RUN_SPEED", "GaitParams", "ResolvedGait", "generate_gait", "heel_point"]
 
 _LEGS = (
     (("LeftUpperLeg", "LeftLowerLeg", "LeftFoot"), ("RightUpperLeg", "RightLowerLeg", "RightFoot")),
@@ -39,17 +48,113 @@ _X = np.array([1.0, 0.0, 0.0])
 _Z = np.array([0.0, 0.0, 1.0])
 
 
-def _foot_track(g: ResolvedGait, t: Float, offset: float) -> tuple[Float, Float]:
-    """Forward travel and lift of one foot; ``offset`` the phase of its cycle."""
+# the stance, in fractions of it: heel strike at 0, foot flat, heel off, toe off at 1
+_FOOT_FLAT = 0.15
+_HEEL_OFF = 0.6
+# the swing, in fractions of it: the foot lifts (and lands) straight up (down) for the first
+# (last) _HOLD_START (_HOLD_END) of it; the pitch turns from toe-off to heel-strike over
+# _PITCH; the sole point the swing follows moves from the toe to the heel over _SOLE;
+# the clearance rises over the first (falls over the last) _RISE
+_HOLD_START, _HOLD_END = 0.08, 0.0
+_PITCH = (0.1, 0.8)
+_SOLE = (0.25, 0.75)
+_RISE = 0.3
+_HEEL_BACK = 0.25  # the heel: on the ground, this fraction of the ankle-to-toe length behind
+
+
+def _ease(x: Float) -> Float:
+    """Smootherstep on ``clip(x, 0, 1)``: zero velocity and acceleration at both ends."""
+    s = np.clip(x, 0.0, 1.0)
+    return s * s * s * (s * (6.0 * s - 15.0) + 10.0)
+
+
+def _ramp(x: Float, span: tuple[float, float]) -> Float:
+    return _ease((x - span[0]) / (span[1] - span[0]))
+
+
+def _pitch(v: Float, p: Float) -> Float:
+    """Offsets ``v (..., 3)`` turned toe up by ``p (...)`` rad (about model +X, by ``-p``)."""
+    c, s = np.cos(p), np.sin(p)
+    return np.stack(
+        [v[..., 0] + 0 * p, v[..., 1] * c + v[..., 2] * s, v[..., 2] * c - v[..., 1] * s], -1
+    )
+
+
+class _Foot(NamedTuple):
+    """One foot's motion: ankle targets ``(T, 3)``, toe-up pitch ``(T,)`` of the foot and the
+    toe-up bend ``(T,)`` of the toes relative to it."""
+
+    ankle: Float
+    pitch: Float
+    toe_bend: Float
+
+
+def _foot_motion(
+    g: ResolvedGait, t: Float, offset: float, flat: Float, heel: Float, toe: Float
+) -> _Foot:
+    """Heel strike, foot flat, heel off, toe off and swing of one foot (see the module doc).
+
+    ``flat``: the ankle of the first stance (cycle 0) with the foot flat, model space; ``heel``
+    and ``toe``: the sole points as offsets from the ankle at rest. ``offset``: the phase of the
+    foot's cycle (its heel strikes at ``t / period + offset`` whole).
+    """
     u = t / g.period + offset
-    n, phase = np.floor(u), u - np.floor(u)
+    n = np.floor(u)
+    phase = u - n
     beta = g.duty_factor
-    plant = g.stride_length * (n - offset + beta / 2.0)
+    hs, to = g.heel_strike_angle, g.toe_off_angle
+    step = np.array([0.0, 0.0, g.stride_length])
+    planted = flat + n[:, None] * step  # this cycle's flat-foot ankle
+    w = phase / beta
+    # stance: roll about the heel, stand flat, roll about the toe
+    rock = hs * (1.0 - _ramp(w, (0.0, _FOOT_FLAT)))
+    lift = -to * _ramp(w, (_HEEL_OFF, 1.0))
+    pitch = np.where(w < _FOOT_FLAT, rock, lift)
+    pivot = np.where((w < _FOOT_FLAT)[:, None], heel, toe)
+    stance = planted + pivot - _pitch(pivot, pitch)
+    # swing: a sole point (the toe, then the heel) from toe-off to the next heel strike
     s = np.clip((phase - beta) / (1.0 - beta), 0.0, 1.0)
-    stance = phase < beta
-    forward = plant + g.stride_length * np.where(stance, 0.0, s * s * (3.0 - 2.0 * s))
-    lift = np.where(stance, 0.0, 16.0 * g.step_height * s * s * (1.0 - s) ** 2)
-    return forward, lift
+    swing_pitch = -to + (hs + to) * _ramp(s, _PITCH)
+    sole = toe + (heel - toe) * _ramp(s, _SOLE)[:, None]
+    forward = _ramp(s, (_HOLD_START, 1.0 - _HOLD_END))
+    start, end = planted + toe, planted + step + heel
+    height = g.swing_clearance * _ease(s / _RISE) * _ease((1.0 - s) / _RISE)
+    height = height + 16.0 * g.step_height * s * s * (1.0 - s) ** 2
+    point = start + (end - start) * forward[:, None]
+    point[:, 1] += height
+    swing = point - _pitch(sole, swing_pitch)
+    in_stance = phase < beta
+    bend = np.where(in_stance, np.maximum(-pitch, 0.0), to * (1.0 - _ease(s / _RISE)))
+    return _Foot(
+        np.where(in_stance[:, None], stance, swing), np.where(in_stance, pitch, swing_pitch), bend
+    )
+
+
+def heel_point(skeleton: Skeleton, ankle: int | str) -> Float:
+    """The heel the gait lands on, as a point in ``ankle``'s joint frame (so that
+    ``model[ankle] @ [*heel, 1]`` is where it is): on the level of the foot's lowest rest
+    descendant (the toe), a quarter of the horizontal ankle-to-toe length behind the ankle."""
+    joint = skeleton.resolve(ankle)
+    model = local_to_model(skeleton)
+    _, heel, _ = _foot_points(skeleton, joint, model[:, :3, 3])
+    return quat.rotate(quat.conjugate(quat.from_matrix(model[joint, :3, :3])), heel)
+
+
+def _foot_points(
+    skeleton: Skeleton, ankle: int, rest_pos: Float
+) -> tuple[int | None, Float, Float]:
+    """The toe joint (the lowest of the ankle's descendants; None without one), and the heel
+    and toe sole points as offsets from the rest ankle. The heel lies on the toe's level,
+    ``_HEEL_BACK`` of the horizontal ankle-to-toe length behind the ankle."""
+    below = _subtree(skeleton, ankle)[1:]
+    if not below:
+        down = np.array([0.0, 0.0, 0.0])
+        return None, down, down
+    toe_joint = min(below, key=lambda j: (rest_pos[j, 1], -rest_pos[j, 2]))
+    toe = rest_pos[toe_joint] - rest_pos[ankle]
+    heel = np.array([0.0, toe[1], -_HEEL_BACK * float(np.hypot(toe[0], toe[2]))])
+    child = toe_joint if int(skeleton.parents[toe_joint]) == ankle else None
+    return child, heel, toe
 
 
 def generate_gait(
@@ -67,8 +172,10 @@ def generate_gait(
 
     ``leg_chains``: (left, right) ``(hip, knee, ankle)`` joints; ``arm_chains``: (left, right)
     ``(shoulder, elbow, wrist)``; both auto-detected from common names. The skeleton's root is
-    the pelvis; it faces +Z with its left at +X; the ground is ``y = 0`` and the lowest rest
-    joint of each foot touches it in stance. Returns root translation and joint rotations.
+    the pelvis; it faces +Z with its left at +X; the ground is ``y = 0``; the toe of each foot
+    (the lowest of the ankle's rest descendants) and its heel (on the toe's level, a quarter
+    of the ankle-to-toe length behind the ankle: :func:`heel_point`) touch it in stance.
+    Returns root translation and joint rotations.
     ValidationError, before anything is allocated, for more than ``max_frames`` frames
     (:mod:`armatura.limits`).
     """
@@ -104,13 +211,16 @@ def generate_gait(
     root_pos[:, 1] -= abs(g.bounce)
     root_pos[:, 0] += g.sway * np.cos(2.0 * np.pi * phase_l)
     root_pos[:, 2] += g.speed * t
-    feet = []
+    feet, toes = [], []
     for k, (chain, gr) in enumerate(zip(legs, ground, strict=True)):
-        forward, lift = _foot_track(g, t, 0.5 * k)
-        ankle = np.broadcast_to(rest_pos[chain[2]], (t.size, 3)).copy()
-        ankle[:, 1] += lift - gr
-        ankle[:, 2] += forward
-        feet.append(ankle)
+        toe_joint, heel, toe = _foot_points(skeleton, chain[2], rest_pos)
+        # the hips pass over the middle of the ankle's stance travel at mid-stance
+        travel = heel - _pitch(heel, np.array(g.heel_strike_angle))
+        travel += toe - _pitch(toe, np.array(-g.toe_off_angle))
+        flat = rest_pos[chain[2]] - np.array([0.0, gr, 0.0])
+        flat[2] += g.stride_length * (g.duty_factor / 2.0 - 0.5 * k) - 0.5 * travel[2]
+        feet.append(_foot_motion(g, t, 0.5 * k, flat, heel, toe))
+        toes.append(toe_joint)
     # lower the pelvis until every target is comfortably reachable
     reach_limit = 0.985 * np.array(
         [
@@ -120,7 +230,8 @@ def generate_gait(
         ]
     )
     excess = 0.0
-    for chain, ankle, limit in zip(legs, feet, reach_limit, strict=True):
+    for chain, foot, limit in zip(legs, feet, reach_limit, strict=True):
+        ankle = foot.ankle
         hip = root_pos + (rest_pos[chain[0]] - rest_pos[root])
         horizontal = np.hypot(hip[:, 0] - ankle[:, 0], hip[:, 2] - ankle[:, 2])
         if np.any(horizontal >= limit):
@@ -130,8 +241,8 @@ def generate_gait(
     root_pos[:, 1] -= max(excess, 0.0)
     if params.in_place:
         root_pos[:, 2] = rest_pos[root, 2]
-        for ankle in feet:
-            ankle[:, 2] -= g.speed * t
+        for foot in feet:
+            foot.ankle[:, 2] -= g.speed * t
 
     pose = skeleton.rest.broadcast_to((t.size,))
     rot = pose.rotation
@@ -140,16 +251,22 @@ def generate_gait(
     _upper_body(skeleton, rot, g, phase_l, arms, legs)
     pose = Pose(translation, rot, pose.scale)
     rest_model = model_rotations(skeleton, skeleton.rest.rotation)
-    for chain, ankle in zip(legs, feet, strict=True):
+    for chain, foot, toe_joint in zip(legs, feet, toes, strict=True):
         hip = local_to_model(skeleton, pose)[:, chain[0], :3, 3]
-        pole = 0.5 * (hip + ankle) + leg_length * _Z
-        result = two_bone(skeleton, pose, chain, ankle, pole=pole)
+        pole = 0.5 * (hip + foot.ankle) + leg_length * _Z
+        result = two_bone(skeleton, pose, chain, foot.ankle, pole=pole)
         rot = pose.rotation.copy()
         rot[:, chain[0], :] = result.rotations_local[:, 0, :]
         rot[:, chain[1], :] = result.rotations_local[:, 1, :]
-        # the foot keeps its rest orientation in model space (flat on the ground)
+        # the foot: its rest orientation in model space, pitched toe up by foot.pitch
+        pitched = quat.multiply(quat.from_axis_angle(_X, -foot.pitch), rest_model[chain[2]])
         parent = model_rotations(skeleton, rot)[:, int(skeleton.parents[chain[2]]), :]
-        rot[:, chain[2], :] = quat.multiply(quat.conjugate(parent), rest_model[chain[2]])
+        rot[:, chain[2], :] = quat.multiply(quat.conjugate(parent), pitched)
+        if toe_joint is not None:  # the toes bend up against the foot while it rolls over them
+            toes_model = quat.multiply(
+                quat.from_axis_angle(_X, -(foot.pitch + foot.toe_bend)), rest_model[toe_joint]
+            )
+            rot[:, toe_joint, :] = quat.multiply(quat.conjugate(pitched), toes_model)
         pose = Pose(pose.translation, rot, pose.scale)
     return _to_clip(skeleton, pose, t, root, name)
 

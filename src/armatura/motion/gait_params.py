@@ -21,7 +21,10 @@ class GaitParams:
 
     ``speed`` m/s; ``stride_length`` m per full cycle (two steps), by default Alexander's
     Froude rule ``2.3 L (v^2 / g L)^0.3``; ``cadence`` steps/s (``2 speed / stride``);
-    ``step_height`` m of swing-foot clearance; ``arm_swing`` rad (amplitude at the shoulder);
+    ``step_height`` m: the swing foot's extra lift at mid-swing, on top of ``swing_clearance``
+    m, the height the lowest point of the swing foot (toe, then heel) keeps through the swing;
+    ``heel_strike_angle`` rad: the foot's toe-up pitch as the heel lands; ``toe_off_angle``
+    rad: its heel-up pitch as the toe leaves; ``arm_swing`` rad (amplitude at the shoulder);
     ``torso_lean`` rad forward; ``bounce`` m (vertical hip amplitude); ``sway`` m (lateral);
     ``head_flexion`` rad (head forward / down); ``shoulder_raise`` rad; ``in_place`` removes
     the forward root motion.
@@ -31,6 +34,9 @@ class GaitParams:
     stride_length: float | None = None
     cadence: float | None = None
     step_height: float | None = None
+    swing_clearance: float | None = None
+    heel_strike_angle: float | None = None
+    toe_off_angle: float | None = None
     arm_swing: float = 0.35
     torso_lean: float | None = None
     bounce: float | None = None
@@ -46,6 +52,14 @@ class GaitParams:
             v = getattr(self, name)
             if v is not None and (not np.isfinite(v) or v <= 0.0):
                 raise ValidationError(f"{name}: expected a positive number, got {v}")
+        for name in ("step_height", "swing_clearance"):
+            v = getattr(self, name)
+            if v is not None and (not np.isfinite(v) or v < 0.0):
+                raise ValidationError(f"{name}: expected a number >= 0, got {v}")
+        for name in ("heel_strike_angle", "toe_off_angle"):
+            v = getattr(self, name)
+            if v is not None and (not np.isfinite(v) or not 0.0 <= v <= 1.2):
+                raise ValidationError(f"{name}: expected an angle in [0, 1.2] rad, got {v}")
         if self.stride_length is not None and self.cadence is not None:
             implied = 2.0 * self.speed / self.stride_length
             if abs(implied - self.cadence) > 1e-6 * self.cadence:
@@ -81,7 +95,10 @@ class GaitParams:
             stride_length=stride,
             cadence=2.0 * v / stride,
             duty_factor=duty,
-            step_height=pick(self.step_height, (0.12 if run else 0.09) * leg),
+            step_height=pick(self.step_height, (0.06 if run else 0.03) * leg),
+            swing_clearance=pick(self.swing_clearance, (0.07 if run else 0.05) * leg),
+            heel_strike_angle=pick(self.heel_strike_angle, 0.15 if run else 0.3 + 0.03 * v),
+            toe_off_angle=pick(self.toe_off_angle, 0.5 if run else 0.5 + 0.1 * v),
             arm_swing=float(self.arm_swing) * (1.3 if run else 1.0),
             torso_lean=pick(self.torso_lean, 0.03 + 0.04 * v),
             bounce=pick(self.bounce, (0.05 if run else 0.022) * leg),
@@ -101,6 +118,9 @@ class ResolvedGait:
     cadence: float
     duty_factor: float
     step_height: float
+    swing_clearance: float
+    heel_strike_angle: float
+    toe_off_angle: float
     arm_swing: float
     torso_lean: float
     bounce: float
