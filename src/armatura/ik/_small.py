@@ -12,6 +12,7 @@ Private: nothing here validates; callers pass finite floats.
 from __future__ import annotations
 
 import math
+from itertools import pairwise
 
 import numpy as np
 
@@ -186,3 +187,116 @@ def result(
     object.__setattr__(out, "error", np.asarray(error, dtype=np.float64))
     object.__setattr__(out, "iterations", np.asarray(iterations, dtype=np.int32))
     return out
+
+
+class Chain:
+    """One chain taken out of one pose (the scalar :class:`~armatura.ik.chain.Linkage` of a
+    batch of one): ``local[k]`` the chain joints' local rotations, ``offsets[k]`` the vector
+    from joint ``k - 1`` to joint ``k`` in ``k - 1``'s rotated frame (``offsets[0]`` unused),
+    ``anchor`` the model rotation of the root's parent, ``root`` the root's model position,
+    ``lengths[k] = |offsets[k]|`` (0 for the root), ``total`` their sum (as numpy sums it)."""
+
+    __slots__ = ("anchor", "lengths", "local", "offsets", "root", "total")
+
+    def __init__(
+        self,
+        anchor: Quat,
+        root: Vec,
+        local: list[Quat],
+        offsets: list[Vec],
+        lengths: list[float],
+        total: float,
+    ) -> None:
+        self.anchor = anchor
+        self.root = root
+        self.local = local
+        self.offsets = offsets
+        self.lengths = lengths
+        self.total = total
+
+    def forward(self, local: list[Quat]) -> tuple[list[Quat], list[Vec]]:
+        """Model rotations and positions of ``local``
+        (:func:`armatura.skeleton.fk.chain_to_model` for one chain)."""
+        parent = qmul(self.anchor, local[0])
+        at = self.root
+        rot, pos = [parent], [at]
+        offsets = self.offsets
+        for k in range(1, len(local)):
+            o = offsets[k]
+            x, y, z, w = parent
+            tx = 2.0 * (y * o[2] - z * o[1])
+            ty = 2.0 * (z * o[0] - x * o[2])
+            tz = 2.0 * (x * o[1] - y * o[0])
+            at = (
+                at[0] + (o[0] + w * tx + (y * tz - z * ty)),
+                at[1] + (o[1] + w * ty + (z * tx - x * tz)),
+                at[2] + (o[2] + w * tz + (x * ty - y * tx)),
+            )
+            parent = qmul(parent, local[k])
+            rot.append(parent)
+            pos.append(at)
+        return rot, pos
+
+
+def take_chain(skeleton: object, pose: object, joints: list[int]) -> Chain | None:
+    """The :class:`Chain` of ``joints`` (a resolved chain, root first) in ``pose`` (batch
+    shape ``()``), or None where the fast path does not apply: non-unit scales on the path
+    from the skeleton root, or a zero-length bone (the batched path raises that error)."""
+    from armatura.skeleton import Pose, Skeleton
+
+    assert isinstance(skeleton, Skeleton) and isinstance(pose, Pose)
+    path = [*skeleton.ancestors(joints[0])][::-1] + list(joints)
+    if not (pose.scale[path] == 1.0).all():
+        return None
+    rows = pose.rotation[path].tolist()
+    trans = pose.translation[path].tolist()
+    parents = skeleton.parents
+    model_rot: dict[int, Quat] = {}
+    model_pos: dict[int, Vec] = {}
+    for j, r, o in zip(path, rows, trans, strict=True):
+        pj = int(parents[j])
+        q = (r[0], r[1], r[2], r[3])
+        if pj < 0:
+            model_rot[j], model_pos[j] = q, (o[0], o[1], o[2])
+        else:
+            model_rot[j] = qmul(model_rot[pj], q)
+            model_pos[j] = add(model_pos[pj], qrot(model_rot[pj], (o[0], o[1], o[2])))
+    root = joints[0]
+    pr = int(parents[root])
+    anchor = model_rot[pr] if pr >= 0 else IDENTITY
+    base = len(path) - len(joints)
+    local = [(r[0], r[1], r[2], r[3]) for r in rows[base:]]
+    offsets: list[Vec] = [(0.0, 0.0, 0.0)]
+    lengths = [0.0]
+    for a, b in pairwise(joints):
+        off = qrot(qconj(model_rot[a]), sub(model_pos[b], model_pos[a]))
+        offsets.append(off)
+        lengths.append(math.sqrt(off[0] * off[0] + off[1] * off[1] + off[2] * off[2]))
+    if min(lengths[1:]) <= 1e-12 * max(max(lengths), 1e-300):
+        return None
+    total = float(np.sum(np.array(lengths)))
+    return Chain(anchor, model_pos[root], local, offsets, lengths, total)
+
+
+def chain_result(
+    local: list[Quat], pos: list[Vec], error: float, tolerance: float, iterations: int
+) -> IKResult:
+    """The result of one chain solve: the rotations above the effector (normalized, as
+    :func:`armatura.ik.chain.result` does), the positions."""
+    rot = np.array(local[:-1])
+    rot = rot / np.sqrt(np.einsum("ki,ki->k", rot, rot))[:, None]
+    return result(rot, np.array(pos), error, tolerance, iterations)
+
+
+def unfold_stuck(chain: Chain, pos: list[Vec], goal: Vec, tol: float) -> bool:
+    """Whether :func:`armatura.ik.ccd.unfold` would bend this chain (straight, the target on
+    its line, within reach, not reached): the fast paths leave that rare case to the batched
+    path."""
+    line = sub(pos[-1], pos[0])
+    size = norm(line)
+    across = max(norm(cross(sub(b, a), line)) for a, b in pairwise(pos))
+    aim_off = norm(cross(sub(goal, pos[0]), line))
+    sc = size * chain.total
+    reach = norm(sub(goal, pos[0])) < chain.total - tol
+    missed = norm(sub(goal, pos[-1])) > tol
+    return across <= 1e-9 * sc and aim_off <= 1e-9 * sc and size > 0 and reach and missed

@@ -14,6 +14,7 @@ pose are honoured as long as the scales above a solved joint are uniform. See
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from itertools import pairwise
@@ -23,6 +24,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from armatura._checks import Float, as_float, broadcast
 from armatura.errors import ValidationError
+from armatura.ik import _small
 from armatura.ik.limits import JointLimit, Limits, project
 from armatura.ik.result import IKResult
 from armatura.math import quat
@@ -400,3 +402,44 @@ def result(
         error=error.reshape(b),
         iterations=iterations.reshape(b),
     )
+
+
+def single(
+    skeleton: Skeleton,
+    pose: Pose,
+    joints: NDArray[np.intp],
+    target: ArrayLike,
+    limits: Limits | None,
+    tolerance: float | None,
+    max_iterations: int,
+) -> tuple[_small.Chain, _small.Vec, float] | None:
+    """The fast path's problem for one pose and one target without limits: the chain in
+    Python floats, the goal and the tolerance; None where the batched path must run (a batch,
+    limits, non-unit scales, or bad arguments: the batched path raises those errors)."""
+    if limits is not None or not isinstance(pose, Pose) or pose.translation.ndim != 2:
+        return None
+    if pose.joint_count != len(skeleton):
+        return None
+    if isinstance(max_iterations, bool) or not isinstance(max_iterations, int | np.integer):
+        return None
+    if max_iterations < 0:
+        return None
+    if isinstance(target, np.ndarray) and target.dtype == np.float64 and target.shape == (3,):
+        t = target
+    else:
+        try:
+            t = np.asarray(target, dtype=np.float64)
+        except (TypeError, ValueError):
+            return None
+        if t.shape != (3,):
+            return None
+    goal = (float(t[0]), float(t[1]), float(t[2]))
+    if not (math.isfinite(goal[0]) and math.isfinite(goal[1]) and math.isfinite(goal[2])):
+        return None
+    if tolerance is not None and (not np.isfinite(tolerance) or tolerance <= 0):
+        return None
+    chain = _small.take_chain(skeleton, pose, [int(j) for j in joints])
+    if chain is None:
+        return None
+    tol = 1e-4 * chain.total if tolerance is None else float(tolerance)
+    return chain, goal, tol

@@ -21,6 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from armatura._checks import Float
 from armatura.errors import ValidationError
+from armatura.ik import _small
 from armatura.ik.ccd import descend, unfold
 from armatura.ik.chain import (
     Joint,
@@ -31,6 +32,7 @@ from armatura.ik.chain import (
     prepare_chains,
     resolve_chain,
     result,
+    single,
     take,
 )
 from armatura.ik.result import IKResult
@@ -162,6 +164,12 @@ def dls(
     if not np.isfinite(damping) or damping < 0:
         raise ValidationError(f"damping: expected a number >= 0, got {damping!r}")
     goals = None if len(chains) == 1 and not _is_nested(chain_or_effectors) else len(chains)
+    if goals is None:
+        one = single(skeleton, pose, chains[0], targets, limits, tolerance, max_iterations)
+        if one is not None:
+            fast = _single(*one, float(damping), int(max_iterations))
+            if fast is not None:
+                return fast
     problem = prepare_chains(
         skeleton, pose, chains, targets, goals, limits, tolerance, max_iterations
     )
@@ -226,3 +234,84 @@ def _is_nested(spec: object) -> bool:
     return isinstance(spec, Sequence) and not all(
         isinstance(j, (int, str, np.integer)) for j in spec
     )
+
+
+def _solve3(a: list[list[float]], b: _small.Vec) -> _small.Vec:
+    """``a x = b`` for a 3 x 3 ``a`` (Gaussian elimination with partial pivoting)."""
+    m = [[a[0][0], a[0][1], a[0][2], b[0]], [a[1][0], a[1][1], a[1][2], b[1]],
+         [a[2][0], a[2][1], a[2][2], b[2]]]  # fmt: skip
+    for c in range(3):
+        p = max(range(c, 3), key=lambda r: abs(m[r][c]))
+        if p != c:
+            m[c], m[p] = m[p], m[c]
+        pivot = m[c]
+        for r in range(c + 1, 3):
+            f = m[r][c] / pivot[c]
+            row = m[r]
+            for k in range(c, 4):
+                row[k] -= f * pivot[k]
+    z = m[2][3] / m[2][2]
+    y = (m[1][3] - m[1][2] * z) / m[1][1]
+    x = (m[0][3] - m[0][1] * y - m[0][2] * z) / m[0][0]
+    return (x, y, z)
+
+
+def _single(
+    chain: _small.Chain, goal: _small.Vec, tol: float, damping: float, max_iterations: int
+) -> IKResult | None:
+    """:func:`dls` of one chain, one target, no limits, in Python floats: the batched steps
+    for a batch of one (``J J^T = sum_s |r_s|^2 I - r_s r_s^T`` and ``J^T y = r_s x y`` for
+    the free joints written out; the 3 x 3 system by elimination)."""
+    S = _small
+    local = list(chain.local)
+    rot, pos = chain.forward(local)
+    if S.unfold_stuck(chain, pos, goal, tol):
+        return None
+    m = len(local) - 1
+    error = S.norm(S.sub(goal, pos[m]))
+    iterations = 0
+    lam2 = (damping * chain.total) ** 2
+    cap = MAX_ERROR * chain.total
+    step_scale = 1.0
+    done = error <= tol
+    for _ in range(max_iterations):
+        if done:
+            break
+        end = pos[m]
+        err = S.sub(goal, end)
+        size = S.norm(err)
+        f = min(1.0, cap / (size if size > 0 else 1.0))
+        err = (err[0] * f, err[1] * f, err[2] * f)
+        xx = yy = zz = xy = xz = yz = 0.0
+        arms = []
+        for s in range(m):
+            r = S.sub(end, pos[s])
+            arms.append(r)
+            rx, ry, rz = r
+            xx += ry * ry + rz * rz
+            yy += rx * rx + rz * rz
+            zz += rx * rx + ry * ry
+            xy -= rx * ry
+            xz -= rx * rz
+            yz -= ry * rz
+        y = _solve3([[xx + lam2, xy, xz], [xy, yy + lam2, yz], [xz, yz, zz + lam2]], err)
+        q = list(local)
+        parent = chain.anchor
+        for s in range(m):
+            d = S.cross(arms[s], y)
+            angle = S.norm(d)
+            f = min(1.0, MAX_STEP / (angle if angle > 0 else 1.0)) * step_scale
+            d = (d[0] * f, d[1] * f, d[2] * f)
+            turn = S.from_rotvec(S.qrot(S.qconj(parent), d))
+            q[s] = S.qnormalize(S.qmul(turn, local[s]))
+            parent = rot[s]
+        r_new, p_new = chain.forward(q)
+        new_error = S.norm(S.sub(goal, p_new[m]))
+        worse = new_error > error
+        step_scale = step_scale * 0.5 if worse else min(1.0, step_scale * 2.0)
+        stalled = not worse and error - new_error <= 1e-6 * tol
+        if not worse:
+            local, rot, pos, error = q, r_new, p_new, new_error
+        iterations += 1
+        done = error <= tol or step_scale < 1e-6 or stalled
+    return S.chain_result(local, pos, error, tol, iterations)
