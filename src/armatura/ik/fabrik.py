@@ -25,6 +25,7 @@ from numpy.typing import ArrayLike
 
 from armatura._checks import Float, as_float
 from armatura.errors import ValidationError
+from armatura.ik import _small
 from armatura.ik.ccd import descend, unfold
 from armatura.ik.chain import (
     Joint,
@@ -37,6 +38,7 @@ from armatura.ik.chain import (
     resolve_chain,
     result,
     rotation_between,
+    single,
     take,
 )
 from armatura.ik.reconstruct import aim_chain
@@ -122,6 +124,12 @@ def fabrik(
     flips.
     """
     joints = resolve_chain(skeleton, chain)
+    if initial is None:
+        one = single(skeleton, pose, joints, target, limits, tolerance, max_iterations)
+        if one is not None:
+            fast = _single(*one, int(max_iterations))
+            if fast is not None:
+                return fast
     problem = prepare_chains(
         skeleton, pose, [joints], target, None, limits, tolerance, max_iterations
     )
@@ -185,3 +193,124 @@ def fabrik(
     if cons.active:  # limits: FABRIK's fixed points are not minima; finish by descent
         descend(problem, local, pos, error, iterations, error > problem.tolerance, max_iterations)
     return result(problem, local, pos, error, iterations)
+
+
+def _aim_s(local: _small.Quat, offset: _small.Vec, direction: _small.Vec) -> _small.Quat:
+    """:func:`armatura.ik.chain.aim` of one rotation."""
+    S = _small
+    out = S.qmul(S.rotation_between(S.qrot(local, offset), direction), local)
+    if S.qdot(out, local) < 0:
+        return (-out[0], -out[1], -out[2], -out[3])
+    return out
+
+
+def _aim_chain_s(
+    chain: _small.Chain, local: list[_small.Quat], positions: list[_small.Vec]
+) -> list[_small.Quat]:
+    """:func:`armatura.ik.reconstruct.aim_chain` of one chain, without limits."""
+    S = _small
+    out = list(local)
+    parent = chain.anchor
+    offsets = chain.offsets
+    for i in range(len(local) - 1):
+        a, b = positions[i], positions[i + 1]
+        direction = S.qrot(S.qconj(parent), (b[0] - a[0], b[1] - a[1], b[2] - a[2]))
+        q = _aim_s(local[i], offsets[i + 1], direction)
+        out[i] = q
+        parent = S.qmul(parent, q)
+    return out
+
+
+def _iterate_s(
+    chain: _small.Chain,
+    q: list[_small.Quat],
+    r: list[_small.Quat],
+    p: list[_small.Vec],
+    goal: _small.Vec,
+) -> list[_small.Quat]:
+    """:func:`_iterate` of one chain without limits (normalized, as :func:`fabrik` does)."""
+    S = _small
+    m = len(q) - 1
+    off = chain.offsets
+    new = list(p)
+    model = list(r)
+    new[m] = goal
+    for i in range(m - 1, -1, -1):
+        bone = S.qrot(model[i], off[i + 1])
+        target = new[i + 1]
+        pi = p[i]
+        swing = S.rotation_between(bone, (target[0] - pi[0], target[1] - pi[1], target[2] - pi[2]))
+        model[i] = S.qmul(swing, model[i])
+        back = S.qrot(model[i], off[i + 1])
+        new[i] = (target[0] - back[0], target[1] - back[1], target[2] - back[2])
+    out = list(q)
+    parent = chain.anchor
+    at = p[0]
+    for i in range(m):
+        inv = S.qconj(parent)
+        base = S.qmul(inv, model[i])
+        nxt = new[i + 1]
+        direction = S.qrot(inv, (nxt[0] - at[0], nxt[1] - at[1], nxt[2] - at[2]))
+        o = _aim_s(base, off[i + 1], direction)
+        parent = S.qmul(parent, o)
+        at = S.add(at, S.qrot(parent, off[i + 1]))
+        if S.qdot(o, q[i]) < 0:
+            o = (-o[0], -o[1], -o[2], -o[3])
+        out[i] = S.qnormalize(o)
+    return out
+
+
+def _single(
+    chain: _small.Chain, goal: _small.Vec, tol: float, max_iterations: int
+) -> IKResult | None:
+    """:func:`fabrik` of one chain, one target, no limits, no ``initial``, in Python floats:
+    the batched steps for a batch of one."""
+    S = _small
+    local = list(chain.local)
+    rot, pos = chain.forward(local)
+    if S.unfold_stuck(chain, pos, goal, tol):
+        return None
+    m = len(local) - 1
+    error = S.norm(S.sub(goal, pos[m]))
+    done = error <= tol
+    iterations = 0
+    root = pos[0]
+    to_goal = S.sub(goal, root)
+    if max_iterations > 0 and not done and S.norm(to_goal) > chain.total:
+        direction = _unit_s(to_goal)
+        line = [root]
+        acc = 0.0
+        for k in range(1, m + 1):
+            acc += chain.lengths[k]
+            line.append(S.add(root, S.scale(direction, acc)))
+        local = _aim_chain_s(chain, local, line)
+        rot, pos = chain.forward(local)
+        error = S.norm(S.sub(goal, pos[m]))
+        iterations, done = 1, True
+    for _ in range(max_iterations):
+        if done:
+            break
+        q = _iterate_s(chain, local, rot, pos, goal)
+        r, p = chain.forward(q)
+        new_error = S.norm(S.sub(goal, p[m]))
+        w = OMEGA
+        bold_at = [
+            (a[0] + w * (b[0] - a[0]), a[1] + w * (b[1] - a[1]), a[2] + w * (b[2] - a[2]))
+            for a, b in zip(pos, p, strict=True)
+        ]
+        bold = _aim_chain_s(chain, q, bold_at)
+        rb, pb = chain.forward(bold)
+        bold_error = S.norm(S.sub(goal, pb[m]))
+        if bold_error < new_error:
+            q, r, p, new_error = bold, rb, pb, bold_error
+        stalled = abs(error - new_error) <= 1e-6 * tol
+        local, rot, pos, error = q, r, p, new_error
+        iterations += 1
+        done = new_error <= tol or stalled
+    return S.chain_result(local, pos, error, tol, iterations)
+
+
+def _unit_s(v: _small.Vec) -> _small.Vec:
+    n = _small.norm(v)
+    n = n if n > 0 else 1.0
+    return (v[0] / n, v[1] / n, v[2] / n)
