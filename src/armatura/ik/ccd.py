@@ -15,6 +15,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from armatura._checks import Float
+from armatura.ik import _small
 from armatura.ik.chain import (
     Constraint,
     Joint,
@@ -26,6 +27,7 @@ from armatura.ik.chain import (
     resolve_chain,
     result,
     rotation_between,
+    single,
     take,
 )
 from armatura.ik.result import IKResult
@@ -60,6 +62,11 @@ def ccd(
     target's angular step between frames (tested).
     """
     joints = resolve_chain(skeleton, chain)
+    one = single(skeleton, pose, joints, target, limits, tolerance, max_iterations)
+    if one is not None and not _small.unfold_stuck(
+        one[0], one[0].forward(one[0].local)[1], *one[1:]
+    ):
+        return _single(*one, int(max_iterations))
     problem = prepare_chains(
         skeleton, pose, [joints], target, None, limits, tolerance, max_iterations
     )
@@ -153,3 +160,41 @@ def unfold(link: Linkage, local: Float, goal: Float, constraint: Constraint, tol
     if constraint.active:
         out[stuck, :m] = constraint.all(out[stuck, :m])
     return out
+
+
+def _single(chain: _small.Chain, goal: _small.Vec, tol: float, max_iterations: int) -> IKResult:
+    """:func:`ccd` of one chain, one target, no limits, in Python floats. In a sweep, joint k
+    sees its own and its parent's model rotation and its position as they were when the sweep
+    began (only the joints below k have moved), so only the effector position is carried
+    from joint to joint; the local rotations and the final forward kinematics are those of
+    the batched path."""
+    S = _small
+    local = list(chain.local)
+    rot, pos = chain.forward(local)
+    m = len(local) - 1
+    error = S.norm(S.sub(goal, pos[m]))
+    iterations = 0
+    done = not error > tol
+    for _ in range(max_iterations):
+        if done:
+            break
+        q = list(local)
+        end = pos[m]
+        for k in range(m - 1, -1, -1):
+            parent = chain.anchor if k == 0 else rot[k - 1]
+            pk, rk = pos[k], rot[k]
+            arm = (end[0] - pk[0], end[1] - pk[1], end[2] - pk[2])
+            turn = S.rotation_between(arm, (goal[0] - pk[0], goal[1] - pk[1], goal[2] - pk[2]))
+            wanted = S.qmul(S.qconj(parent), S.qmul(turn, rk))
+            kept = S.qmul(S.qmul(parent, wanted), S.qconj(rk))
+            q[k] = wanted
+            end = S.add(pk, S.qrot(kept, arm))
+        for k in range(m):
+            q[k] = S.qnormalize(q[k])
+        rot, pos = chain.forward(q)
+        new_error = S.norm(S.sub(goal, pos[m]))
+        stalled = abs(error - new_error) <= 1e-6 * tol
+        local, error = q, new_error
+        iterations += 1
+        done = new_error <= tol or stalled
+    return S.chain_result(local, pos, error, tol, iterations)
