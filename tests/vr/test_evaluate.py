@@ -263,6 +263,8 @@ def test_score_bad_input() -> None:
         score(rig, truth, truth, times, tracked=np.ones((10, 2), dtype=bool))
     with pytest.raises(ValidationError, match="reached: expected a bool array"):
         score(rig, truth, truth, times, reached=np.ones((10, 2)))
+    with pytest.raises(ValidationError, match="times: expected at least one frame"):
+        score(rig, truth[:0], truth[:0], times[:0])
 
 
 # --- the baseline ------------------------------------------------------------------------------

@@ -209,6 +209,8 @@ def score(
     ``seconds`` is the time the solve took (0: ``avatar_frames_per_s`` is 0). The result's
     ``baseline`` is ``None`` (:func:`evaluate` fills it)."""
     t = as_float(times, "times").reshape(-1)
+    if t.size == 0:
+        raise ValidationError("times: expected at least one frame, got none")
     shape = (t.size, len(rig.skeleton), 4, 4)
     truth = as_float(truth, "truth", (4, 4))
     world = as_float(model, "model", (4, 4))
