@@ -306,8 +306,10 @@ def test_cmu_walk_against_real_ankles() -> None:
         f"{100 * base_error:.1f} cm), steps planned {planned} vs real {real}"
     )
     assert abs(planned - real) <= 0.3 * real
-    assert error.mean() < 0.35  # measured 30.2 cm: the subject lunges and stands 0.8 m wide
-    assert error.mean() < 1.3 * base_error  # measured 1.16x
+    # measured 35.0 cm (30.2 cm while the first frame's velocity looked one frame ahead; the
+    # plan is causal now): the subject lunges and stands 0.8 m wide
+    assert error.mean() < 0.37
+    assert error.mean() < 1.4 * base_error  # measured 1.34x
     check_invariants(fs, floor=ankle - ANKLE)
 
 

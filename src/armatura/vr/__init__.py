@@ -13,6 +13,7 @@ from armatura.vr.calibrate import (
 )
 from armatura.vr.evaluate import Evaluation, evaluate
 from armatura.vr.filters import one_euro, one_euro_quat
+from armatura.vr.live import LiveAvatar
 from armatura.vr.locomotion import Footsteps, StepParams, plan_footsteps
 from armatura.vr.rig import AvatarRig, rig_from_skeleton
 from armatura.vr.simulate import DeviceOffsets, trace_from_motion
@@ -28,6 +29,7 @@ __all__ = [
     "DeviceOffsets",
     "Evaluation",
     "Footsteps",
+    "LiveAvatar",
     "Smoothing",
     "SolverParams",
     "StepParams",

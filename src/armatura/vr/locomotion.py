@@ -25,12 +25,14 @@ Model (world frame, +Y up, heading = yaw about +Y, 0 facing +Z):
 - **Swing.** ``duration = clip(swing_duration - swing_speedup * speed, min_swing_duration,
   swing_duration)``: faster walking, quicker steps. The step lasts from its start frame to the
   first frame at least ``duration`` later (frame-quantized, so the foot lands exactly on a
-  frame). The target is updated during the swing (causal: uses only the current frame): the
-  predicted landing position ``desired(t) + v(t) * (landing time - t)``, constant for a constant
-  velocity. The foot moves horizontally by the minimum-jerk blend ``s = 10u^3 - 15u^4 + 6u^5``
-  (Flash & Hogan 1985) from lift-off to the target, its yaw likewise toward the heading, and
-  lifts by ``step_height * sin^2(pi u)`` (zero vertical velocity at lift-off and landing, apex
-  ``step_height`` at mid-swing).
+  frame); its phase is ``u = (t - lift-off) / duration``, clipped to 1 on the landing frame,
+  so the swing never needs the time of a frame not yet seen. The target is updated during the
+  swing (causal: uses only the current frame): the predicted landing position ``desired(t) +
+  v(t) * (lift-off + duration - t)``, constant for a constant velocity. The foot moves
+  horizontally by the minimum-jerk blend ``s = 10u^3 - 15u^4 + 6u^5`` (Flash & Hogan 1985) from
+  lift-off to the target, its yaw likewise toward the heading, and lifts by ``step_height *
+  sin^2(pi u)`` (zero vertical velocity at lift-off and landing, apex ``step_height`` at
+  mid-swing).
 
 Human gait facts behind the defaults (Perry & Burnfield, *Gait Analysis*, 2010; Whittle, *Gait
 Analysis*, 2007): swing is ~40% of a stride, double support ~10% twice per stride, cadence
@@ -42,6 +44,10 @@ Analysis*, 2007): swing is ~40% of a stride, double support ~10% twice per strid
 swayed over since the previous cue first; without one, a walking body's step waits up to
 ``cue_wait``. On the CMU files, cues from the head bob time the steps to ~0.05 s but pick the
 wrong foot about half the time, so they are off by default (see :mod:`armatura.vr.gait_phase`).
+
+Everything is causal (the velocity is zero on the first frame), so
+:class:`~armatura.vr.locomotion_steps.LiveSteps` stepping one frame at a time (for
+:class:`armatura.vr.live.LiveAvatar`) gives the same plan.
 
 The state machine is inherently sequential in time. The loop runs over step *events*, not frames:
 the next step's start is found by a vectorized search over the remaining frames (in doubling
@@ -173,17 +179,16 @@ def _scalar(x: object, name: str) -> float:
 
 
 def _trailing_velocity(times: Float, pelvis_h: Float, window: float) -> Float:
-    """Causal horizontal velocity ``(T, 2)``: displacement over the trailing ``window``."""
+    """Causal horizontal velocity ``(T, 2)``: displacement over the trailing ``window`` (since
+    the first frame while shorter; zero on the first frame, which has no past)."""
     if times.shape[0] < 2:
         return np.zeros_like(pelvis_h)
     back = np.maximum(times - window, times[0])
     past = np.stack([np.interp(back, times, pelvis_h[:, a]) for a in range(2)], axis=-1)
     span = times - back
-    span[0] = times[1] - times[0]  # the first frame looks forward one frame
-    past[0] = pelvis_h[0]
     moved = pelvis_h - past
-    moved[0] = pelvis_h[1] - pelvis_h[0]
-    return moved / span[:, None]
+    ok = span > 0.0
+    return np.where(ok[:, None], moved / np.where(ok, span, 1.0)[:, None], 0.0)
 
 
 def plan_footsteps(

@@ -18,7 +18,7 @@ from armatura._checks import Float
 if TYPE_CHECKING:
     from armatura.vr.locomotion import StepParams
 
-__all__ = ["Plan", "choose_foot", "stance_side", "swing", "trigger"]
+__all__ = ["LiveSteps", "Plan", "choose_foot", "stance_side", "swing", "trigger"]
 
 #: frames scanned by the first window of the next-step search (doubles until a step is found)
 _SEARCH_WINDOW = 64
@@ -130,17 +130,17 @@ def swing(
 ) -> tuple[int, float]:
     """Fill the step of ``foot`` lifting off at frame ``k``: its planted frames up to the
     lift-off, then the minimum-jerk swing toward the predicted landing, lifted by
-    ``step_height sin^2``. Returns the landing frame (``>= T``: after the end) and time."""
+    ``step_height sin^2``. Returns the landing frame (``>= T``: after the end) and its time."""
     count = t.shape[0]
     planted_at, foot_yaw = plan.planted_at, plan.foot_yaw
     plan.horizontal[plan.written[foot] : k + 1, foot] = planted_at[foot]
     plan.yaw[plan.written[foot] : k + 1, foot] = foot_yaw[foot]
     t0 = t[k]
-    land = int(np.searchsorted(t, t0 + duration - 1e-12, side="left"))
-    t1 = t[land] if land < count else t0 + duration
+    t1 = t0 + duration  # causal: the landing frame's time is not known at lift-off
+    land = int(np.searchsorted(t, t1 - 1e-12, side="left"))
     stop = min(land, count - 1)
     seg = slice(k, stop + 1)
-    u = (t[seg] - t0) / (t1 - t0)
+    u = np.minimum((t[seg] - t0) / duration, 1.0)
     blend = u * u * u * (10.0 + u * (-15.0 + 6.0 * u))
     ahead = np.maximum(t1 - t[seg], 0.0)
     target = desired[seg, foot] + vel[seg] * ahead[:, None]
@@ -150,11 +150,132 @@ def swing(
     plan.planted[k + 1 : stop + 1, foot] = False
     if land >= count:
         plan.written[foot] = count
-        return land, float(t1)
+        return land, float(t1)  # after the end: never read
     plan.planted[land, foot] = True
     plan.lift[land, foot] = 0.0
     planted_at[foot] = plan.horizontal[land, foot]
     foot_yaw[foot] = plan.yaw[land, foot]
     plan.written[foot] = land + 1
     plan.last_foot = foot
-    return land, float(t1)
+    return land, float(t[land])
+
+
+class LiveSteps:
+    """The footstep plan of :func:`armatura.vr.locomotion.plan_footsteps` one frame at a time,
+    for ``count`` avatars at once (no cues): the same trigger, foot choice and swing, so
+    stepping through a trace gives the plan of the whole trace. Holds, per avatar, where each
+    foot stands, the swing in progress (lift-off time and duration), the earliest time of the
+    next step and the trailing samples of the pelvis the velocity estimate needs."""
+
+    def __init__(self, count: int, ankle_offsets: Float, ground: float, params: StepParams) -> None:
+        self.params, self.ground = params, ground
+        self.ox, self.oz = ankle_offsets[:, 0], ankle_offsets[:, 2]
+        self.planted_at = np.zeros((count, 2, 2))
+        self.foot_yaw = np.zeros((count, 2))
+        self.swinging = np.full(count, -1)
+        self.t0 = np.zeros(count)
+        self.duration = np.ones(count)
+        self.gate = np.zeros(count)
+        self.start_time = np.zeros(count)
+        self.last_foot = np.full(count, -1)
+        self.first = np.zeros(count)
+        self.hist_t = np.full((count, 8), -np.inf)
+        self.hist_p = np.zeros((count, 8, 2))
+
+    def _velocity(self, t: Float, pelvis_h: Float, restart: NDArray[np.bool_]) -> Float:
+        """The trailing-window velocity of ``plan_footsteps`` (``numpy.interp`` into the kept
+        samples); keeps only the samples a later frame can still need."""
+        if np.any(np.isfinite(self.hist_t[:, 0])):  # full: grow before a needed sample drops
+            self.hist_t = np.concatenate([np.full_like(self.hist_t, -np.inf), self.hist_t], 1)
+            self.hist_p = np.concatenate([np.zeros_like(self.hist_p), self.hist_p], 1)
+        self.hist_t[:, :-1], self.hist_p[:, :-1] = self.hist_t[:, 1:], self.hist_p[:, 1:]
+        self.hist_t[restart] = -np.inf
+        self.first = np.where(restart, t, self.first)
+        self.hist_t[:, -1], self.hist_p[:, -1] = t, pelvis_h
+        back = np.maximum(t - self.params.velocity_window, self.first)
+        rows = np.arange(t.shape[0])
+        m = np.sum(self.hist_t <= back[:, None], axis=1) - 1  # last sample at or before back
+        nxt = np.minimum(m + 1, self.hist_t.shape[1] - 1)
+        t_m, t_n = self.hist_t[rows, m], self.hist_t[rows, nxt]
+        p_m, p_n = self.hist_p[rows, m], self.hist_p[rows, nxt]
+        slope = (p_n - p_m) / np.where(nxt > m, t_n - t_m, 1.0)[:, None]
+        past = np.where((nxt > m)[:, None], slope * (back - t_m)[:, None] + p_m, p_m)
+        self.hist_t[self.hist_t < t_m[:, None]] = -np.inf  # older than any later frame needs
+        span = t - back
+        ok = span > 0.0
+        return np.where(ok[:, None], (pelvis_h - past) / np.where(ok, span, 1.0)[:, None], 0.0)
+
+    def step(
+        self, t: Float, pelvis: Float, yaw: Float, restart: NDArray[np.bool_]
+    ) -> tuple[Float, Float]:
+        """Ankle targets and foot forwards ``(N, 2, 3)`` at time ``t (N,)`` for the pelvis
+        ``(N, 3)`` and heading ``yaw (N,)``; ``restart (N,)`` starts an avatar's plan over."""
+        params = self.params
+        pelvis_h = pelvis[:, [0, 2]]
+        vel = self._velocity(t, pelvis_h, restart)
+        speed = np.hypot(vel[:, 0], vel[:, 1])
+        duration = params.duration(speed)
+        lead = params.prediction * (duration + params.double_support)
+        sin, cos = np.sin(yaw)[:, None], np.cos(yaw)[:, None]
+        desired = np.empty((t.shape[0], 2, 2))
+        desired[..., 0] = pelvis_h[:, None, 0] + cos * self.ox + sin * self.oz
+        desired[..., 1] = pelvis_h[:, None, 1] - sin * self.ox + cos * self.oz
+        desired += (vel * lead[:, None])[:, None, :]
+        if np.any(restart):
+            self.planted_at[restart] = desired[restart]
+            self.foot_yaw[restart] = yaw[restart, None]
+            self.swinging[restart] = -1
+            self.gate[restart] = t[restart]
+            self.start_time[restart] = t[restart]
+            self.last_foot[restart] = -1
+        horizontal, foot_yaw = self.planted_at.copy(), self.foot_yaw.copy()
+        lift = np.zeros((t.shape[0], 2))
+        landed = np.zeros(t.shape[0], dtype=bool)
+        users = np.flatnonzero(self.swinging >= 0)
+        if users.size:  # the swing in progress (the minimum-jerk blend of swing())
+            foot = self.swinging[users]
+            u = np.minimum((t[users] - self.t0[users]) / self.duration[users], 1.0)
+            blend = u * u * u * (10.0 + u * (-15.0 + 6.0 * u))
+            ahead = np.maximum(self.t0[users] + self.duration[users] - t[users], 0.0)
+            target = desired[users, foot] + vel[users] * ahead[:, None]
+            start = self.planted_at[users, foot]
+            horizontal[users, foot] = start + blend[:, None] * (target - start)
+            from_yaw = self.foot_yaw[users, foot]
+            foot_yaw[users, foot] = from_yaw + blend * _wrap(yaw[users] - from_yaw)
+            lift[users, foot] = params.step_height * np.sin(np.pi * u) ** 2
+            down = t[users] >= self.t0[users] + self.duration[users] - 1e-12
+            if np.any(down):
+                who, f = users[down], foot[down]
+                self.planted_at[who, f] = horizontal[who, f]
+                self.foot_yaw[who, f] = foot_yaw[who, f]
+                lift[who, f] = 0.0
+                self.swinging[who] = -1
+                self.last_foot[who] = f
+                self.gate[who] = t[who] + params.double_support
+                self.start_time[who] = t[who] + params.cue_double_support
+                landed[who] = True
+        idle = (self.swinging < 0) & ~landed & (t >= self.start_time - 1e-12)
+        idle &= t >= self.gate - 1e-12
+        if np.any(idle):  # the trigger of trigger() on this frame
+            who = np.flatnonzero(idle)
+            dist = np.linalg.norm(desired[who] - self.planted_at[who], axis=-1)
+            turn = np.abs(_wrap(yaw[who, None] - self.foot_yaw[who]))
+            over = np.maximum(dist / params.distance_threshold, turn / params.angle_threshold)
+            go = np.any(over > 1.0, axis=1)
+            if np.any(go):
+                who, over = who[go], over[go]
+                both = (over[:, 0] > 1.0) & (over[:, 1] > 1.0)
+                last = self.last_foot[who]
+                pick = np.where(last >= 0, 1 - last, np.argmax(over, axis=1))
+                foot = np.where(both, pick, np.where(over[:, 0] > 1.0, 0, 1))
+                self.swinging[who] = foot
+                self.t0[who] = t[who]
+                self.duration[who] = duration[who]
+        positions = np.empty((t.shape[0], 2, 3))
+        positions[..., 0] = horizontal[..., 0]
+        positions[..., 1] = self.ground + lift
+        positions[..., 2] = horizontal[..., 1]
+        forward = np.zeros((t.shape[0], 2, 3))
+        forward[..., 0] = np.sin(foot_yaw)
+        forward[..., 2] = np.cos(foot_yaw)
+        return positions, forward

@@ -51,14 +51,24 @@ the shape of Final IK's VRIK (http://www.root-motion.com/finalikdox/html/page16.
    smoothstep over ``dropout_blend`` s, from where it was (frozen in the chest frame) to the
    new goal: the rest arm carried by the chest while lost, the controller when back; continuous
    however short the dropout. Frames with an invalid headset repeat the last body solved from
-   a valid one.
+   a valid one (the solve runs on with the headset held, so the filters stay warm); frames
+   before the first valid headset sample show the rest pose.
+
+**Causal.** Every stage uses only the current and earlier frames: the low-pass filters take
+each step's own ``dt`` (``a = 1 - exp(-dt / tau)``), the footsteps land on the first frame at
+least the swing duration after the lift-off, the pelvis velocity starts at zero. So
+:class:`armatura.vr.live.LiveAvatar`, fed one frame at a time, gives the same poses. The
+stages that work on each frame alone (:func:`solve_frames`) are shared by both; the recursive
+ones (the :class:`Clock`: low-pass, heading unwrap, tracking-loss blends, footsteps) run over
+the whole trace here (closed-form sums and loops over events, not frames) and one step at a
+time there.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
-from typing import NamedTuple
+from typing import NamedTuple, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -73,10 +83,10 @@ from armatura.vr.rig import AvatarRig, rig_from_skeleton
 from armatura.vr.simulate import DeviceOffsets
 from armatura.vr.solver_filters import power, smooth
 from armatura.vr.solver_joints import Goals, pose_joints, yaw_of, yaw_quat
-from armatura.vr.solver_limbs import feet_targets_of, hand_targets, reach_twist
+from armatura.vr.solver_limbs import blend_dropouts, feet_targets_of, hand_targets, reach_twist
 from armatura.vr.trace import Trace
 
-__all__ = ["AvatarPose", "SolverParams", "solve"]
+__all__ = ["AvatarPose", "Clock", "Setup", "SolverParams", "prepare", "solve", "solve_frames"]
 
 _Y = np.array([0.0, 1.0, 0.0])
 
@@ -165,10 +175,99 @@ def _wrap(a: Float) -> Float:
 
 
 def _fill_index(valid: NDArray[np.bool_]) -> NDArray[np.intp]:
-    """For each frame, the last valid frame at or before it (the first valid one before that)."""
-    idx = np.where(valid, np.arange(valid.size), -1)
-    idx = np.maximum.accumulate(idx)
-    return np.where(idx < 0, int(np.argmax(valid)), idx)
+    """For each frame, the last valid frame at or before it (``valid[0]`` must be True)."""
+    return np.maximum.accumulate(np.where(valid, np.arange(valid.size), 0))
+
+
+class Setup(NamedTuple):
+    """What one rig needs, computed once (by :func:`prepare`): the rig, its (scaled) skeleton,
+    the parameters, the device offsets' inverse rotations ``(3, 4)`` and positions ``(3, 3)``,
+    the rest model positions ``p0 (J, 3)`` and rotations ``q0 (J, 4)``, the local rest
+    translations ``(J, 3)``, the arms' forearm-and-hand reach, the feet's rest offsets from
+    the pelvis ``(2, 3)``, the ankle height and the rest pose's root translation."""
+
+    rig: AvatarRig
+    skeleton: Skeleton
+    params: SolverParams
+    offset_inverse: Float
+    offset_positions: Float
+    p0: Float
+    q0: Float
+    t_loc: Float
+    reach: list[float]
+    ankle_offsets: Float
+    ankle_height: float
+
+
+def prepare(
+    rig: AvatarRig | Skeleton,
+    body: Body | None,
+    offsets: DeviceOffsets | None,
+    params: SolverParams,
+) -> Setup:
+    """Validate the arguments :func:`solve` and :class:`~armatura.vr.live.LiveAvatar` share and
+    precompute the rig's rest quantities."""
+    if isinstance(rig, Skeleton):
+        rig = rig_from_skeleton(rig)
+    if not isinstance(rig, AvatarRig):
+        raise ValidationError(f"rig: expected an AvatarRig or a Skeleton, got {type(rig).__name__}")
+    if not isinstance(params, SolverParams):
+        raise ValidationError(f"params: expected SolverParams, got {type(params).__name__}")
+    offsets = DeviceOffsets.zero() if offsets is None else offsets
+    if not isinstance(offsets, DeviceOffsets):
+        raise ValidationError(f"offsets: expected DeviceOffsets, got {type(offsets).__name__}")
+    if body is not None and not isinstance(body, Body):
+        raise ValidationError(f"body: expected a Body, got {type(body).__name__}")
+    skeleton = rig.skeleton if body is None else scale_avatar(rig.skeleton, rig, body)
+    rest_model = local_to_model(skeleton)
+    p0 = rest_model[:, :3, 3]
+    q0 = quat.from_matrix(rest_model[:, :3, :3])
+    lengths = skeleton.bone_lengths()
+    floor = float(p0[:, 1].min())
+    return Setup(
+        rig=rig,
+        skeleton=skeleton,
+        params=params,
+        offset_inverse=quat.conjugate(offsets.rotations()),
+        offset_positions=offsets.positions(),
+        p0=p0,
+        q0=q0,
+        t_loc=skeleton.rest.translation,
+        reach=[float(lengths[x.forearm] + lengths[x.hand]) for x in rig.limbs],
+        ankle_offsets=np.stack([p0[x.foot] - p0[rig.pelvis] for x in rig.limbs]),
+        ankle_height=float(np.mean([p0[x.foot][1] for x in rig.limbs]) - floor),
+    )
+
+
+class Clock(Protocol):
+    """The recursive (time-dependent) parts of the solve; everything else works on each frame
+    of a batch ``(N, ...)`` alone. :class:`_Trace` runs them over a whole trace (the batch is
+    the frames), :class:`armatura.vr.live.LiveAvatar` one frame at a time (the batch is the
+    avatars), holding their state; both give the same numbers."""
+
+    def lowpass(self, key: str, values: Float, time_constant: float) -> Float:
+        """:func:`~armatura.vr.solver_filters.smooth` of ``values``; ``key`` names the filter."""
+        ...
+
+    def unwrap(self, angle: Float) -> Float:
+        """The heading angle made continuous in time (``numpy.unwrap``)."""
+        ...
+
+    def hands(
+        self, side: int, goal: tuple[Float, Float], chest_pos: Float, chest_delta: Float
+    ) -> tuple[Float, Float]:
+        """The wrist target of ``side`` with the tracking-loss blend (step 8)."""
+        ...
+
+    def feet(self, pelvis: Float, yaw: Float) -> tuple[Float, Float]:
+        """Ankle targets and foot forwards ``(N, 2, 3)`` (step 7)."""
+        ...
+
+
+def devices(setup: Setup, positions: Float, rotations: Float) -> tuple[Float, Float]:
+    """Step 1: the devices ``(N, 3, .)`` as joints, ``joint = device * inverse(offset)``."""
+    dev_rot = quat.multiply(rotations, setup.offset_inverse)
+    return dev_rot, positions - quat.rotate(dev_rot, setup.offset_positions)
 
 
 def _chain_offsets(
@@ -182,54 +281,37 @@ def _chain_offsets(
     return rel
 
 
-class _Devices(NamedTuple):
-    """Step 1: the devices as joints (``(T, 3, .)``), the held-sample index of each device
-    (None: never tracked) and the head's held rotation and position."""
-
-    rotation: Float
-    position: Float
-    held: list[NDArray[np.intp] | None]
-    head: NDArray[np.intp]
-    head_rotation: Float
-    head_position: Float
-
-
-def _devices(trace: Trace, offsets: DeviceOffsets) -> _Devices:
-    """Devices to joints; invalid samples replaced by held ones, never read unblended."""
-    dev_rot = quat.multiply(trace.rotations, quat.conjugate(offsets.rotations()))
-    dev_pos = trace.positions - quat.rotate(dev_rot, offsets.positions())
-    head = _fill_index(trace.valid[:, 0])
-    held = [head, *(_fill_index(trace.valid[:, d]) if np.any(trace.valid[:, d]) else None
-                    for d in (1, 2))]  # fmt: skip
-    return _Devices(dev_rot, dev_pos, held, head, dev_rot[head, 0], dev_pos[head, 0])
-
-
 def _heading(
-    rig: AvatarRig, trace: Trace, dev: _Devices, p0: Float, q0: Float, params: SolverParams
+    setup: Setup,
+    clock: Clock,
+    dev_pos: Float,
+    valid: NDArray[np.bool_],
+    head_rotation: Float,
 ) -> tuple[Float, Float]:
-    """Step 2: the head's rotation relative to its rest one ``(T, 4)`` and the body's yaw
-    ``(T,)``: the head's, pulled toward the hands' facing, low-passed, within ``max_twist``."""
-    times = trace.times
-    head_delta = quat.multiply(dev.head_rotation, quat.conjugate(q0[rig.head]))
+    """Step 2: the head's rotation relative to its rest one ``(N, 4)`` and the body's yaw
+    ``(N,)``: the head's, pulled toward the hands' facing, low-passed, within ``max_twist``."""
+    rig, params, p0, q0 = setup.rig, setup.params, setup.p0, setup.q0
+    head_delta = quat.multiply(head_rotation, quat.conjugate(q0[rig.head]))
     forward = quat.rotate(head_delta, np.array([0.0, 0.0, 1.0]))
     lateral = quat.rotate(head_delta, np.array([1.0, 0.0, 0.0]))
     facing = forward + np.cross(lateral, _Y)
-    head_yaw = np.unwrap(yaw_of(facing))
+    head_yaw = clock.unwrap(yaw_of(facing))
     yaw = head_yaw.copy()
     left, right = rig.left, rig.right
-    hands_valid = trace.valid[:, 1] & trace.valid[:, 2]
-    if params.hand_yaw_weight > 0 and np.any(hands_valid):
-        across = dev.position[:, 1] - dev.position[:, 2]
+    hands_valid = valid[:, 1] & valid[:, 2]
+    if params.hand_yaw_weight > 0:
+        across = dev_pos[:, 1] - dev_pos[:, 2]
         across[:, 1] = 0.0
-        width = np.linalg.norm(np.nan_to_num(across), axis=-1)
-        hand_facing = np.nan_to_num(np.cross(across, _Y))
+        across = np.where(hands_valid[:, None], across, 0.0)
+        width = np.linalg.norm(across, axis=-1)
+        hand_facing = np.cross(across, _Y)
         agree = np.sum(hand_facing * facing, axis=-1) / np.maximum(
             width * np.linalg.norm(facing, axis=-1), 1e-12)  # fmt: skip
         shoulder = max(float(np.linalg.norm(p0[left.upper_arm] - p0[right.upper_arm])), 1e-6)
         weight = params.hand_yaw_weight * np.clip(agree, 0.0, 1.0) * np.clip(width / shoulder, 0, 1)
         weight = np.where(hands_valid, weight, 0.0)
         yaw = yaw + weight * _wrap(yaw_of(hand_facing) - head_yaw)
-    yaw = smooth(times, yaw, params.yaw_time_constant, params.reset_gap)
+    yaw = clock.lowpass("yaw", yaw, params.yaw_time_constant)
     yaw = head_yaw + np.clip(yaw - head_yaw, -params.max_twist, params.max_twist)
     return head_delta, yaw
 
@@ -260,62 +342,116 @@ def _spine(
 
 
 def _posture(
-    rig: AvatarRig,
-    skeleton: Skeleton,
-    trace: Trace,
-    dev: _Devices,
+    setup: Setup,
+    clock: Clock,
+    dev_pos: Float,
+    valid: NDArray[np.bool_],
     deltas: dict[int, Float],
     heading: Float,
-    p0: Float,
-    params: SolverParams,
+    head_position: Float,
 ) -> tuple[dict[int, Float], Float, dict[int, Float]]:
     """Step 3, posture: the spine flexes forward (the neck takes it back), then twists toward
     a hand near the end of its reach. Returns the deltas, the pelvis the feet are planned
     from (before that twist) and the torso chain's positions relative to the pelvis."""
-    times, count = trace.times, trace.times.shape[0]
+    rig, skeleton, params, p0 = setup.rig, setup.skeleton, setup.params, setup.p0
+    count = heading.shape[0]
     chain = [rig.pelvis, *rig.spine, *rig.neck, rig.head]
-    chest, n_spine, held = rig.spine[-1], len(rig.spine), dev.held
+    chest, n_spine = rig.spine[-1], len(rig.spine)
     if params.trunk_lean != 0.0:
         lean = quat.from_rotvec(quat.rotate(heading, np.array([params.trunk_lean, 0.0, 0.0])))
         for j in rig.spine:
             deltas[j] = quat.multiply(lean, deltas[j])
     rel = _chain_offsets(chain, skeleton, deltas, p0, count)
-    plan_pelvis = dev.head_position - rel[rig.head]
-    if params.reach_twist > 0 and held[1] is not None and held[2] is not None:
+    plan_pelvis = head_position - rel[rig.head]
+    if params.reach_twist > 0:
+        both = valid[:, 1] & valid[:, 2]
         shoulders = np.stack([plan_pelvis + rel[chest] + quat.rotate(
             deltas[chest], p0[x.upper_arm] - p0[chest]) for x in rig.limbs], axis=1)  # fmt: skip
-        hands = np.stack([dev.position[held[1], 1], dev.position[held[2], 2]], axis=1)
+        hands = np.where(both[:, None, None], dev_pos[:, 1:3], shoulders)
         extra = reach_twist(rig, skeleton, p0, shoulders, hands, heading, params.reach_twist,
                             params.reach_onset, params.max_twist)  # fmt: skip
-        extra = np.where(trace.valid[:, 1] & trace.valid[:, 2], extra, 0.0)
-        extra = smooth(times, extra, params.yaw_time_constant, params.reset_gap)
+        extra = np.where(both, extra, 0.0)
+        extra = clock.lowpass("reach", extra, params.yaw_time_constant)
         for i, j in enumerate(chain[1:-1]):
             deltas[j] = quat.multiply(yaw_quat(min((i + 1) / n_spine, 1.0) * extra), deltas[j])
         rel = _chain_offsets(chain, skeleton, deltas, p0, count)
     return deltas, plan_pelvis, rel
 
 
-def _avatar(
-    rig: AvatarRig,
-    skeleton: Skeleton,
-    times: Float,
-    local: Float,
-    pelvis: Float,
-    reached: NDArray[np.bool_],
-    frozen: NDArray[np.intp],
-    p0: Float,
-) -> AvatarPose:
-    """The :class:`AvatarPose`: the root's translation puts the pelvis where it was solved
-    (its ancestors keep their rest rotations); frames with an invalid headset repeat the last
-    valid one (step 8); the model matrices by forward kinematics."""
-    rest = skeleton.rest
+def solve_frames(
+    setup: Setup,
+    clock: Clock,
+    dev_rot: Float,
+    dev_pos: Float,
+    valid: NDArray[np.bool_],
+    head_rotation: Float,
+    head_position: Float,
+) -> tuple[Float, Float, NDArray[np.bool_]]:
+    """Steps 2-8 for a batch ``(N, ...)`` of frames (offline) or avatars (live): the local
+    rotations ``(N, J, 4)``, the pelvis position ``(N, 3)`` and ``hand_reached (N, 2)``.
+    ``dev_rot, dev_pos (N, 3, .)``: the devices as joints (step 1; read only where ``valid
+    (N, 3)``); ``head_rotation, head_position``: the headset held from its last valid sample."""
+    rig, skeleton, params, p0, q0 = setup.rig, setup.skeleton, setup.params, setup.p0, setup.q0
+    head_delta, yaw = _heading(setup, clock, dev_pos, valid, head_rotation)  # 2
+    heading = yaw_quat(yaw)
+    deltas = _spine(rig, head_delta, heading, params)  # 3
+    deltas, plan_pelvis, rel = _posture(setup, clock, dev_pos, valid, deltas, heading,
+                                        head_position)  # fmt: skip
+    pelvis = head_position - rel[rig.head]  # 4: hung from the head
+    chest = pelvis + rel[rig.spine[-1]]
+    hands = hand_targets(rig, clock, dev_pos, dev_rot, valid, chest, deltas[rig.spine[-1]],
+                         p0, q0)  # 8: tracking loss  # fmt: skip
+    feet_targets = clock.feet(plan_pelvis, yaw)  # 7
+    goals = Goals(deltas, pelvis, chest, hands, feet_targets, setup.reach)
+    local, reached = pose_joints(rig, skeleton, goals, (p0, q0, setup.t_loc), params, clock)
+    return local, pelvis, reached
+
+
+def root_translation(setup: Setup, pelvis: Float) -> Float:
+    """Local translations ``(N, J, 3)``: the rest ones, the root's placing the solved pelvis
+    (its ancestors keep their rest rotations)."""
+    rig, skeleton, p0 = setup.rig, setup.skeleton, setup.p0
     root = int(skeleton.roots[0])
-    translation = np.broadcast_to(rest.translation, (*local.shape[:-1], 3)).copy()
+    translation = np.broadcast_to(skeleton.rest.translation, (pelvis.shape[0], len(skeleton), 3))
+    translation = translation.copy()
     translation[:, root] = pelvis - (p0[rig.pelvis] - p0[root])
-    pose = Pose(
-        translation[frozen], local[frozen], np.broadcast_to(rest.scale, translation.shape).copy()
+    return translation
+
+
+class _Trace:
+    """The :class:`Clock` of a whole trace (see :func:`solve`)."""
+
+    def __init__(self, setup: Setup, trace: Trace, feet: Footsteps | None) -> None:
+        self.setup, self.times, self.valid, self.given = setup, trace.times, trace.valid, feet
+
+    def lowpass(self, key: str, values: Float, time_constant: float) -> Float:
+        return smooth(self.times, values, time_constant, self.setup.params.reset_gap)
+
+    def unwrap(self, angle: Float) -> Float:
+        return np.asarray(np.unwrap(angle), dtype=np.float64)
+
+    def hands(
+        self, side: int, goal: tuple[Float, Float], chest_pos: Float, chest_delta: Float
+    ) -> tuple[Float, Float]:
+        return blend_dropouts(self.times, self.valid[:, side + 1], goal, chest_pos, chest_delta,
+                              self.setup.params.dropout_blend)  # fmt: skip
+
+    def feet(self, pelvis: Float, yaw: Float) -> tuple[Float, Float]:
+        s = self.setup
+        return feet_targets_of(self.times, pelvis, yaw, s.ankle_offsets, s.ankle_height,
+                               self.given, s.params)  # fmt: skip
+
+
+def rest_pose(setup: Setup, count: int) -> Pose:
+    """The rest pose ``(count, J, .)``: what the avatar shows before its first valid headset
+    sample."""
+    rest = setup.skeleton.rest
+    joints = len(setup.skeleton)
+    return Pose(
+        np.broadcast_to(rest.translation, (count, joints, 3)).copy(),
+        np.broadcast_to(rest.rotation, (count, joints, 4)).copy(),
+        np.broadcast_to(rest.scale, (count, joints, 3)).copy(),
     )
-    return AvatarPose(times.copy(), pose, local_to_model(skeleton, pose), skeleton, reached[frozen])
 
 
 def solve(
@@ -333,39 +469,47 @@ def solve(
     to these measurements first; ``offsets``: the device offsets (default: none, the devices are
     the joints); ``feet``: a :class:`~armatura.vr.locomotion.Footsteps` with the ankle targets
     (default: planned from the solved pelvis).
+
+    Every stage is causal, so :class:`armatura.vr.live.LiveAvatar` fed the same frames one at a
+    time gives the same poses. Frames before the first valid headset sample show the rest pose
+    (``hand_reached`` False); the solve starts at that sample.
     """
-    if isinstance(rig, Skeleton):
-        rig = rig_from_skeleton(rig)
-    if not isinstance(rig, AvatarRig):
-        raise ValidationError(f"rig: expected an AvatarRig or a Skeleton, got {type(rig).__name__}")
     if not isinstance(trace, Trace):
         raise ValidationError(f"trace: expected a Trace, got {type(trace).__name__}")
-    if not isinstance(params, SolverParams):
-        raise ValidationError(f"params: expected SolverParams, got {type(params).__name__}")
-    offsets = DeviceOffsets.zero() if offsets is None else offsets
-    if not isinstance(offsets, DeviceOffsets):
-        raise ValidationError(f"offsets: expected DeviceOffsets, got {type(offsets).__name__}")
-    skeleton = rig.skeleton if body is None else scale_avatar(rig.skeleton, rig, body)
+    setup = prepare(rig, body, offsets, params)
+    skeleton = setup.skeleton
     if not np.any(trace.valid[:, 0]):
         raise ValidationError("trace: expected at least one valid headset sample, got none")
-    times = trace.times
-    rest_model = local_to_model(skeleton)
-    p0 = rest_model[:, :3, 3]
-    q0 = quat.from_matrix(rest_model[:, :3, :3])
-    rest = (p0, q0, skeleton.rest.translation)
-
-    dev = _devices(trace, offsets)  # 1
-    head_delta, yaw = _heading(rig, trace, dev, p0, q0, params)  # 2
-    heading = yaw_quat(yaw)
-    deltas = _spine(rig, head_delta, heading, params)  # 3
-    deltas, plan_pelvis, rel = _posture(rig, skeleton, trace, dev, deltas, heading, p0, params)
-    pelvis = dev.head_position - rel[rig.head]  # 4: hung from the head
-    chest = pelvis + rel[rig.spine[-1]]
-    hands = hand_targets(rig, trace, dev.position, dev.rotation, dev.held, params, chest,
-                         deltas[rig.spine[-1]], p0, q0)  # 8: tracking loss  # fmt: skip
-    feet_targets = feet_targets_of(rig, times, plan_pelvis, yaw, p0, feet, params)  # 7
-    lengths = skeleton.bone_lengths()
-    reach = [float(lengths[x.forearm] + lengths[x.hand]) for x in rig.limbs]
-    goals = Goals(deltas, pelvis, chest, hands, feet_targets, reach)
-    local, reached = pose_joints(rig, skeleton, goals, rest, params, times)  # 4-7
-    return _avatar(rig, skeleton, times, local, pelvis, reached, dev.head, p0)
+    count = trace.times.shape[0]
+    if feet is not None:
+        if not isinstance(feet, Footsteps):
+            raise ValidationError(f"feet: expected Footsteps, got {type(feet).__name__}")
+        if feet.positions.shape != (count, 2, 3):
+            raise ValidationError(
+                f"feet: expected positions of shape ({count}, 2, 3) (the trace's frames), got "
+                f"{feet.positions.shape}"
+            )
+    times = trace.times.copy()
+    first = int(np.argmax(trace.valid[:, 0]))
+    if first > 0:  # the solve starts at the first valid headset sample
+        cut = slice(first, None)
+        trace = Trace(trace.times[cut], trace.positions[cut], trace.rotations[cut],
+                      trace.valid[cut])  # fmt: skip
+        if feet is not None:
+            feet = Footsteps(feet.times[cut], feet.positions[cut], feet.forward[cut],
+                             feet.planted[cut])  # fmt: skip
+    dev_rot, dev_pos = devices(setup, trace.positions, trace.rotations)  # 1
+    held = _fill_index(trace.valid[:, 0])
+    clock = _Trace(setup, trace, feet)
+    local, pelvis, reached = solve_frames(
+        setup, clock, dev_rot, dev_pos, trace.valid, dev_rot[held, 0], dev_pos[held, 0]
+    )
+    # frames with an invalid headset repeat the last valid one (step 8)
+    before = rest_pose(setup, first)
+    pose = Pose(
+        np.concatenate([before.translation, root_translation(setup, pelvis)[held]]),
+        np.concatenate([before.rotation, local[held]]),
+        np.broadcast_to(skeleton.rest.scale, (times.size, len(skeleton), 3)).copy(),
+    )
+    hand_reached = np.concatenate([np.zeros((first, 2), dtype=bool), reached[held]])
+    return AvatarPose(times, pose, local_to_model(skeleton, pose), skeleton, hand_reached)

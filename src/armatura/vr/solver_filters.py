@@ -1,18 +1,19 @@
 """Time filters of the three-point solver: a causal low-pass with restarts, a rotation blend
 that stays continuous in time, and fractional rotations.
 
-Used by :mod:`armatura.vr.solver`; every function works on all frames at once.
+Used by :mod:`armatura.vr.solver` (all frames at once) and :mod:`armatura.vr.live` (one frame
+at a time, :func:`lowpass_step`).
 """
 
 from __future__ import annotations
 
 import numpy as np
-from scipy.signal import lfilter
+from numpy.typing import NDArray
 
 from armatura._checks import Float
 from armatura.math import quat
 
-__all__ = ["blend_rotations", "power", "smooth"]
+__all__ = ["blend_rotations", "lowpass_step", "power", "smooth"]
 
 
 def power(q: Float, fraction: Float | float) -> Float:
@@ -22,34 +23,46 @@ def power(q: Float, fraction: Float | float) -> Float:
 
 
 def smooth(times: Float, values: Float, time_constant: float, reset_gap: float) -> Float:
-    """Causal first-order low-pass of ``values (T, ...)`` (``y += a (x - y)``, ``a`` from the
-    median frame step and ``time_constant``); restarts after a gap longer than ``reset_gap``
-    (so several avatars can be concatenated on the time axis with gaps between them).
+    """Causal first-order low-pass of ``values (T, ...)``: ``y[i] = y[i-1] + a[i] (x[i] -
+    y[i-1])`` with each step's own ``a[i] = 1 - exp(-(t[i] - t[i-1]) / time_constant)`` (so it
+    is the same filter at any frame rate, and whether it runs over a whole trace or one frame
+    at a time, :func:`lowpass_step`); ``y = x`` on the first frame and after a gap longer than
+    ``reset_gap`` (so several avatars can be concatenated on the time axis).
 
-    One ``scipy.signal.lfilter`` over all frames; each restart subtracts the decaying carry-over
-    from the previous segment (the filter is linear), so nothing loops over frames.
+    The recursion is a loop over time on plain floats, one channel at a time (a few hundred
+    nanoseconds a frame): the same operations in the same order as :func:`lowpass_step`, so
+    the offline solve and the live avatar agree to the last bit, which matters where the
+    two-bone IK is ill-conditioned (an arm at full stretch).
     """
     count = values.shape[0]
     if count < 2 or time_constant <= 0.0:
         return values.copy()
     step = np.diff(times)
-    dt = float(np.median(step))
-    alpha = 1.0 - np.exp(-dt / time_constant)
-    start = np.zeros(count, dtype=bool)
-    start[0] = True
-    start[1:] = step > reset_gap
-    first = np.flatnonzero(start)
-    segment = np.cumsum(start) - 1
-    base = values[first][segment]
-    x = values - base
-    y = lfilter([alpha], [1.0, alpha - 1.0], x, axis=0)
-    index = np.arange(count)
-    seg_start = first[segment]
-    carry = np.where(seg_start > 0, seg_start - 1, 0)
-    decay = (1.0 - alpha) ** (index - seg_start + 1)
-    shape = (count,) + (1,) * (values.ndim - 1)
-    leak = np.where((seg_start > 0).reshape(shape), decay.reshape(shape) * y[carry], 0.0)
-    return y - leak + base
+    alpha = (-np.expm1(-step / time_constant)).tolist()
+    restart = (step > reset_gap).tolist()
+    flat = values.reshape(count, -1)
+    out = np.empty(flat.shape)
+    for c in range(flat.shape[1]):  # channels; the time loop is the recursion itself
+        x = flat[:, c].tolist()
+        y = x[0]
+        column = [y]
+        for xi, ai, ri in zip(x[1:], alpha, restart, strict=True):
+            y = xi if ri else y + ai * (xi - y)
+            column.append(y)
+        out[:, c] = column
+    return out.reshape(values.shape)
+
+
+def lowpass_step(
+    state: Float, values: Float, dt: Float, time_constant: float, restart: NDArray[np.bool_]
+) -> Float:
+    """One frame of :func:`smooth` for a batch ``(N, ...)``: ``state`` the previous output,
+    ``dt (N,)`` the step, ``restart (N,)`` where the filter starts over (``y = x``)."""
+    if time_constant <= 0.0:
+        return values.copy()
+    shape = (-1,) + (1,) * (values.ndim - 1)
+    a = (-np.expm1(-dt / time_constant)).reshape(shape)
+    return np.where(restart.reshape(shape), values, state + a * (values - state))
 
 
 def _sign_continuous(q: Float) -> Float:

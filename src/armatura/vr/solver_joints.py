@@ -21,7 +21,7 @@ from armatura.vr.rig import AvatarRig
 from armatura.vr.solver_limbs import arm, clavicle_reach, clavicle_swing, leg
 
 if TYPE_CHECKING:
-    from armatura.vr.solver import SolverParams
+    from armatura.vr.solver import Clock, SolverParams
 
 __all__ = ["Goals", "clavicle_rotation", "pose_joints", "yaw_of", "yaw_quat"]
 
@@ -78,14 +78,14 @@ def pose_joints(
     goals: Goals,
     rest: tuple[Float, Float, Float],
     params: SolverParams,
-    times: Float,
+    clock: Clock,
 ) -> tuple[Float, NDArray[np.bool_]]:
     """Steps 4-7 of :func:`armatura.vr.solver.solve` joint by joint (parents first): the
     local rotations ``(T, J, 4)`` that give each joint its prescribed world rotation or its
     chain solve below its parent's solved frame (carried down by
     :func:`~armatura.skeleton.fk.joint_to_model`), and the hands' ``reached``."""
     p0, q0, t_loc = rest
-    count = times.shape[0]
+    count = goals.pelvis.shape[0]
     r_loc = skeleton.rest.rotation
     chest = rig.spine[-1]
     deltas = goals.deltas
@@ -119,7 +119,7 @@ def pose_joints(
             s = side_of[j]
             limb = rig.limbs[s]
             result = arm(
-                limb, s, skeleton, prot, ppos, goals.hands[s], p0, q0, deltas[chest], params, times
+                limb, s, skeleton, prot, ppos, goals.hands[s], p0, q0, deltas[chest], params, clock
             )
             solved[limb.upper_arm], solved[limb.forearm] = result.rotations_local.transpose(1, 0, 2)
             reached[:, s] = result.reached

@@ -1,8 +1,9 @@
 """Limbs of the three-point solver: wrist targets with tracking loss, clavicle shrug, arm and
 leg two-bone IK with their poles, and the feet (steps 5-8 of :mod:`armatura.vr.solver`).
 
-Every function works on all frames at once; the chains are solved on a four-joint skeleton
-(parent frame, upper, lower, end) so that the IK's forward kinematics stays small.
+Every function works on a batch of frames (or of avatars, live) at once; the chains are solved
+on a four-joint skeleton (parent frame, upper, lower, end) so that the IK's forward kinematics
+stays small.
 """
 
 from __future__ import annotations
@@ -14,21 +15,20 @@ import numpy as np
 from numpy.typing import NDArray
 
 from armatura._checks import Float
-from armatura.errors import ValidationError
 from armatura.ik.result import IKResult
 from armatura.ik.two_bone import two_bone
 from armatura.math import quat
 from armatura.skeleton import Pose, Skeleton
 from armatura.vr.locomotion import Footsteps, plan_footsteps
 from armatura.vr.rig import AvatarRig, Limb
-from armatura.vr.solver_filters import blend_rotations, smooth
-from armatura.vr.trace import Trace
+from armatura.vr.solver_filters import blend_rotations
 
 if TYPE_CHECKING:
-    from armatura.vr.solver import SolverParams
+    from armatura.vr.solver import Clock, SolverParams
 
 __all__ = [
     "arm",
+    "blend_dropouts",
     "chain_ik",
     "clavicle_reach",
     "clavicle_swing",
@@ -117,55 +117,60 @@ def clavicle_reach(
 
 def hand_targets(
     rig: AvatarRig,
-    trace: Trace,
+    clock: Clock,
     dev_pos: Float,
     dev_rot: Float,
-    held: list[NDArray[np.intp] | None],
-    params: SolverParams,
+    valid: NDArray[np.bool_],
     chest_pos: Float,
     chest_delta: Float,
     p0: Float,
     q0: Float,
 ) -> list[tuple[Float, Float]]:
-    """Per side the wrist target ``(position (T, 3), rotation (T, 4))``: the controller where
-    tracked, the rest arm carried by the chest where lost.
-
-    At each change of tracking the target blends from where it was (frozen in the chest frame)
-    to its new goal with a smoothstep over ``params.dropout_blend`` seconds, so it is continuous
-    however short the dropout. Each blend starts from the previous one's last value, so the loop
-    runs over tracking changes (events), each run of frames filled with numpy.
-    """
+    """Per side the wrist target ``(position (N, 3), rotation (N, 4))``: the controller where
+    tracked, the rest arm carried by the chest where lost, blended at each change of tracking
+    by ``clock.hands`` (:func:`blend_dropouts` over a whole trace)."""
     out = []
     chest = rig.spine[-1]
-    times = trace.times
-    inverse = quat.conjugate(chest_delta)
     for s, limb in enumerate(rig.limbs):
         rest_pos = chest_pos + quat.rotate(chest_delta, p0[limb.hand] - p0[chest])
         rest_rot = quat.multiply(chest_delta, q0[limb.hand])
-        idx = held[s + 1]
-        if idx is None:
-            out.append((rest_pos, rest_rot))
-            continue
-        valid = trace.valid[:, s + 1]
-        live_pos, live_rot = dev_pos[idx, s + 1], dev_rot[idx, s + 1]
-        pos = np.where(valid[:, None], live_pos, rest_pos)
-        rot = np.where(valid[:, None], live_rot, rest_rot)
-        change = (np.flatnonzero(valid[1:] != valid[:-1]) + 1).tolist()
-        for start, stop in itertools.pairwise([*change, valid.size]):
-            if params.dropout_blend <= 0.0:
-                break
-            k = start - 1  # carry the last target in the chest frame
-            local_pos = quat.rotate(inverse[k], pos[k] - chest_pos[k])
-            local_rot = quat.multiply(inverse[k], rot[k])
-            span = slice(start, stop)
-            u = np.clip((times[span] - times[k]) / params.dropout_blend, 0.0, 1.0)
-            u = u * u * (3.0 - 2.0 * u)
-            begin_pos = chest_pos[span] + quat.rotate(chest_delta[span], local_pos)
-            begin_rot = quat.multiply(chest_delta[span], local_rot)
-            pos[span] = begin_pos + u[:, None] * (pos[span] - begin_pos)
-            rot[span] = blend_rotations(begin_rot, rot[span], u)
-        out.append((pos, rot))
+        live = valid[:, s + 1, None]
+        goal = (np.where(live, dev_pos[:, s + 1], rest_pos),
+                np.where(live, dev_rot[:, s + 1], rest_rot))  # fmt: skip
+        out.append(clock.hands(s, goal, chest_pos, chest_delta))
     return out
+
+
+def blend_dropouts(
+    times: Float,
+    valid: NDArray[np.bool_],
+    goal: tuple[Float, Float],
+    chest_pos: Float,
+    chest_delta: Float,
+    blend: float,
+) -> tuple[Float, Float]:
+    """The wrist target ``(position (T, 3), rotation (T, 4))`` of one side over a whole trace:
+    at each change of ``valid (T,)`` the target blends from where it was (frozen in the chest
+    frame) to its new ``goal`` with a smoothstep over ``blend`` seconds, so it is continuous
+    however short the dropout. Each blend starts from the previous one's last value, so the
+    loop runs over tracking changes (events), each run of frames filled with numpy."""
+    pos, rot = goal[0].copy(), goal[1].copy()
+    if blend <= 0.0:
+        return pos, rot
+    inverse = quat.conjugate(chest_delta)
+    change = (np.flatnonzero(valid[1:] != valid[:-1]) + 1).tolist()
+    for start, stop in itertools.pairwise([*change, valid.size]):
+        k = start - 1  # carry the last target in the chest frame
+        local_pos = quat.rotate(inverse[k], pos[k] - chest_pos[k])
+        local_rot = quat.multiply(inverse[k], rot[k])
+        span = slice(start, stop)
+        u = np.clip((times[span] - times[k]) / blend, 0.0, 1.0)
+        u = u * u * (3.0 - 2.0 * u)
+        begin_pos = chest_pos[span] + quat.rotate(chest_delta[span], local_pos)
+        begin_rot = quat.multiply(chest_delta[span], local_rot)
+        pos[span] = begin_pos + u[:, None] * (pos[span] - begin_pos)
+        rot[span] = blend_rotations(begin_rot, rot[span], u)
+    return pos, rot
 
 
 def reach_twist(
@@ -213,7 +218,7 @@ def arm(
     q0: Float,
     chest_delta: Float,
     params: SolverParams,
-    times: Float,
+    clock: Clock,
 ) -> IKResult:
     """Two-bone IK of one arm with the elbow pole of the module docstring (step 6)."""
     joints = [limb.upper_arm, limb.forearm, limb.hand]
@@ -239,7 +244,7 @@ def arm(
     trust = np.exp(-(miss**2))[:, None]
     pole = trust * _reject(elbow_guess - shoulder, axis) + (
         params.elbow_pole_weight * upper * _reject(prefer, axis))  # fmt: skip
-    pole = smooth(times, pole, params.elbow_time_constant, params.reset_gap)
+    pole = clock.lowpass(f"elbow{side}", pole, params.elbow_time_constant)
     r_loc = pre_bend(r_loc, p0, q0, joints, np.array([0.0, 0.0, 1.0]))
     return chain_ik(prot, ppos, t_loc, r_loc, wrist, shoulder + pole, tolerance=1e-4)
 
@@ -287,34 +292,24 @@ def leg(
 
 
 def feet_targets_of(
-    rig: AvatarRig,
     times: Float,
     pelvis: Float,
     yaw: Float,
-    p0: Float,
+    ankle_offsets: Float,
+    ankle_height: float,
     feet: Footsteps | None,
     params: SolverParams,
 ) -> tuple[Float, Float]:
     """Ankle targets ``(T, 2, 3)`` and horizontal foot forwards ``(T, 2, 3)``: ``feet`` (a
     :class:`~armatura.vr.locomotion.Footsteps`), or planned per avatar (each run of frames
     between gaps longer than ``params.reset_gap``; the planner takes one avatar a call)."""
+    if feet is not None:
+        return feet.positions, feet.forward
     count = times.shape[0]
-    if feet is None:
-        offsets = np.stack([p0[x.foot] - p0[rig.pelvis] for x in rig.limbs])
-        floor = float(p0[:, 1].min())
-        ankle = float(np.mean([p0[x.foot][1] for x in rig.limbs]) - floor)
-        cuts = [0, *(np.flatnonzero(np.diff(times) > params.reset_gap) + 1).tolist(), count]
-        positions, forward = np.empty((count, 2, 3)), np.empty((count, 2, 3))
-        for a, b in itertools.pairwise(cuts):  # one call per avatar
-            plan = plan_footsteps(times[a:b], pelvis[a:b], yaw[a:b], ankle_offsets=offsets,
-                                  ankle_height=ankle, floor=params.floor)  # fmt: skip
-            positions[a:b], forward[a:b] = plan.positions, plan.forward
-        return positions, forward
-    if not isinstance(feet, Footsteps):
-        raise ValidationError(f"feet: expected Footsteps, got {type(feet).__name__}")
-    if feet.positions.shape != (count, 2, 3):
-        raise ValidationError(
-            f"feet: expected positions of shape ({count}, 2, 3) (the trace's frames), got "
-            f"{feet.positions.shape}"
-        )
-    return feet.positions, feet.forward
+    cuts = [0, *(np.flatnonzero(np.diff(times) > params.reset_gap) + 1).tolist(), count]
+    positions, forward = np.empty((count, 2, 3)), np.empty((count, 2, 3))
+    for a, b in itertools.pairwise(cuts):  # one call per avatar
+        plan = plan_footsteps(times[a:b], pelvis[a:b], yaw[a:b], ankle_offsets=ankle_offsets,
+                              ankle_height=ankle_height, floor=params.floor)  # fmt: skip
+        positions[a:b], forward[a:b] = plan.positions, plan.forward
+    return positions, forward
