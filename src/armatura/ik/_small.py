@@ -232,7 +232,13 @@ class Chain:
                 at[1] + (o[1] + w * ty + (z * tx - x * tz)),
                 at[2] + (o[2] + w * tz + (x * ty - y * tx)),
             )
-            parent = qmul(parent, local[k])
+            bx, by, bz, bw = local[k]
+            parent = (
+                w * bx + x * bw + y * bz - z * by,
+                w * by - x * bz + y * bw + z * bx,
+                w * bz + x * by - y * bx + z * bw,
+                w * bw - x * bx - y * by - z * bz,
+            )
             rot.append(parent)
             pos.append(at)
         return rot, pos
@@ -241,41 +247,42 @@ class Chain:
 def take_chain(skeleton: object, pose: object, joints: list[int]) -> Chain | None:
     """The :class:`Chain` of ``joints`` (a resolved chain, root first) in ``pose`` (batch
     shape ``()``), or None where the fast path does not apply: non-unit scales on the path
-    from the skeleton root, or a zero-length bone (the batched path raises that error)."""
+    from the skeleton root, or a zero-length bone (the batched path raises that error).
+
+    With unit scales a joint's offset in its parent's rotated frame is its local translation
+    (the batched path measures it from the model positions: the same to rounding)."""
     from armatura.skeleton import Pose, Skeleton
 
     assert isinstance(skeleton, Skeleton) and isinstance(pose, Pose)
-    path = [*skeleton.ancestors(joints[0])][::-1] + list(joints)
+    path = [*skeleton.ancestors(joints[0])][::-1]
+    path.extend(joints)
     if not (pose.scale[path] == 1.0).all():
         return None
     rows = pose.rotation[path].tolist()
     trans = pose.translation[path].tolist()
-    parents = skeleton.parents
-    model_rot: dict[int, Quat] = {}
-    model_pos: dict[int, Vec] = {}
-    for j, r, o in zip(path, rows, trans, strict=True):
-        pj = int(parents[j])
-        q = (r[0], r[1], r[2], r[3])
-        if pj < 0:
-            model_rot[j], model_pos[j] = q, (o[0], o[1], o[2])
-        else:
-            model_rot[j] = qmul(model_rot[pj], q)
-            model_pos[j] = add(model_pos[pj], qrot(model_rot[pj], (o[0], o[1], o[2])))
-    root = joints[0]
-    pr = int(parents[root])
-    anchor = model_rot[pr] if pr >= 0 else IDENTITY
     base = len(path) - len(joints)
+    # forward kinematics down to the chain root: each path joint is the parent of the next
+    anchor = IDENTITY
+    at = (0.0, 0.0, 0.0)
+    for k in range(base + 1):
+        o = trans[k]
+        if k == 0:
+            at = (o[0], o[1], o[2])
+        else:
+            at = add(at, qrot(anchor, (o[0], o[1], o[2])))
+        if k < base:
+            r = rows[k]
+            anchor = (r[0], r[1], r[2], r[3]) if k == 0 else qmul(anchor, (r[0], r[1], r[2], r[3]))
     local = [(r[0], r[1], r[2], r[3]) for r in rows[base:]]
     offsets: list[Vec] = [(0.0, 0.0, 0.0)]
     lengths = [0.0]
-    for a, b in pairwise(joints):
-        off = qrot(qconj(model_rot[a]), sub(model_pos[b], model_pos[a]))
-        offsets.append(off)
-        lengths.append(math.sqrt(off[0] * off[0] + off[1] * off[1] + off[2] * off[2]))
+    for o in trans[base + 1 :]:
+        offsets.append((o[0], o[1], o[2]))
+        lengths.append(math.sqrt(o[0] * o[0] + o[1] * o[1] + o[2] * o[2]))
     if min(lengths[1:]) <= 1e-12 * max(max(lengths), 1e-300):
         return None
-    total = float(np.sum(np.array(lengths)))
-    return Chain(anchor, model_pos[root], local, offsets, lengths, total)
+    total = float(np.add.reduce(np.array(lengths)))
+    return Chain(anchor, at, local, offsets, lengths, total)
 
 
 def chain_result(
@@ -283,9 +290,11 @@ def chain_result(
 ) -> IKResult:
     """The result of one chain solve: the rotations above the effector (normalized, as
     :func:`armatura.ik.chain.result` does), the positions."""
-    rot = np.array(local[:-1])
-    rot = rot / np.sqrt(np.einsum("ki,ki->k", rot, rot))[:, None]
-    return result(rot, np.array(pos), error, tolerance, iterations)
+    rows = []
+    for q in local[:-1]:
+        n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+        rows.append((q[0] / n, q[1] / n, q[2] / n, q[3] / n))
+    return result(np.array(rows), np.array(pos), error, tolerance, iterations)
 
 
 def unfold_stuck(chain: Chain, pos: list[Vec], goal: Vec, tol: float) -> bool:
