@@ -2,12 +2,19 @@
 
 from __future__ import annotations
 
+import dataclasses
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from armatura.anim import Clip, sample
+from armatura.app.gait import run_gait
+from armatura.app.units import read_bvh_in_meters
 from armatura.errors import ValidationError
-from armatura.motion import GaitParams, generate_gait, humanoid_skeleton
+from armatura.motion import GaitParams, generate_gait, humanoid_skeleton, styled_gait_params
+from armatura.motion.gait import heel_point
+from armatura.motion.skating import clip_foot_skating
 from armatura.skeleton import Skeleton, local_to_model, model_positions
 
 SPEEDS = [0.8, 1.4, 2.0, 3.5]
@@ -182,3 +189,104 @@ def test_scaled_skeleton_and_validation(skeleton: Skeleton) -> None:
         generate_gait(skeleton, GaitParams(), duration=0.0)
     with pytest.raises(ValidationError):
         generate_gait(skeleton, GaitParams(speed=1.4, stride_length=3.0), duration=1.0)
+
+
+# --- foot phases and foot skating (issue 15, item 7) ---
+
+CMU_WALK = "tests/data/bvh/cmu_131_01_start_walk_stop.bvh"
+EMOTION_NAMES = ["sad", "happy", "angry", "afraid"]
+
+
+@pytest.fixture(scope="module")
+def cmu_skating() -> float:
+    """The captured walk's measure (m/s), its ground each foot's lowest toe height."""
+    data, _ = read_bvh_in_meters(CMU_WALK)
+    return clip_foot_skating(data.skeleton, data.clip, ["LeftToe", "RightToe"], ground="lowest")
+
+
+def styled(emotion: str, speed: float = 1.4) -> GaitParams:
+    """What ``armatura gait --emotion NAME`` generates: the style at intensity 1, the speed kept."""
+    params = styled_gait_params(GaitParams(speed=speed), emotion, 1.0)
+    return dataclasses.replace(params, speed=speed, cadence=None)
+
+
+def test_armatura_gait_skates_no_more_than_the_cmu_walk(tmp_path: Path, cmu_skating: float) -> None:
+    out, _ = run_gait(tmp_path / "walk.bvh", speed=1.4)  # the job, then its file read back
+    data, units = read_bvh_in_meters(out)
+    assert units.scale == 1.0
+    ours = clip_foot_skating(data.skeleton, data.clip, ["LeftToes", "RightToes"])
+    assert ours <= cmu_skating
+    lowest = clip_foot_skating(data.skeleton, data.clip, ["LeftToes", "RightToes"], ground="lowest")
+    assert lowest <= cmu_skating  # the same ground rule as the capture's
+    assert 0.010 < cmu_skating < 0.025  # about 1.8 cm/s, the figure of docs/gait.md
+
+
+@pytest.mark.parametrize(
+    "params",
+    [GaitParams(speed=v) for v in (0.8, 1.1, 1.4, 1.7, 2.0)] + [styled(e) for e in EMOTION_NAMES],
+    ids=[f"{v} m/s" for v in (0.8, 1.1, 1.4, 1.7, 2.0)] + EMOTION_NAMES,
+)
+def test_gait_skates_no_more_than_the_cmu_walk(
+    skeleton: Skeleton, params: GaitParams, cmu_skating: float
+) -> None:
+    clip = generate_gait(skeleton, params, duration=4.0)
+    assert clip_foot_skating(skeleton, clip) <= cmu_skating
+    assert clip_foot_skating(skeleton, clip, ground="lowest") <= cmu_skating
+    # nothing below the ground: no joint, no heel, no toe
+    t = np.arange(0.0, clip.end + 1e-9, 1.0 / 120.0)
+    _, p = positions(clip, skeleton, 120.0)
+    heels, toes = heel_and_toe(clip, skeleton, t)
+    assert p[..., 1].min() > -1e-3
+    assert min(float(h[:, 1].min()) for h in heels) > -1e-3
+    assert min(float(q[:, 1].min()) for q in toes) > -1e-3
+
+
+@pytest.mark.parametrize("speed", [0.8, 1.4, 2.0])
+def test_heel_strike_roll_and_toe_off(skeleton: Skeleton, speed: float) -> None:
+    clip = generate_gait(skeleton, GaitParams(speed=speed), duration=4.0, fps=240)
+    t = np.arange(0.0, clip.end + 1e-9, 1.0 / 240.0)  # at the keys
+    heels, toes = heel_and_toe(clip, skeleton, t)
+    for heel, toe in zip(heels, toes, strict=True):
+        heel_down, toe_down = heel[:, 1] < 1e-4, toe[:, 1] < 1e-4
+        # heel strike: the heel lands while the toe is still up (the foot pitched toe up)
+        strikes = np.flatnonzero(heel_down[1:] & ~heel_down[:-1]) + 1
+        assert strikes.size >= 3
+        assert np.all(toe[strikes, 1] > heel[strikes, 1] + 0.02)
+        # then the foot rolls flat, and later the heel lifts while the toe stays down
+        heel_off = (toe[:, 1] < 1e-9) & (heel[:, 1] > 2e-3)
+        assert np.any(toe_down & heel_down) and heel_off.sum() > 10
+        speed_toe = np.linalg.norm(np.diff(toe, axis=0), axis=1) / np.diff(t)
+        pivot = heel_off[1:] & heel_off[:-1]
+        assert np.max(speed_toe[pivot]) < 1e-6  # planted: zero speed during heel off
+        # the toe leaves last: it is the last of the foot on the ground before each swing
+        toe_offs = np.flatnonzero(toe_down[:-1] & ~toe_down[1:])
+        assert np.all(heel[toe_offs, 1] > 0.03)
+        # while the heel is down it does not move (it is the pivot of the heel rocker)
+        heel_speed = np.linalg.norm(np.diff(heel, axis=0), axis=1) / np.diff(t)
+        heel_on = heel[:, 1] < 1e-9
+        assert np.max(heel_speed[heel_on[1:] & heel_on[:-1]]) < 1e-6
+
+
+def test_swing_clearance_is_kept(skeleton: Skeleton) -> None:
+    params = GaitParams(speed=1.4, swing_clearance=0.06)
+    g = params.resolve(0.9)
+    clip = generate_gait(skeleton, params, duration=3.0)
+    t = np.arange(0.0, clip.end + 1e-9, 1.0 / 120.0)
+    heels, toes = heel_and_toe(clip, skeleton, t)
+    # mid-swing of the left foot (its heel strikes at whole cycles): the sole is up by at least
+    # the clearance
+    phase = (t / g.period) % 1.0
+    s = (phase - g.duty_factor) / (1.0 - g.duty_factor)
+    mid = (s > 0.3) & (s < 0.7)
+    sole = np.minimum(heels[0][:, 1], toes[0][:, 1])
+    assert sole[mid].min() > 0.06 - 0.01
+    assert sole[mid].min() < 0.06 + g.step_height + 0.01
+    with pytest.raises(ValidationError, match="swing_clearance"):
+        GaitParams(swing_clearance=-0.01)
+    with pytest.raises(ValidationError, match="toe_off_angle"):
+        GaitParams(toe_off_angle=2.0)
+
+
+def test_heel_point_is_under_and_behind_the_ankle(skeleton: Skeleton) -> None:
+    heel = heel_point(skeleton, "LeftFoot")
+    assert np.allclose(heel, [0.0, -0.05, -0.25 * 0.13])

@@ -55,7 +55,8 @@ _HEEL_OFF = 0.6
 # (last) _HOLD_START (_HOLD_END) of it; the pitch turns from toe-off to heel-strike over
 # _PITCH; the sole point the swing follows moves from the toe to the heel over _SOLE;
 # the clearance rises over the first (falls over the last) _RISE
-_HOLD_START, _HOLD_END = 0.08, 0.0
+_HOLD_START, _HOLD_END = 0.12, 0.04
+_HOLD_START_RUN = 0.07  # a long running stride cannot wait: the hips would leave the foot
 _PITCH = (0.1, 0.8)
 _SOLE = (0.25, 0.75)
 _RISE = 0.3
@@ -116,7 +117,9 @@ def _foot_motion(
     s = np.clip((phase - beta) / (1.0 - beta), 0.0, 1.0)
     swing_pitch = -to + (hs + to) * _ramp(s, _PITCH)
     sole = toe + (heel - toe) * _ramp(s, _SOLE)[:, None]
-    forward = _ramp(s, (_HOLD_START, 1.0 - _HOLD_END))
+    hold = _HOLD_START_RUN if g.running else _HOLD_START
+    forward = np.clip((s - hold) / (1.0 - hold - _HOLD_END), 0.0, 1.0)
+    forward = forward * forward * (3.0 - 2.0 * forward)  # smoothstep: the hips lead less
     start, end = planted + toe, planted + step + heel
     height = g.swing_clearance * _ease(s / _RISE) * _ease((1.0 - s) / _RISE)
     height = height + 16.0 * g.step_height * s * s * (1.0 - s) ** 2
