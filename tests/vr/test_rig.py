@@ -109,14 +109,16 @@ def test_rig_no_clavicle() -> None:
 def test_rig_missing_head() -> None:
     s = humanoid_skeleton()
     names = tuple("Skull" if n == "Head" else n for n in s.names)
-    with pytest.raises(ValidationError, match="'head'"):
+    with pytest.raises(
+        ValidationError, match=r"^bone map: no joint for head \(a joint named Head\)"
+    ):
         rig_from_skeleton(Skeleton(names, s.parents, s.rest))
 
 
 def test_rig_missing_hand() -> None:
     s = humanoid_skeleton()
     names = tuple("LeftPaw" if n == "LeftHand" else n for n in s.names)
-    with pytest.raises(ValidationError, match=r"left\.hand"):
+    with pytest.raises(ValidationError, match=r"no joint for leftHand \(a joint named LeftWrist"):
         rig_from_skeleton(Skeleton(names, s.parents, s.rest))
 
 

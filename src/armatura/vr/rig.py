@@ -5,30 +5,27 @@ neck's parent), the neck chain (1-2 joints), the head, and per side a :class:`Li
 (optional, -1), upper arm, forearm, hand (the wrist), thigh, shin, foot (the ankle) and toe
 (optional, -1). The arm and leg chains are direct parent-child links, so two-bone IK applies.
 
-:func:`rig_from_skeleton` finds the roles by name and structure, for the armatura humanoid
-(``Hips, Spine, Chest, Neck, Head, LeftShoulder, LeftUpperArm, ...``), the CMU BVH files
-(``LeftCollar, LeftShoulder`` = upper arm, ``LeftWrist``; ``LeftHip`` = thigh ...), Mixamo
-(``mixamorig:LeftShoulder, LeftArm, LeftForeArm, LeftHand, LeftUpLeg ...``) and similar rigs:
-the hand is the joint called ``<side>wrist`` or ``<side>hand`` (names compared ignoring case,
-``_``, ``.``, spaces and a ``prefix:``); forearm and upper arm are its parent and grandparent, the
-clavicle the next parent up unless that is already the spine. The foot is ``<side>ankle`` or
-``<side>foot``, shin and thigh its parent and grandparent; the toe the foot's first child. The
-neck chain is the run of ``neck`` joints above ``head``; the spine runs from the pelvis (the
-common ancestor of the thighs and the head) up to the neck. A missing role is a
-:class:`~armatura.errors.ValidationError` naming it.
+:func:`rig_from_skeleton` takes the roles from the humanoid bone map
+(:func:`armatura.skeleton.bone_map.find_bone_map`: VRM role names found by name patterns of
+the armatura humanoid, CMU, Mixamo, Rigify, Unreal, VRM, SMPL and Biped rigs, and by topology;
+``roles=`` names some by hand) and :func:`rig_from_bone_map` lays them out: the pelvis is the
+``hips``, the neck chain runs from ``neck`` up to the head, the spine from the hips' child up
+to the neck's parent, the clavicle is ``<side>Shoulder`` (-1 when absent) and the toe
+``<side>Toes``. A missing role is a :class:`~armatura.errors.ValidationError` listing every
+role that could not be found.
 """
 
 from __future__ import annotations
 
 import itertools
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 from armatura.errors import ValidationError
 from armatura.skeleton import Skeleton
+from armatura.skeleton.bone_map import BoneMap, find_bone_map
 
-__all__ = ["AvatarRig", "Limb", "rig_from_skeleton"]
-
-_SIDES = {"left": ("left", "l"), "right": ("right", "r")}
+__all__ = ["AvatarRig", "Limb", "rig_from_bone_map", "rig_from_skeleton"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -129,73 +126,40 @@ class AvatarRig:
         return (self.left, self.right)
 
 
-def _key(name: str) -> str:
-    return name.split(":")[-1].replace("_", "").replace(".", "").replace(" ", "").lower()
-
-
-def _find(lookup: dict[str, int], side: str, parts: tuple[str, ...]) -> int | None:
-    for part in parts:
-        for token in _SIDES[side]:
-            for key in (token + part, part + token):
-                if key in lookup:
-                    return lookup[key]
-    return None
-
-
-def rig_from_skeleton(skeleton: Skeleton) -> AvatarRig:
-    """The roles of ``skeleton``'s joints, found by name and structure (module docstring)."""
-    if not isinstance(skeleton, Skeleton):
-        raise ValidationError(f"skeleton: expected a Skeleton, got {type(skeleton).__name__}")
-    lookup: dict[str, int] = {}
-    for j, n in enumerate(skeleton.names):
-        lookup.setdefault(_key(n), j)
-    parents = skeleton.parents
-
-    def parent(j: int, role: str) -> int:
-        p = int(parents[j])
-        if p < 0:
-            raise ValidationError(f"rig: no joint for role {role!r} (the chain ends at a root)")
-        return p
-
-    head = lookup.get("head")
-    if head is None:
-        raise ValidationError("rig: no joint for role 'head' (expected a joint named Head)")
-    neck: list[int] = []
-    j = parent(head, "neck")
-    while "neck" in _key(skeleton.names[j]):
-        neck.insert(0, j)
-        j = parent(j, "spine")
-    if not neck:
-        neck = [parent(head, "neck")]
-        j = parent(neck[0], "spine")
-    chest = j
-    sides: dict[str, Limb] = {}
-    thighs: list[int] = []
+def rig_from_bone_map(bone_map: BoneMap) -> AvatarRig:
+    """The avatar rig of a humanoid :class:`~armatura.skeleton.bone_map.BoneMap`: the neck
+    chain runs from its ``neck`` role up to the head (1 to 3 joints), the spine from the hips'
+    child up to the neck's parent."""
+    if not isinstance(bone_map, BoneMap):
+        raise ValidationError(f"bone_map: expected a BoneMap, got {type(bone_map).__name__}")
+    skeleton, roles = bone_map.skeleton, bone_map.roles
+    head, hips = roles["head"], roles["hips"]
+    neck_start = roles.get("neck", int(skeleton.parents[head]))
+    if neck_start not in skeleton.ancestors(head):
+        raise ValidationError(
+            f"neck: expected {skeleton.names[neck_start]!r} above the head {skeleton.names[head]!r}"
+        )
+    neck = skeleton.chain(neck_start, head)[:-1]
+    chest = int(skeleton.parents[neck[0]])
+    if hips != chest and hips not in skeleton.ancestors(chest):
+        raise ValidationError(
+            f"hips: expected {skeleton.names[hips]!r} below the neck {skeleton.names[neck[0]]!r}"
+        )
+    spine = skeleton.chain(hips, chest)[1:]
+    limbs = []
     for side in ("left", "right"):
-        hand = _find(lookup, side, ("wrist", "hand"))
-        if hand is None:
-            raise ValidationError(f"rig: no joint for role '{side}.hand' (<side>Wrist/Hand)")
-        foot = _find(lookup, side, ("ankle", "foot"))
-        if foot is None:
-            raise ValidationError(f"rig: no joint for role '{side}.foot' (<side>Ankle/Foot)")
-        forearm = parent(hand, f"{side}.forearm")
-        upper = parent(forearm, f"{side}.upper_arm")
-        above = parent(upper, f"{side}.clavicle")
-        clavicle = -1 if above == chest or above in skeleton.ancestors(chest) else above
-        shin = parent(foot, f"{side}.shin")
-        thigh = parent(shin, f"{side}.thigh")
-        kids = skeleton.children(foot)
-        toe = int(kids[0]) if kids.size else -1
-        sides[side] = Limb(clavicle, upper, forearm, hand, thigh, shin, foot, toe)
-        thighs.append(thigh)
-    # pelvis: the deepest common ancestor of both thighs and the chest
-    common = set(skeleton.ancestors(thighs[0])) & set(skeleton.ancestors(thighs[1]))
-    common &= {chest, *skeleton.ancestors(chest)}
-    if not common:
-        raise ValidationError("rig: no joint for role 'pelvis' (no common ancestor of the legs)")
-    pelvis = max(common)
-    spine = skeleton.chain(pelvis, chest)[1:]
-    if not spine:
-        raise ValidationError("rig: no joint for role 'spine' between the pelvis and the neck")
-    return AvatarRig(skeleton, pelvis, tuple(spine), tuple(neck), head, sides["left"],
-                     sides["right"])  # fmt: skip
+        clavicle = roles.get(side + "Shoulder", -1)
+        toe = roles.get(side + "Toes", -1)
+        limbs.append(Limb(
+            clavicle, roles[side + "UpperArm"], roles[side + "LowerArm"], roles[side + "Hand"],
+            roles[side + "UpperLeg"], roles[side + "LowerLeg"], roles[side + "Foot"], toe,
+        ))  # fmt: skip
+    return AvatarRig(skeleton, hips, tuple(spine), tuple(neck), head, limbs[0], limbs[1])
+
+
+def rig_from_skeleton(
+    skeleton: Skeleton, roles: Mapping[str, int | str] | None = None
+) -> AvatarRig:
+    """The roles of ``skeleton``'s joints, found by name and structure
+    (:func:`~armatura.skeleton.bone_map.find_bone_map`; ``roles`` names some by hand)."""
+    return rig_from_bone_map(find_bone_map(skeleton, roles))
