@@ -17,6 +17,7 @@ keeps the bone lengths exactly; the root never moves. See ``docs/ik.md``.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
@@ -206,11 +207,13 @@ def _aim_s(local: _small.Quat, offset: _small.Vec, direction: _small.Vec) -> _sm
 
 def _aim_chain_s(
     chain: _small.Chain, local: list[_small.Quat], positions: list[_small.Vec]
-) -> list[_small.Quat]:
-    """:func:`armatura.ik.reconstruct.aim_chain` of one chain, without limits."""
+) -> tuple[list[_small.Quat], list[_small.Quat]]:
+    """:func:`armatura.ik.reconstruct.aim_chain` of one chain, without limits; and the model
+    rotations of the result (the parent frames it builds)."""
     S = _small
     out = list(local)
     parent = chain.anchor
+    model = []
     offsets = chain.offsets
     for i in range(len(local) - 1):
         a, b = positions[i], positions[i + 1]
@@ -218,6 +221,27 @@ def _aim_chain_s(
         q = _aim_s(local[i], offsets[i + 1], direction)
         out[i] = q
         parent = S.qmul(parent, q)
+        model.append(parent)
+    model.append(S.qmul(parent, local[-1]))
+    return out, model
+
+
+def _aimed_positions(chain: _small.Chain, positions: list[_small.Vec]) -> list[_small.Vec] | None:
+    """The chain positions after :func:`_aim_chain_s` at ``positions``: from the root, each
+    bone along ``positions[i + 1] - positions[i]`` at its own length (None where one of those
+    vanishes: then the aim keeps the bone as it was)."""
+    at = chain.root
+    out = [at]
+    lengths = chain.lengths
+    for i in range(len(positions) - 1):
+        a, b = positions[i], positions[i + 1]
+        dx, dy, dz = b[0] - a[0], b[1] - a[1], b[2] - a[2]
+        n2 = dx * dx + dy * dy + dz * dz
+        if n2 <= 1e-300:
+            return None
+        f = lengths[i + 1] / math.sqrt(n2)
+        at = (at[0] + dx * f, at[1] + dy * f, at[2] + dz * f)
+        out.append(at)
     return out
 
 
@@ -227,13 +251,22 @@ def _iterate_s(
     r: list[_small.Quat],
     p: list[_small.Vec],
     goal: _small.Vec,
-) -> list[_small.Quat]:
-    """:func:`_iterate` of one chain without limits (normalized, as :func:`fabrik` does)."""
+) -> tuple[list[_small.Quat], list[_small.Quat], list[_small.Vec]]:
+    """:func:`_iterate` of one chain without limits, normalized as :func:`fabrik` does; and
+    the model rotations and positions of the result.
+
+    The forward pass works in model space: with ``b`` the bone placed by the backward pass,
+    ``parent * aim(conj(parent) * model, offset, conj(parent) * d) ==
+    rotation_between(b, d) * model`` (a rotation of both vectors turns the shortest arc
+    alike), so each joint costs one shortest arc and the joint's new frame is the model
+    rotation the forward kinematics would give (to rounding)."""
     S = _small
     m = len(q) - 1
     off = chain.offsets
+    lengths = chain.lengths
     new = list(p)
     model = list(r)
+    back: list[_small.Vec] = [(0.0, 0.0, 0.0)] * m
     new[m] = goal
     for i in range(m - 1, -1, -1):
         bone = S.qrot(model[i], off[i + 1])
@@ -241,30 +274,44 @@ def _iterate_s(
         pi = p[i]
         swing = S.rotation_between(bone, (target[0] - pi[0], target[1] - pi[1], target[2] - pi[2]))
         model[i] = S.qmul(swing, model[i])
-        back = S.qrot(model[i], off[i + 1])
-        new[i] = (target[0] - back[0], target[1] - back[1], target[2] - back[2])
+        b = S.qrot(model[i], off[i + 1])
+        back[i] = b
+        new[i] = (target[0] - b[0], target[1] - b[1], target[2] - b[2])
     out = list(q)
+    rot = list(r)
+    pos = list(p)
     parent = chain.anchor
     at = p[0]
     for i in range(m):
-        inv = S.qconj(parent)
-        base = S.qmul(inv, model[i])
         nxt = new[i + 1]
-        direction = S.qrot(inv, (nxt[0] - at[0], nxt[1] - at[1], nxt[2] - at[2]))
-        o = _aim_s(base, off[i + 1], direction)
-        parent = S.qmul(parent, o)
-        at = S.add(at, S.qrot(parent, off[i + 1]))
-        if S.qdot(o, q[i]) < 0:
-            o = (-o[0], -o[1], -o[2], -o[3])
-        out[i] = S.qnormalize(o)
-    return out
+        d = (nxt[0] - at[0], nxt[1] - at[1], nxt[2] - at[2])
+        frame = S.qmul(S.rotation_between(back[i], d), model[i])
+        o = S.qmul(S.qconj(parent), frame)
+        x, y, z, w = o
+        qi = q[i]
+        if x * qi[0] + y * qi[1] + z * qi[2] + w * qi[3] < 0:
+            x, y, z, w = -x, -y, -z, -w
+        n = math.sqrt(x * x + y * y + z * z + w * w)
+        out[i] = (x / n, y / n, z / n, w / n)
+        parent = frame
+        rot[i] = frame
+        dd = d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
+        if dd > 1e-300:
+            f = lengths[i + 1] / math.sqrt(dd)
+            at = (at[0] + d[0] * f, at[1] + d[1] * f, at[2] + d[2] * f)
+        else:
+            at = S.add(at, S.qrot(frame, off[i + 1]))
+        pos[i + 1] = at
+    rot[m] = S.qmul(parent, q[m])
+    return out, rot, pos
 
 
 def _single(
     chain: _small.Chain, goal: _small.Vec, tol: float, max_iterations: int
 ) -> IKResult | None:
     """:func:`fabrik` of one chain, one target, no limits, no ``initial``, in Python floats:
-    the batched steps for a batch of one."""
+    the batched steps for a batch of one. The over-relaxed step is judged by its positions
+    alone (each bone along the displaced joints); its rotations are built only when it wins."""
     S = _small
     local = list(chain.local)
     rot, pos = chain.forward(local)
@@ -283,26 +330,31 @@ def _single(
         for k in range(1, m + 1):
             acc += chain.lengths[k]
             line.append(S.add(root, S.scale(direction, acc)))
-        local = _aim_chain_s(chain, local, line)
+        local, _ = _aim_chain_s(chain, local, line)
         rot, pos = chain.forward(local)
         error = S.norm(S.sub(goal, pos[m]))
         iterations, done = 1, True
+    w = OMEGA
     for _ in range(max_iterations):
         if done:
             break
-        q = _iterate_s(chain, local, rot, pos, goal)
-        r, p = chain.forward(q)
+        q, r, p = _iterate_s(chain, local, rot, pos, goal)
         new_error = S.norm(S.sub(goal, p[m]))
-        w = OMEGA
         bold_at = [
             (a[0] + w * (b[0] - a[0]), a[1] + w * (b[1] - a[1]), a[2] + w * (b[2] - a[2]))
             for a, b in zip(pos, p, strict=True)
         ]
-        bold = _aim_chain_s(chain, q, bold_at)
-        rb, pb = chain.forward(bold)
-        bold_error = S.norm(S.sub(goal, pb[m]))
-        if bold_error < new_error:
-            q, r, p, new_error = bold, rb, pb, bold_error
+        pb = _aimed_positions(chain, bold_at)
+        if pb is None:
+            bold, rb = _aim_chain_s(chain, q, bold_at)
+            rb, pb = chain.forward(bold)
+            if S.norm(S.sub(goal, pb[m])) < new_error:
+                q, r, p, new_error = bold, rb, pb, S.norm(S.sub(goal, pb[m]))
+        else:
+            bold_error = S.norm(S.sub(goal, pb[m]))
+            if bold_error < new_error:
+                q, r = _aim_chain_s(chain, q, bold_at)
+                p, new_error = pb, bold_error
         stalled = abs(error - new_error) <= 1e-6 * tol
         local, rot, pos, error = q, r, p, new_error
         iterations += 1
