@@ -27,6 +27,7 @@ import dataclasses
 import sys
 import time
 from collections.abc import Callable
+from functools import partial
 from pathlib import Path
 
 if __name__ == "__main__":  # run as a script: find armatura's sources if it is not installed
@@ -77,9 +78,7 @@ def main(argv: list[str] | None = None) -> None:
         params = GaitParams(speed=speed)
         clip = generate_gait(skeleton, params, duration=4.0)
         skate = 100.0 * clip_foot_skating(skeleton, clip)
-        took = _best_of(
-            lambda p=params: generate_gait(skeleton, p, duration=seconds, fps=60), repeats
-        )
+        took = _best_of(partial(generate_gait, skeleton, params, duration=seconds), repeats)
         label = f"gait {speed:g} m/s" + (" (run)" if params.running else "")
         print(f"{label:<28}{skate:>10.2f}{skate / cmu:>8.2f}x{1000 * took / seconds:>19.1f}")
     for emotion in EMOTIONS:
