@@ -12,12 +12,18 @@ joint and elbow as six revolute links, one ``inverse_kinematics`` call per arm p
 captured wrist positions relative to the captured shoulders, timed on the first 60 frames.
 Its ratio is per avatar-frame, and it is the arms only, so it flatters the peer. The 90 Hz
 frame budget (11.1 ms) is printed beside our time per frame.
+
+The live avatar (:class:`armatura.vr.live.LiveAvatar`) is timed per call: the median of 1,000
+``update`` calls for one avatar fed the walk frame by frame, and for 100 avatars in one batched
+call, beside the offline solve's time per frame of the same walk (ratio: offline per frame over
+one live update; 100 single updates over one batched call).
 """
 
 from __future__ import annotations
 
 import time
 import warnings
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -26,6 +32,7 @@ from _timing import Case, Config, Row, best_of, skipped
 from armatura.anim import sample
 from armatura.io import bvh
 from armatura.skeleton import local_to_model
+from armatura.vr.live import LiveAvatar
 from armatura.vr.rig import rig_from_skeleton
 from armatura.vr.simulate import DeviceOffsets, trace_from_motion
 from armatura.vr.solver import solve
@@ -109,5 +116,73 @@ def _solve(config: Config) -> list[Row]:
     ]  # fmt: skip
 
 
+def _median_call(update: Callable[[int], object], calls: int) -> float:
+    """Median seconds of ``update(i)`` over ``calls`` calls (after 20 warm-up calls)."""
+    for i in range(20):
+        update(i)
+    spans = np.empty(calls)
+    for i in range(calls):
+        start = time.perf_counter()
+        update(20 + i)
+        spans[i] = time.perf_counter() - start
+    return float(np.median(spans))
+
+
+def _live(config: Config) -> list[Row]:
+    """Per-call latency of :meth:`LiveAvatar.update` (one avatar; 100 batched) beside the
+    offline solve's time per frame on the same trace."""
+    skeleton, world, times = _capture()
+    offsets = DeviceOffsets()
+    trace = trace_from_motion(skeleton, world, times, offsets=offsets)  # type: ignore[arg-type]
+    frames = len(trace)
+    rig = rig_from_skeleton(skeleton)  # type: ignore[arg-type]
+    offline = best_of(lambda: solve(rig, trace, offsets=offsets), config, repeats=3)
+    per_frame = offline.seconds / frames
+    calls = 200 if config.quick else 1000
+    one = LiveAvatar(rig, offsets=offsets)
+
+    def single(i: int) -> object:
+        k = i % frames
+        if k == 0:
+            one.reset()
+        return one.update(trace.times[k], trace.positions[k], trace.rotations[k], trace.valid[k])
+
+    count = 100
+    many = LiveAvatar(rig, count=count, offsets=offsets)
+    shift = np.arange(count) * 7 % frames  # each avatar at another point of the walk
+
+    def batched(i: int) -> object:
+        k = (i % (frames - 1)) + 1
+        if k == 1:
+            many.reset()
+        at = (shift + k) % frames
+        return many.update(trace.times[k], trace.positions[at], trace.rotations[at],
+                           trace.valid[at])  # fmt: skip
+
+    t_one = _median_call(single, calls)
+    t_many = _median_call(batched, calls // 4 if config.quick else calls)
+    budget = "90 Hz frame 11.1 ms; targets 1 ms (1 avatar), 5 ms (100 avatars)"
+    return [
+        Row(GROUP, "vr live update, 1 avatar (median per call)", "offline solve, per frame",
+            t_one, per_frame, None,
+            f"{1e6 * t_one:,.0f} us per update; offline {frames / offline.seconds:,.0f} "
+            f"frames/s; {budget}", (calls, offline.runs)),
+        Row(GROUP, f"vr live update, {count} avatars batched (median per call)",
+            f"{count} single-avatar updates", t_many, count * t_one, None,
+            f"{1e3 * t_many:.2f} ms per call, {1e6 * t_many / count:.1f} us per avatar; "
+            f"offline {1e6 * per_frame:.1f} us per frame", (calls, calls)),
+    ]  # fmt: skip
+
+
 def cases(config: Config) -> list[Case]:
-    return [Case(GROUP, "vr_solve", _solve)]
+    return [Case(GROUP, "vr_solve", _solve), Case(GROUP, "vr_live", _live)]
+
+
+if __name__ == "__main__":  # python3 bench/vr.py [--quick]: the live rows and the solve row
+    import sys
+
+    cfg = Config.make(quick="--quick" in sys.argv)
+    for row in [*_live(cfg), *_solve(cfg)]:
+        ratio = f"{row.ratio:.2f}x" if row.ratio is not None else "-"
+        print(f"{row.name}: ours {row.ours_s} s, {row.peer} {row.peer_s} s, ratio {ratio}; "
+              f"{row.note}")  # fmt: skip

@@ -72,6 +72,21 @@ def clavicle_rotation(
     return quat.multiply(parent_delta, quat.multiply(shrug, q0[j]))
 
 
+def _posed_joints(rig: AvatarRig, skeleton: Skeleton) -> list[int]:
+    """The joints the pass must visit, parents first: those with a role and their ancestors
+    (the others, fingers, toes and end sites, keep their rest local rotations, and no role
+    reads their frames)."""
+    roles = {rig.pelvis, *rig.spine, *rig.neck, rig.head}
+    for limb in rig.limbs:
+        roles |= {limb.upper_arm, limb.forearm, limb.hand, limb.thigh, limb.shin, limb.foot}
+        if limb.clavicle >= 0:
+            roles.add(limb.clavicle)
+    need = set(roles)
+    for j in roles:
+        need.update(int(a) for a in skeleton.ancestors(j))
+    return sorted(need)
+
+
 def pose_joints(
     rig: AvatarRig,
     skeleton: Skeleton,
@@ -99,7 +114,7 @@ def pose_joints(
     hand_of = {limb.hand: s for s, limb in enumerate(rig.limbs)}
     foot_of = {limb.foot: s for s, limb in enumerate(rig.limbs)}
     solved: dict[int, Float] = {}  # local rotations fixed by a chain solve
-    for j in range(len(skeleton)):
+    for j in _posed_joints(rig, skeleton):
         p = int(skeleton.parents[j])
         if p < 0:
             prot, ppos = quat.identity(count), np.zeros((count, 3))
