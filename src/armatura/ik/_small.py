@@ -309,3 +309,35 @@ def unfold_stuck(chain: Chain, pos: list[Vec], goal: Vec, tol: float) -> bool:
     reach = norm(sub(goal, pos[0])) < chain.total - tol
     missed = norm(sub(goal, pos[-1])) > tol
     return across <= 1e-9 * sc and aim_off <= 1e-9 * sc and size > 0 and reach and missed
+
+
+def turn_by(u: Vec, v: Vec, q: Quat) -> Quat:
+    """``rotation_between(u, v) * q`` in one call (the hot step of the chain solvers):
+    :func:`rotation_between` and :func:`qmul` written out."""
+    ux, uy, uz = u
+    vx, vy, vz = v
+    nu2 = ux * ux + uy * uy + uz * uz
+    nv2 = vx * vx + vy * vy + vz * vz
+    if nu2 <= 1e-300 or nv2 <= 1e-300:
+        return qmul(IDENTITY, q)
+    nu, nv = math.sqrt(nu2), math.sqrt(nv2)
+    ux, uy, uz = ux / nu, uy / nu, uz / nu
+    vx, vy, vz = vx / nv, vy / nv, vz / nv
+    c = ux * vx + uy * vy + uz * vz
+    wx, wy, wz = vx - c * ux, vy - c * uy, vz - c * uz
+    x = uy * wz - uz * wy
+    y = uz * wx - ux * wz
+    z = ux * wy - uy * wx
+    s2 = x * x + y * y + z * z
+    w = s2 / (1.0 + abs(c)) if c < 0 else 1.0 + c
+    if w < 1e-200:
+        return qmul(from_two_vectors(u, v), q)
+    n = math.sqrt(x * x + y * y + z * z + w * w)
+    ax, ay, az, aw = x / n, y / n, z / n, w / n
+    bx, by, bz, bw = q
+    return (
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+        aw * bw - ax * bx - ay * by - az * bz,
+    )

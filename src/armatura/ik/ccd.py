@@ -184,8 +184,8 @@ def _single(chain: _small.Chain, goal: _small.Vec, tol: float, max_iterations: i
             parent = chain.anchor if k == 0 else rot[k - 1]
             pk, rk = pos[k], rot[k]
             arm = (end[0] - pk[0], end[1] - pk[1], end[2] - pk[2])
-            turn = S.rotation_between(arm, (goal[0] - pk[0], goal[1] - pk[1], goal[2] - pk[2]))
-            wanted = S.qmul(S.qconj(parent), S.qmul(turn, rk))
+            turned = S.turn_by(arm, (goal[0] - pk[0], goal[1] - pk[1], goal[2] - pk[2]), rk)
+            wanted = S.qmul(S.qconj(parent), turned)
             kept = S.qmul(S.qmul(parent, wanted), S.qconj(rk))
             q[k] = wanted
             end = S.add(pk, S.qrot(kept, arm))

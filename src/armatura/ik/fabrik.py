@@ -199,7 +199,7 @@ def fabrik(
 def _aim_s(local: _small.Quat, offset: _small.Vec, direction: _small.Vec) -> _small.Quat:
     """:func:`armatura.ik.chain.aim` of one rotation."""
     S = _small
-    out = S.qmul(S.rotation_between(S.qrot(local, offset), direction), local)
+    out = S.turn_by(S.qrot(local, offset), direction, local)
     if S.qdot(out, local) < 0:
         return (-out[0], -out[1], -out[2], -out[3])
     return out
@@ -272,9 +272,9 @@ def _iterate_s(
         bone = S.qrot(model[i], off[i + 1])
         target = new[i + 1]
         pi = p[i]
-        swing = S.rotation_between(bone, (target[0] - pi[0], target[1] - pi[1], target[2] - pi[2]))
-        model[i] = S.qmul(swing, model[i])
-        b = S.qrot(model[i], off[i + 1])
+        mi = S.turn_by(bone, (target[0] - pi[0], target[1] - pi[1], target[2] - pi[2]), model[i])
+        model[i] = mi
+        b = S.qrot(mi, off[i + 1])
         back[i] = b
         new[i] = (target[0] - b[0], target[1] - b[1], target[2] - b[2])
     out = list(q)
@@ -285,7 +285,7 @@ def _iterate_s(
     for i in range(m):
         nxt = new[i + 1]
         d = (nxt[0] - at[0], nxt[1] - at[1], nxt[2] - at[2])
-        frame = S.qmul(S.rotation_between(back[i], d), model[i])
+        frame = S.turn_by(back[i], d, model[i])
         o = S.qmul(S.qconj(parent), frame)
         x, y, z, w = o
         qi = q[i]
