@@ -1,4 +1,5 @@
-"""Inverse kinematics: armatura's FABRIK, CCD and DLS against ikpy, FABRIK-paper style.
+"""Inverse kinematics: armatura's FABRIK, CCD and DLS against ikpy, FABRIK-paper style, and the
+latency of one call (a batch of one, as a game calls IK per character per frame).
 
 Usage (from the repository root)::
 
@@ -17,6 +18,12 @@ timed on the first 300 targets (30 quick), each ball joint being three revolute 
 z) and its ``least_squares`` stopped as soon as it is within the tolerance (see
 :mod:`armatura.app.ik_bench`). ``ratio = ikpy / ours`` per solve: the target is >= 100x at equal or
 better error.
+
+The second table is per call: the median of many single calls (one target, the rest pose, each
+solver's defaults) in microseconds, beside the batched time per solve and solves per second,
+and ikpy's median per call on the same chain; two-bone runs on a 3-joint chain of the same
+setup (:func:`armatura.app.ik_bench.setup` with 3 joints), against ikpy on that chain (6
+revolute links). Targets per call: two-bone <= 50 us, FABRIK and DLS <= 200 us.
 """
 
 from __future__ import annotations
@@ -33,8 +40,19 @@ if __name__ == "__main__":  # run as a script: find _timing and, if needed, arma
     except ImportError:
         sys.path.insert(0, str(HERE.parent / "src"))
 
+from dataclasses import dataclass
+
 from _timing import Case, Config, Row
-from armatura.app.ik_bench import SOLVERS, Comparison, compare, ikpy_available
+from armatura.app.ik_bench import (
+    SOLVERS,
+    Comparison,
+    compare,
+    ikpy_available,
+    latency,
+    run_ikpy,
+    run_solver,
+    setup,
+)
 
 __all__ = ["cases", "main"]
 
@@ -58,6 +76,55 @@ def run(quick: bool, *, targets: int | None = None, ikpy_targets: int | None = N
         ikpy_targets=m if ikpy_targets is None else ikpy_targets,
         repeats=REPEATS,
     )
+
+
+@dataclass(frozen=True, slots=True)
+class Latency:
+    """One solver's single-call latency beside its batched cost (microseconds) and ikpy's
+    median per call on the same chain (None without ikpy)."""
+
+    solver: str
+    joints: int
+    us_per_call: float
+    batched_us_per_solve: float
+    ikpy_us_per_call: float | None
+
+    @property
+    def batched_solves_per_s(self) -> float:
+        return 1e6 / self.batched_us_per_solve
+
+
+def latencies(comparison: Comparison, quick: bool) -> list[Latency]:
+    """Single-call latency of two-bone (3-joint chain) and of the chain solvers (the
+    comparison's chain), with the batched figures and ikpy per call."""
+    calls = 100 if quick else 400
+    chain_peer = comparison.row("ikpy")
+    out = []
+    small = setup(3, 1_000 if quick else 10_000, 0)
+    batched = run_solver(small, "two_bone", repeats=REPEATS)
+    peer = run_ikpy(small, count=20 if quick else 100) if ikpy_available() else None
+    out.append(
+        Latency(
+            "two_bone",
+            3,
+            latency(small, "two_bone", calls=10 * calls),
+            batched.us_per_solve,
+            None if peer is None else peer.us_per_call,
+        )
+    )
+    for solver in ("fabrik", "dls", "ccd"):
+        mine = comparison.row(solver)
+        assert mine is not None
+        out.append(
+            Latency(
+                solver,
+                comparison.setup.joints,
+                latency(comparison.setup, solver, calls=calls),
+                mine.us_per_solve,
+                None if chain_peer is None else chain_peer.us_per_call,
+            )
+        )
+    return out
 
 
 def rows(comparison: Comparison) -> list[Row]:
@@ -88,8 +155,24 @@ def rows(comparison: Comparison) -> list[Row]:
     return out
 
 
+def latency_rows(found: list[Latency]) -> list[Row]:
+    """One ``bench/run.py`` row per solver: one call against one ikpy call."""
+    out = []
+    for item in found:
+        name = f"ik {item.solver} {item.joints} joints, one call (batch 1, median)"
+        peer = None if item.ikpy_us_per_call is None else item.ikpy_us_per_call * 1e-6
+        note = (
+            f"batched {item.batched_us_per_solve:,.1f} us/solve "
+            f"({item.batched_solves_per_s:,.0f} solves/s); one call / batched "
+            f"{item.us_per_call / item.batched_us_per_solve:,.1f}x"
+        )
+        out.append(Row(GROUP, name, "ikpy per call", item.us_per_call * 1e-6, peer, None, note))
+    return out
+
+
 def _all(config: Config) -> list[Row]:
-    return rows(run(config.quick))
+    comparison = run(config.quick)
+    return rows(comparison) + latency_rows(latencies(comparison, config.quick))
 
 
 def cases(config: Config) -> list[Case]:
@@ -147,13 +230,52 @@ def _print(comparison: Comparison) -> None:
         )
 
 
+def _print_latency(found: list[Latency]) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title="IK, one call (batch 1, rest pose, the solver's defaults), median")
+    columns = (
+        "solver", "joints", "us / call", "batched us / solve", "batched solves / s",
+        "call / batched", "ikpy us / call", "ikpy / ours (per call)",
+    )  # fmt: skip
+    for column in columns:
+        table.add_column(column, justify="left" if column == "solver" else "right")
+    for item in found:
+        peer = item.ikpy_us_per_call
+        table.add_row(
+            item.solver,
+            str(item.joints),
+            f"{item.us_per_call:,.1f}",
+            f"{item.batched_us_per_solve:,.1f}",
+            f"{item.batched_solves_per_s:,.0f}",
+            f"{item.us_per_call / item.batched_us_per_solve:,.1f}x",
+            "-" if peer is None else f"{peer:,.0f}",
+            "-" if peer is None else f"{peer / item.us_per_call:,.0f}x",
+        )
+    console = Console(width=max(120, Console().width))
+    console.print(table)
+    goals = {"two_bone": 50.0, "fabrik": 200.0, "dls": 200.0}
+    for item in found:
+        if item.solver in goals:
+            goal = goals[item.solver]
+            verdict = "meets" if item.us_per_call <= goal else "misses"
+            console.print(
+                f"{item.solver}: {item.us_per_call:,.1f} us per call -> {verdict} the target "
+                f"(<= {goal:g} us)",
+                highlight=False,
+            )
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="1,000 targets, ikpy on 30")
     parser.add_argument("--targets", type=int, help="number of targets (default 10,000)")
     parser.add_argument("--ikpy-targets", type=int, help="targets ikpy is timed on (300)")
     args = parser.parse_args(argv)
-    _print(run(args.quick, targets=args.targets, ikpy_targets=args.ikpy_targets))
+    comparison = run(args.quick, targets=args.targets, ikpy_targets=args.ikpy_targets)
+    _print(comparison)
+    _print_latency(latencies(comparison, args.quick))
     return 0
 
 

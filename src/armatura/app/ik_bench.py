@@ -35,7 +35,7 @@ import inspect
 import time
 import warnings
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -46,6 +46,7 @@ from armatura.ik.ccd import ccd
 from armatura.ik.fabrik import fabrik
 from armatura.ik.jacobian import dls
 from armatura.ik.result import IKResult
+from armatura.ik.two_bone import two_bone
 from armatura.math import euler, quat
 from armatura.skeleton import Pose, Skeleton, local_to_model
 
@@ -61,6 +62,7 @@ __all__ = [
     "ikpy_available",
     "ikpy_chain",
     "ikpy_rotations",
+    "latency",
     "run_ikpy",
     "run_solver",
     "setup",
@@ -112,6 +114,7 @@ class Row:
     us_per_solve: float
     targets: int
     note: str = ""
+    us_per_call: float | None = None
 
     def as_dict(self) -> dict[str, Any]:
         out: dict[str, Any] = {
@@ -121,6 +124,8 @@ class Row:
             "median_iterations": self.median_iterations,
             "us_per_solve": self.us_per_solve,
         }
+        if self.us_per_call is not None:
+            out["us_per_call"] = self.us_per_call
         if self.note:
             out["note"] = self.note
         return out
@@ -213,15 +218,25 @@ def _row(
     )
 
 
-def run_solver(setup: Setup, solver: str, *, repeats: int = 3) -> Row:
-    """Time armatura's ``solver`` (fabrik, ccd or dls) on every target in one batched call."""
+def _solver(setup: Setup, solver: str) -> tuple[Solver, dict[str, Any]]:
+    """The function and the options of ``solver`` (fabrik, ccd, dls, or two_bone on a
+    3-joint setup) under the comparison's rules."""
+    if solver == "two_bone":
+        if setup.joints != 3:
+            raise ValidationError(f"solver: two_bone needs a 3-joint chain, got {setup.joints}")
+        return two_bone, {"tolerance": setup.tolerance}
     if solver not in _SOLVERS:
         raise ValidationError(f"solver: expected one of {', '.join(SOLVERS)}, got {solver!r}")
-    fn = _SOLVERS[solver]
+    return _SOLVERS[solver], {"tolerance": setup.tolerance, "max_iterations": MAX_ITERATIONS}
+
+
+def run_solver(setup: Setup, solver: str, *, repeats: int = 3) -> Row:
+    """Time armatura's ``solver`` (fabrik, ccd, dls; two_bone on a 3-joint setup) on every
+    target in one batched call."""
+    fn, options = _solver(setup, solver)
     runs = _check_count(repeats, "repeats", 1)
     targets = setup.targets
     pose = setup.skeleton.rest.broadcast_to((len(targets),))
-    options = {"tolerance": setup.tolerance, "max_iterations": MAX_ITERATIONS}
     warm = min(len(targets), _WARMUP)
     fn(setup.skeleton, pose[:warm], setup.chain, targets[:warm], **options)
     best = np.inf
@@ -232,6 +247,26 @@ def run_solver(setup: Setup, solver: str, *, repeats: int = 3) -> Row:
         best = min(best, time.perf_counter() - start)
     assert result is not None  # runs >= 1
     return _row(solver, setup, result.rotations_local, targets, result.iterations, best)
+
+
+def latency(setup: Setup, solver: str, *, calls: int = 200) -> float:
+    """Median microseconds of one call of ``solver`` for one target (a batch of one: the rest
+    pose, ``targets[k]`` as a ``(3,)`` array), called as a user would, with the solver's
+    defaults (the same tolerance and iteration cap as the batched rows), over ``calls``
+    calls cycling through the targets (after a few warm-up calls)."""
+    fn, _ = _solver(setup, solver)
+    count = _check_count(calls, "calls", 1)
+    skeleton, rest, chain = setup.skeleton, setup.skeleton.rest, setup.chain
+    targets = [np.array(t) for t in setup.targets[: min(len(setup.targets), count)]]
+    for t in targets[:_WARMUP]:
+        fn(skeleton, rest, chain, t)
+    times = np.empty(count)
+    for k in range(count):
+        t = targets[k % len(targets)]
+        start = time.perf_counter()
+        fn(skeleton, rest, chain, t)
+        times[k] = time.perf_counter() - start
+    return float(np.median(times)) * 1e6
 
 
 def ikpy_available() -> bool:
@@ -310,14 +345,16 @@ def run_ikpy(setup: Setup, *, count: int = 100) -> Row:
 
     options: dict[str, Any] = {"optimizer_kwargs": {"callback": callback}} if stop_early else {}
     solutions = np.empty((n, len(chain.links)))
+    per_call = np.empty(n)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         chain.inverse_kinematics(targets[0], initial_position=initial)  # warm-up
-        start = time.perf_counter()
         for k in range(n):
             current[0] = k
+            start = time.perf_counter()
             solutions[k] = chain.inverse_kinematics(targets[k], initial_position=initial, **options)
-        seconds = time.perf_counter() - start
+            per_call[k] = time.perf_counter() - start
+        seconds = float(per_call.sum())
     from ikpy import __version__ as ikpy_version
 
     parts = [
@@ -328,7 +365,7 @@ def run_ikpy(setup: Setup, *, count: int = 100) -> Row:
     ]
     if n < len(setup.targets):
         parts.append(f"one target per call: timed on the first {n} of {len(setup.targets)}")
-    return _row(
+    row = _row(
         "ikpy",
         setup,
         ikpy_rotations(solutions),
@@ -337,6 +374,7 @@ def run_ikpy(setup: Setup, *, count: int = 100) -> Row:
         seconds,
         "; ".join(parts),
     )
+    return replace(row, us_per_call=float(np.median(per_call)) * 1e6)
 
 
 def compare(
