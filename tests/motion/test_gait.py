@@ -290,3 +290,20 @@ def test_swing_clearance_is_kept(skeleton: Skeleton) -> None:
 def test_heel_point_is_under_and_behind_the_ankle(skeleton: Skeleton) -> None:
     heel = heel_point(skeleton, "LeftFoot")
     assert np.allclose(heel, [0.0, -0.05, -0.25 * 0.13])
+
+
+def test_feet_without_toe_joints(skeleton: Skeleton) -> None:
+    # the heel and the toe are the ankle's ground point: the foot lands flat, nothing slides
+    keep = [j for j, n in enumerate(skeleton.names) if "Toes" not in n]
+    names = tuple(skeleton.names[j] for j in keep)
+    parents = np.array([keep.index(int(skeleton.parents[j])) if j else -1 for j in keep])
+    offsets = skeleton.rest.translation[keep]
+    bare = Skeleton.from_offsets(names, parents.astype(np.int32), offsets)
+    clip = generate_gait(bare, GaitParams(speed=1.4), duration=3.0)
+    _, p = positions(clip, bare)
+    ankle = p[:, bare.index("LeftFoot")]
+    assert ankle[:, 1].min() == pytest.approx(0.0, abs=1e-9)  # the lowest joint touches y = 0
+    down = ankle[:, 1] < 1e-9
+    step = np.linalg.norm(np.diff(ankle, axis=0), axis=1)
+    assert down.mean() > 0.4 and np.max(step[down[1:] & down[:-1]]) < 1e-9
+    assert p[..., 1].min() > -1e-3

@@ -76,9 +76,8 @@ def _ramp(x: Float, span: tuple[float, float]) -> Float:
 def _pitch(v: Float, p: Float) -> Float:
     """Offsets ``v (..., 3)`` turned toe up by ``p (...)`` rad (about model +X, by ``-p``)."""
     c, s = np.cos(p), np.sin(p)
-    return np.stack(
-        [v[..., 0] + 0 * p, v[..., 1] * c + v[..., 2] * s, v[..., 2] * c - v[..., 1] * s], -1
-    )
+    y, z = v[..., 1] * c + v[..., 2] * s, v[..., 2] * c - v[..., 1] * s
+    return np.stack([np.broadcast_to(v[..., 0], y.shape), y, z], axis=-1)
 
 
 class _Foot(NamedTuple):
