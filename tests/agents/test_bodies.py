@@ -104,7 +104,7 @@ def test_stop_blends_to_standing() -> None:
     assert np.all(after == after[:1])  # still frames are identical
     hips = b.root_translation[:, 0, 1]
     rise = hips[-1] - hips[55:].min()  # the hips rise from the walk's crouch to standing
-    assert rise > 0.05
+    assert rise > 0.03  # the walk with heel-toe rolls crouches about 4 cm (was 6 before them)
     assert np.max(np.abs(np.diff(hips[55:]))) < 0.25 * rise  # spread over frames: no pop
     assert b.headings[-1, 0] == pytest.approx(0.0)  # heading held
 
