@@ -268,40 +268,54 @@ def _iterate_s(
     model = list(r)
     back: list[_small.Vec] = [(0.0, 0.0, 0.0)] * m
     new[m] = goal
+    turn_by = S.turn_by
     for i in range(m - 1, -1, -1):
-        bone = S.qrot(model[i], off[i + 1])
+        ox, oy, oz = off[i + 1]
+        x, y, z, w = model[i]
+        tx, ty, tz = 2.0 * (y * oz - z * oy), 2.0 * (z * ox - x * oz), 2.0 * (x * oy - y * ox)
+        bone = (ox + w * tx + (y * tz - z * ty), oy + w * ty + (z * tx - x * tz),
+                oz + w * tz + (x * ty - y * tx))  # fmt: skip
         target = new[i + 1]
         pi = p[i]
-        mi = S.turn_by(bone, (target[0] - pi[0], target[1] - pi[1], target[2] - pi[2]), model[i])
+        mi = turn_by(bone, (target[0] - pi[0], target[1] - pi[1], target[2] - pi[2]), model[i])
         model[i] = mi
-        b = S.qrot(mi, off[i + 1])
-        back[i] = b
-        new[i] = (target[0] - b[0], target[1] - b[1], target[2] - b[2])
+        x, y, z, w = mi
+        tx, ty, tz = 2.0 * (y * oz - z * oy), 2.0 * (z * ox - x * oz), 2.0 * (x * oy - y * ox)
+        bx = ox + w * tx + (y * tz - z * ty)
+        by = oy + w * ty + (z * tx - x * tz)
+        bz = oz + w * tz + (x * ty - y * tx)
+        back[i] = (bx, by, bz)
+        new[i] = (target[0] - bx, target[1] - by, target[2] - bz)
     out = list(q)
     rot = list(r)
     pos = list(p)
-    parent = chain.anchor
+    px, py, pz, pw = chain.anchor
     at = p[0]
     for i in range(m):
         nxt = new[i + 1]
-        d = (nxt[0] - at[0], nxt[1] - at[1], nxt[2] - at[2])
-        frame = S.turn_by(back[i], d, model[i])
-        o = S.qmul(S.qconj(parent), frame)
-        x, y, z, w = o
+        dx, dy, dz = nxt[0] - at[0], nxt[1] - at[1], nxt[2] - at[2]
+        frame = turn_by(back[i], (dx, dy, dz), model[i])
+        # conj(parent) * frame
+        bx, by, bz, bw = frame
+        x = pw * bx - px * bw - py * bz + pz * by
+        y = pw * by + px * bz - py * bw - pz * bx
+        z = pw * bz - px * by + py * bx - pz * bw
+        w = pw * bw + px * bx + py * by + pz * bz
         qi = q[i]
         if x * qi[0] + y * qi[1] + z * qi[2] + w * qi[3] < 0:
             x, y, z, w = -x, -y, -z, -w
         n = math.sqrt(x * x + y * y + z * z + w * w)
         out[i] = (x / n, y / n, z / n, w / n)
-        parent = frame
+        px, py, pz, pw = frame
         rot[i] = frame
-        dd = d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
+        dd = dx * dx + dy * dy + dz * dz
         if dd > 1e-300:
             f = lengths[i + 1] / math.sqrt(dd)
-            at = (at[0] + d[0] * f, at[1] + d[1] * f, at[2] + d[2] * f)
+            at = (at[0] + dx * f, at[1] + dy * f, at[2] + dz * f)
         else:
             at = S.add(at, S.qrot(frame, off[i + 1]))
         pos[i + 1] = at
+    parent = (px, py, pz, pw)
     rot[m] = S.qmul(parent, q[m])
     return out, rot, pos
 

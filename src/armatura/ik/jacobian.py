@@ -13,6 +13,7 @@ See ``docs/ik.md``.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
@@ -236,24 +237,23 @@ def _is_nested(spec: object) -> bool:
     )
 
 
-def _solve3(a: list[list[float]], b: _small.Vec) -> _small.Vec:
-    """``a x = b`` for a 3 x 3 ``a`` (Gaussian elimination with partial pivoting)."""
-    m = [[a[0][0], a[0][1], a[0][2], b[0]], [a[1][0], a[1][1], a[1][2], b[1]],
-         [a[2][0], a[2][1], a[2][2], b[2]]]  # fmt: skip
-    for c in range(3):
-        p = max(range(c, 3), key=lambda r: abs(m[r][c]))
-        if p != c:
-            m[c], m[p] = m[p], m[c]
-        pivot = m[c]
-        for r in range(c + 1, 3):
-            f = m[r][c] / pivot[c]
-            row = m[r]
-            for k in range(c, 4):
-                row[k] -= f * pivot[k]
-    z = m[2][3] / m[2][2]
-    y = (m[1][3] - m[1][2] * z) / m[1][1]
-    x = (m[0][3] - m[0][1] * y - m[0][2] * z) / m[0][0]
-    return (x, y, z)
+def _solve3(a: tuple[float, ...], b: _small.Vec) -> _small.Vec:
+    """``A x = b`` for the symmetric 3 x 3 ``A = (a00, a11, a22, a01, a02, a12)`` (positive
+    definite here: ``J J^T + lambda^2 I``), by Cramer's rule."""
+    a00, a11, a22, a01, a02, a12 = a
+    c00 = a11 * a22 - a12 * a12
+    c01 = a02 * a12 - a01 * a22
+    c02 = a01 * a12 - a02 * a11
+    det = a00 * c00 + a01 * c01 + a02 * c02
+    c11 = a00 * a22 - a02 * a02
+    c12 = a01 * a02 - a00 * a12
+    c22 = a00 * a11 - a01 * a01
+    b0, b1, b2 = b
+    return (
+        (c00 * b0 + c01 * b1 + c02 * b2) / det,
+        (c01 * b0 + c11 * b1 + c12 * b2) / det,
+        (c02 * b0 + c12 * b1 + c22 * b2) / det,
+    )
 
 
 def _single(
@@ -261,7 +261,7 @@ def _single(
 ) -> IKResult | None:
     """:func:`dls` of one chain, one target, no limits, in Python floats: the batched steps
     for a batch of one (``J J^T = sum_s |r_s|^2 I - r_s r_s^T`` and ``J^T y = r_s x y`` for
-    the free joints written out; the 3 x 3 system by elimination)."""
+    the free joints written out; the 3 x 3 system by Cramer's rule)."""
     S = _small
     local = list(chain.local)
     rot, pos = chain.forward(local)
@@ -294,17 +294,40 @@ def _single(
             xy -= rx * ry
             xz -= rx * rz
             yz -= ry * rz
-        y = _solve3([[xx + lam2, xy, xz], [xy, yy + lam2, yz], [xz, yz, zz + lam2]], err)
+        y0, y1, y2 = _solve3((xx + lam2, yy + lam2, zz + lam2, xy, xz, yz), err)
         q = list(local)
-        parent = chain.anchor
+        px, py, pz, pw = chain.anchor
+        pi_ = math.pi
         for s in range(m):
-            d = S.cross(arms[s], y)
-            angle = S.norm(d)
+            rx, ry, rz = arms[s]
+            dx, dy, dz = ry * y2 - rz * y1, rz * y0 - rx * y2, rx * y1 - ry * y0
+            angle = math.sqrt(dx * dx + dy * dy + dz * dz)
             f = min(1.0, MAX_STEP / (angle if angle > 0 else 1.0)) * step_scale
-            d = (d[0] * f, d[1] * f, d[2] * f)
-            turn = S.from_rotvec(S.qrot(S.qconj(parent), d))
-            q[s] = S.qnormalize(S.qmul(turn, local[s]))
-            parent = rot[s]
+            dx, dy, dz = dx * f, dy * f, dz * f
+            # the step in the parent's frame: rotate by conj(parent)
+            tx = 2.0 * (-py * dz + pz * dy)
+            ty = 2.0 * (-pz * dx + px * dz)
+            tz = 2.0 * (-px * dy + py * dx)
+            vx = dx + pw * tx + (-py * tz + pz * ty)
+            vy = dy + pw * ty + (-pz * tx + px * tz)
+            vz = dz + pw * tz + (-px * ty + py * tx)
+            # from_rotvec: exp(v / 2) with numpy's sinc
+            hx, hy, hz = vx * 0.5, vy * 0.5, vz * 0.5
+            theta = math.sqrt(hx * hx + hy * hy + hz * hz)
+            if theta == 0.0:
+                sinc = 1.0
+            else:
+                arg = pi_ * (theta / pi_)
+                sinc = math.sin(arg) / arg
+            ax, ay, az, aw = hx * sinc, hy * sinc, hz * sinc, math.cos(theta)
+            bx, by, bz, bw = local[s]
+            ox = aw * bx + ax * bw + ay * bz - az * by
+            oy = aw * by - ax * bz + ay * bw + az * bx
+            oz = aw * bz + ax * by - ay * bx + az * bw
+            ow = aw * bw - ax * bx - ay * by - az * bz
+            n = math.sqrt(ox * ox + oy * oy + oz * oz + ow * ow)
+            q[s] = (ox / n, oy / n, oz / n, ow / n)
+            px, py, pz, pw = rot[s]
         r_new, p_new = chain.forward(q)
         new_error = S.norm(S.sub(goal, p_new[m]))
         worse = new_error > error
