@@ -105,7 +105,9 @@ def test_stop_blends_to_standing() -> None:
     hips = b.root_translation[:, 0, 1]
     rise = hips[-1] - hips[55:].min()  # the hips rise from the walk's crouch to standing
     assert rise > 0.03  # the walk with heel-toe rolls crouches about 4 cm (was 6 before them)
-    assert np.max(np.abs(np.diff(hips[55:]))) < 0.25 * rise  # spread over frames: no pop
+    # spread over frames, no pop: no step larger than 1.5x the walk's own bob per frame
+    walking = np.max(np.abs(np.diff(hips[10:55])))
+    assert np.max(np.abs(np.diff(hips[55:]))) < 1.5 * walking < 0.5 * rise
     assert b.headings[-1, 0] == pytest.approx(0.0)  # heading held
 
 
