@@ -28,8 +28,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from armatura._checks import Float
 from armatura.errors import ValidationError
-from armatura.math import quat
 from armatura.skeleton import Pose, Skeleton
+from armatura.vr import solver_math as quat
 from armatura.vr.calibrate import Body
 from armatura.vr.locomotion import StepParams
 from armatura.vr.locomotion_steps import LiveSteps

@@ -75,15 +75,23 @@ from numpy.typing import NDArray
 
 from armatura._checks import Float
 from armatura.errors import ValidationError
-from armatura.math import quat
 from armatura.skeleton import Pose, Skeleton, local_to_model
+from armatura.vr import solver_math as quat
 from armatura.vr.calibrate import Body, scale_avatar
 from armatura.vr.locomotion import Footsteps
 from armatura.vr.rig import AvatarRig, rig_from_skeleton
 from armatura.vr.simulate import DeviceOffsets
 from armatura.vr.solver_filters import power, smooth
 from armatura.vr.solver_joints import Goals, pose_joints, yaw_of, yaw_quat
-from armatura.vr.solver_limbs import blend_dropouts, feet_targets_of, hand_targets, reach_twist
+from armatura.vr.solver_limbs import (
+    _ELBOW,
+    _KNEE,
+    blend_dropouts,
+    feet_targets_of,
+    hand_targets,
+    reach_twist,
+    rest_chain_of,
+)
 from armatura.vr.trace import Trace
 
 __all__ = ["AvatarPose", "Clock", "Setup", "SolverParams", "prepare", "solve", "solve_frames"]
@@ -181,10 +189,11 @@ def _fill_index(valid: NDArray[np.bool_]) -> NDArray[np.intp]:
 
 class Setup(NamedTuple):
     """What one rig needs, computed once (by :func:`prepare`): the rig, its (scaled) skeleton,
-    the parameters, the device offsets' inverse rotations ``(3, 4)`` and positions ``(3, 3)``,
-    the rest model positions ``p0 (J, 3)`` and rotations ``q0 (J, 4)``, the local rest
-    translations ``(J, 3)``, the arms' forearm-and-hand reach, the feet's rest offsets from
-    the pelvis ``(2, 3)``, the ankle height and the rest pose's root translation."""
+        the parameters, the device offsets' inverse rotations ``(3, 4)`` and positions ``(3, 3)``,
+        the rest model positions ``p0 (J, 3)`` and rotations ``q0 (J, 4)``, the local rest
+        translations ``(J, 3)``, the arms' forearm-and-hand reach, the feet's rest offsets from
+        the pelvis ``(2, 3)``, the ankle height, the bone lengths ``(J,)`` and each arm's and leg's
+    local rest translations and pre-bent rotations (keyed by the upper arm and the thigh)."""
 
     rig: AvatarRig
     skeleton: Skeleton
@@ -197,6 +206,8 @@ class Setup(NamedTuple):
     reach: list[float]
     ankle_offsets: Float
     ankle_height: float
+    lengths: Float
+    chains: dict[int, tuple[Float, Float]]
 
 
 def prepare(
@@ -224,6 +235,11 @@ def prepare(
     q0 = quat.from_matrix(rest_model[:, :3, :3])
     lengths = skeleton.bone_lengths()
     floor = float(p0[:, 1].min())
+    chains = {}
+    for x in rig.limbs:
+        chains[x.upper_arm] = rest_chain_of(skeleton, p0, q0, [x.upper_arm, x.forearm, x.hand],
+                                            _ELBOW)  # fmt: skip
+        chains[x.thigh] = rest_chain_of(skeleton, p0, q0, [x.thigh, x.shin, x.foot], _KNEE)
     return Setup(
         rig=rig,
         skeleton=skeleton,
@@ -236,6 +252,8 @@ def prepare(
         reach=[float(lengths[x.forearm] + lengths[x.hand]) for x in rig.limbs],
         ankle_offsets=np.stack([p0[x.foot] - p0[rig.pelvis] for x in rig.limbs]),
         ankle_height=float(np.mean([p0[x.foot][1] for x in rig.limbs]) - floor),
+        lengths=lengths,
+        chains=chains,
     )
 
 
@@ -369,7 +387,7 @@ def _posture(
             deltas[chest], p0[x.upper_arm] - p0[chest]) for x in rig.limbs], axis=1)  # fmt: skip
         hands = np.where(both[:, None, None], dev_pos[:, 1:3], shoulders)
         extra = reach_twist(rig, skeleton, p0, shoulders, hands, heading, params.reach_twist,
-                            params.reach_onset, params.max_twist)  # fmt: skip
+                            params.reach_onset, params.max_twist, setup.lengths)  # fmt: skip
         extra = np.where(both, extra, 0.0)
         extra = clock.lowpass("reach", extra, params.yaw_time_constant)
         for i, j in enumerate(chain[1:-1]):
@@ -402,7 +420,7 @@ def solve_frames(
     hands = hand_targets(rig, clock, dev_pos, dev_rot, valid, chest, deltas[rig.spine[-1]],
                          p0, q0)  # 8: tracking loss  # fmt: skip
     feet_targets = clock.feet(plan_pelvis, yaw)  # 7
-    goals = Goals(deltas, pelvis, chest, hands, feet_targets, setup.reach)
+    goals = Goals(deltas, pelvis, chest, hands, feet_targets, setup.reach, setup.chains)
     local, reached = pose_joints(rig, skeleton, goals, (p0, q0, setup.t_loc), params, clock)
     return local, pelvis, reached
 

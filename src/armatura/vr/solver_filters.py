@@ -11,7 +11,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from armatura._checks import Float
-from armatura.math import quat
+from armatura.vr import solver_math as quat
 
 __all__ = ["blend_rotations", "lowpass_step", "power", "smooth"]
 

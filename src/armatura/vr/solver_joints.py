@@ -2,7 +2,7 @@
 
 Joints are posed parents first: each gets its prescribed world rotation (torso, clavicles,
 wrists, feet) or its arm or leg chain solve (:mod:`armatura.vr.solver_limbs`) below its
-parent's solved frame, which :func:`armatura.skeleton.fk.joint_to_model` carries down. The
+parent's solved frame, carried down one joint at a time (forward kinematics). The
 loop runs over joints; every step works on all frames at once.
 """
 
@@ -14,9 +14,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from armatura._checks import Float
-from armatura.math import quat
 from armatura.skeleton import Skeleton
-from armatura.skeleton.fk import joint_to_model
+from armatura.vr import solver_math as quat
 from armatura.vr.rig import AvatarRig
 from armatura.vr.solver_limbs import arm, clavicle_reach, clavicle_swing, leg
 
@@ -46,6 +45,7 @@ class Goals(NamedTuple):
     hands: list[tuple[Float, Float]]
     feet: tuple[Float, Float]
     reach: list[float]
+    chains: dict[int, tuple[Float, Float]] | None = None
 
 
 def clavicle_rotation(
@@ -98,7 +98,7 @@ def pose_joints(
     """Steps 4-7 of :func:`armatura.vr.solver.solve` joint by joint (parents first): the
     local rotations ``(T, J, 4)`` that give each joint its prescribed world rotation or its
     chain solve below its parent's solved frame (carried down by
-    :func:`~armatura.skeleton.fk.joint_to_model`), and the hands' ``reached``."""
+    forward kinematics), and the hands' ``reached``."""
     p0, q0, t_loc = rest
     count = goals.pelvis.shape[0]
     r_loc = skeleton.rest.rotation
@@ -134,20 +134,33 @@ def pose_joints(
             s = side_of[j]
             limb = rig.limbs[s]
             result = arm(
-                limb, s, skeleton, prot, ppos, goals.hands[s], p0, q0, deltas[chest], params, clock
+                limb,
+                s,
+                skeleton,
+                prot,
+                ppos,
+                goals.hands[s],
+                p0,
+                q0,
+                deltas[chest],
+                params,
+                clock,
+                None if goals.chains is None else goals.chains[limb.upper_arm],
             )
             solved[limb.upper_arm], solved[limb.forearm] = result.rotations_local.transpose(1, 0, 2)
             reached[:, s] = result.reached
         if j in thigh_of:  # step 7
             s = thigh_of[j]
             limb = rig.limbs[s]
-            result = leg(limb, skeleton, prot, ppos, goals.feet, s, p0, q0, params.leg_soft)
+            result = leg(limb, skeleton, prot, ppos, goals.feet, s, p0, q0, params.leg_soft,
+                         None if goals.chains is None else goals.chains[limb.thigh])  # fmt: skip
             solved[limb.thigh], solved[limb.shin] = result.rotations_local.transpose(1, 0, 2)
         if j in solved:
             local[:, j] = solved[j]
         elif want is not None:
             local[:, j] = quat.multiply(quat.conjugate(prot), want)
-        world_rot[:, j], world_pos[:, j] = joint_to_model(prot, ppos, local[:, j], t_loc[j])
+        world_rot[:, j] = quat.multiply(prot, local[:, j])  # joint_to_model, lean
+        world_pos[:, j] = ppos + quat.rotate(prot, t_loc[j])
         if j == rig.pelvis:
             world_pos[:, j] = goals.pelvis
     return local, reached

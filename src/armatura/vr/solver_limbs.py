@@ -9,16 +9,15 @@ stays small.
 from __future__ import annotations
 
 import itertools
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
 from armatura._checks import Float
-from armatura.ik.result import IKResult
-from armatura.ik.two_bone import two_bone
-from armatura.math import quat
-from armatura.skeleton import Pose, Skeleton
+from armatura.ik.two_bone import soft_distance
+from armatura.skeleton import Skeleton
+from armatura.vr import solver_math as quat
 from armatura.vr.locomotion import Footsteps, plan_footsteps
 from armatura.vr.rig import AvatarRig, Limb
 from armatura.vr.solver_filters import blend_rotations
@@ -37,13 +36,45 @@ __all__ = [
     "leg",
     "pre_bend",
     "reach_twist",
+    "rest_chain_of",
 ]
 
-_CHAIN = Skeleton.from_offsets(
-    ("parent", "upper", "lower", "end"),
-    np.array([-1, 0, 1, 2]),
-    np.array([[0.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, -1.0, 0.0], [0.0, -1.0, 0.0]]),
-)
+_EYE = np.eye(3)
+_ELBOW = np.array([0.0, 0.0, 1.0])  # anatomical flexion in the rest model frame: forward
+_KNEE = np.array([0.0, 0.0, -1.0])  # and back
+_YZX = np.array([1, 2, 0])
+_ZXY = np.array([2, 0, 1])
+
+
+class Chain(NamedTuple):
+    """Two-bone IK results of :func:`chain_ik`: ``rotations_local (N, 2, 4)`` of upper and
+    lower, and ``reached (N,)``."""
+
+    rotations_local: Float
+    reached: NDArray[np.bool_]
+
+
+def _norm(v: Float) -> Float:
+    return np.sqrt((v * v).sum(axis=-1))
+
+
+def _unit_or(v: Float, fallback: Float, scale: Float | float = 1.0) -> Float:
+    n = _norm(v)
+    bad = n <= 1e-9 * np.asarray(scale)
+    return np.where(bad[..., None], fallback, v / np.where(bad, 1.0, n)[..., None])
+
+
+def _cross(a: Float, b: Float) -> Float:
+    return np.asarray(a[..., _YZX] * b[..., _ZXY] - a[..., _ZXY] * b[..., _YZX])
+
+
+def _perpendicular(u: Float) -> Float:
+    p = _cross(u, _EYE[np.argmin(np.abs(u), axis=-1)])
+    return p / _norm(p)[..., None]
+
+
+def _reject_unit(v: Float, u: Float) -> Float:
+    return v - (v * u).sum(axis=-1, keepdims=True) * u
 
 
 def chain_ik(
@@ -55,22 +86,69 @@ def chain_ik(
     pole: Float,
     tolerance: float | None = None,
     soft: float = 0.0,
-) -> IKResult:
-    """Two-bone IK of ``upper -> lower -> end`` below a parent frame (all frames at once).
+) -> Chain:
+    """Two-bone IK of ``upper -> lower -> end`` below a parent frame (a batch at once): the
+    closed form of :func:`armatura.ik.two_bone.two_bone` with a pole (the same steps: the bend
+    plane toward the pole, the triangle by the law of cosines, bend then swing), written here
+    for the solver's four-joint chain so that one call costs a few dozen small NumPy
+    operations.
 
-    ``parent_rotation (T, 4)``, ``parent_position (T, 3)``: the world frame of the upper
+    ``parent_rotation (N, 4)``, ``parent_position (N, 3)``: the world frame of the upper
     joint's parent; ``offsets (3, 3)``: the local rest translations of upper, lower and end;
-    ``rotations (3, 4)``: their local rest rotations; ``tolerance``: of ``reached`` (m).
+    ``rotations (3, 4)``: their local rest rotations; ``tolerance``: of ``reached`` (m;
+    default 1e-6 of the reach); ``soft``: :func:`armatura.ik.two_bone.soft_distance`.
     """
-    count = target.shape[0]
-    translation = np.empty((count, 4, 3))
-    translation[:, 0] = parent_position
-    translation[:, 1:] = offsets
-    rotation = np.empty((count, 4, 4))
-    rotation[:, 0] = parent_rotation
-    rotation[:, 1:] = rotations
-    pose = Pose(translation, rotation, np.ones((count, 4, 3)))
-    return two_bone(_CHAIN, pose, (1, 2, 3), target, pole=pole, tolerance=tolerance, soft=soft)
+    upper_model = quat.multiply(parent_rotation, rotations[0])
+    a = parent_position + quat.rotate(parent_rotation, offsets[0])
+    ab = quat.rotate(upper_model, offsets[1])
+    lower_model = quat.multiply(upper_model, rotations[1])
+    bc = quat.rotate(lower_model, offsets[2])
+    len_a, len_b = _norm(ab), _norm(bc)
+    reach = len_a + len_b
+    ab_u = ab / len_a[..., None]
+    # the bend plane: toward the pole (the current knee side carried along as the fallback)
+    to_target = target - a
+    dist = _norm(to_target)
+    current = _unit_or(ab + bc, ab_u, reach)
+    u = _unit_or(to_target, current, reach)
+    ref_side = _perpendicular(u)
+    knee_now = _unit_or(_reject_unit(ab, current), ref_side, reach)
+    carried = quat.rotate(quat.from_two_vectors(current, u), knee_now)
+    v = _unit_or(_reject_unit(carried, u), ref_side)
+    to_pole = pole - a
+    v = _unit_or(_reject_unit(to_pole, u), v, reach)
+    # the triangle (1 - cos written as products: stable near full extension and fold)
+    d_eff = np.clip(soft_distance(dist, reach, soft), np.abs(len_a - len_b), reach)
+    gap = reach - d_eff
+    one_minus = (len_b - len_a + d_eff) * gap / np.maximum(2.0 * len_a * d_eff, 1e-12)
+    root_angle = 2.0 * np.arcsin(np.sqrt(np.clip(0.5 * one_minus, 0.0, 1.0)))
+    root_angle = np.where(d_eff > 1e-12, root_angle, 0.0)
+    one_plus = gap * (reach + d_eff) / (2.0 * len_a * len_b)
+    interior = np.pi - 2.0 * np.arcsin(np.sqrt(np.clip(0.5 * one_plus, 0.0, 1.0)))
+    # bend the lower joint about the current bend normal, then swing the chain about the root
+    b_dir = np.cos(root_angle)[..., None] * u + np.sin(root_angle)[..., None] * v
+    normal_pref = _cross(_reject_unit(to_pole, ab_u), ab_u)
+    normal_fallback = _unit_or(normal_pref, _perpendicular(ab_u), reach)
+    normal = _unit_or(_cross(ab, bc), normal_fallback, len_a * len_b)
+    interior_now = np.arctan2(_norm(_cross(-ab, bc)), (-ab * bc).sum(axis=-1))
+    bend = quat.from_axis_angle(normal, interior_now - interior)
+    # the rotation taking (AB, normal, AB x normal) onto (B' - A, v x u, ...): sum of outer
+    # products of the frames' columns, in a fixed order (the same bits for any batch size)
+    target_normal = _cross(v, u)
+    rot = b_dir[..., :, None] * ab_u[..., None, :]
+    rot = rot + target_normal[..., :, None] * normal[..., None, :]
+    rot = rot + _cross(b_dir, target_normal)[..., :, None] * _cross(ab_u, normal)[..., None, :]
+    swing = quat.from_matrix(rot)
+    new_upper = quat.multiply(swing, upper_model)
+    upper_local = quat.multiply(quat.conjugate(parent_rotation), new_upper)
+    lower_new = quat.multiply(bend, lower_model)
+    lower_local = quat.multiply(quat.conjugate(upper_model), lower_new)
+    # where the end lands (forward kinematics of the new rotations)
+    new_lower = quat.multiply(new_upper, lower_local)
+    end = a + quat.rotate(new_upper, offsets[1]) + quat.rotate(new_lower, offsets[2])
+    error = _norm(end - target)
+    tol = 1e-6 * reach if tolerance is None else tolerance
+    return Chain(np.stack([upper_local, lower_local], axis=-2), error <= tol)
 
 
 def clavicle_swing(rest_direction: Float, target: Float, share: float, limit: float) -> Float:
@@ -183,6 +261,7 @@ def reach_twist(
     gain: float,
     onset: float,
     limit: float,
+    lengths: Float | None = None,
 ) -> Float:
     """The trunk's extra yaw ``(T,)`` (radians about +Y) that brings the shoulder of a hand near
     the end of its reach toward it: for each arm, ``gain`` times its overreach (shoulder-wrist
@@ -190,7 +269,7 @@ def reach_twist(
     reach; a hand forward on the left (rest model +X) turns the trunk right, so that shoulder
     comes forward. ``p0 (J, 3)``: rest model positions; ``shoulders, hands (T, 2, 3)`` (left,
     right); ``heading (T, 4)``; limited to ``limit`` by a tanh, so it saturates smoothly."""
-    lengths = skeleton.bone_lengths()
+    lengths = skeleton.bone_lengths() if lengths is None else lengths
     across = p0[rig.left.upper_arm, 0] - p0[rig.right.upper_arm, 0]
     total = np.zeros(shoulders.shape[0])
     for s, limb in enumerate(rig.limbs):
@@ -219,10 +298,12 @@ def arm(
     chest_delta: Float,
     params: SolverParams,
     clock: Clock,
-) -> IKResult:
-    """Two-bone IK of one arm with the elbow pole of the module docstring (step 6)."""
+    rest_chain: tuple[Float, Float] | None = None,
+) -> Chain:
+    """Two-bone IK of one arm with the elbow pole of the module docstring (step 6);
+    ``rest_chain``: :func:`rest_chain` of the arm, if precomputed."""
     joints = [limb.upper_arm, limb.forearm, limb.hand]
-    t_loc, r_loc = skeleton.rest.translation[joints], skeleton.rest.rotation[joints]
+    t_loc, r_loc = rest_chain or rest_chain_of(skeleton, p0, q0, joints, _ELBOW)
     shoulder = ppos + quat.rotate(prot, t_loc[0])
     wrist, wrist_rot = target
     to_wrist = quat.conjugate(q0[limb.hand])
@@ -245,8 +326,16 @@ def arm(
     pole = trust * _reject(elbow_guess - shoulder, axis) + (
         params.elbow_pole_weight * upper * _reject(prefer, axis))  # fmt: skip
     pole = clock.lowpass(f"elbow{side}", pole, params.elbow_time_constant)
-    r_loc = pre_bend(r_loc, p0, q0, joints, np.array([0.0, 0.0, 1.0]))
     return chain_ik(prot, ppos, t_loc, r_loc, wrist, shoulder + pole, tolerance=1e-4)
+
+
+def rest_chain_of(
+    skeleton: Skeleton, p0: Float, q0: Float, joints: list[int], flexion: Float
+) -> tuple[Float, Float]:
+    """The local rest translations ``(3, 3)`` and :func:`pre_bend` rotations ``(3, 4)`` of an
+    arm (``flexion`` :data:`_ELBOW`) or leg (:data:`_KNEE`) chain."""
+    t_loc, r_loc = skeleton.rest.translation[joints], skeleton.rest.rotation[joints]
+    return t_loc, pre_bend(r_loc, p0, q0, joints, flexion)
 
 
 def pre_bend(
@@ -277,17 +366,17 @@ def leg(
     p0: Float,
     q0: Float,
     soft: float = 0.0,
-) -> IKResult:
+    rest_chain: tuple[Float, Float] | None = None,
+) -> Chain:
     """Two-bone IK hip-knee-ankle to the planned ankle, the knee pole along the foot forward;
     ``soft`` eases the reach near full extension (:func:`armatura.ik.two_bone.soft_distance`),
     where the knee's position is most sensitive to the hip-ankle distance."""
     joints = [limb.thigh, limb.shin, limb.foot]
-    t_loc, r_loc = skeleton.rest.translation[joints], skeleton.rest.rotation[joints]
+    t_loc, r_loc = rest_chain or rest_chain_of(skeleton, p0, q0, joints, _KNEE)
     hip = ppos + quat.rotate(prot, t_loc[0])
     ankle, forward = feet[0][:, side], feet[1][:, side]
     length = float(np.linalg.norm(t_loc[1]))
     pole = 0.5 * (hip + ankle) + length * forward
-    r_loc = pre_bend(r_loc, p0, q0, joints, np.array([0.0, 0.0, -1.0]))
     return chain_ik(prot, ppos, t_loc, r_loc, ankle, pole, soft=soft)
 
 

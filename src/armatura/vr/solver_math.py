@@ -1,0 +1,68 @@
+"""Quaternion kernels of the three-point solver, lean for tiny batches.
+
+:class:`armatura.vr.live.LiveAvatar` calls the solver's stages on one avatar (or a handful) per
+frame, where NumPy's per-call overhead, not arithmetic, is the cost. The products here are
+those of :mod:`armatura.math.quat` (same terms, same order of summation, so the same bits),
+written as a gather of all term pairs and one sum instead of a dozen slices, and without the
+argument checks (the solver's arrays are checked at its boundary). The other functions are
+:mod:`armatura.math.quat`'s, re-exported so the solver imports one module.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from armatura._checks import Float
+from armatura.math.quat import (
+    as_rotvec,
+    canonical,
+    from_axis_angle,
+    from_matrix,
+    from_rotvec,
+    from_two_vectors,
+    identity,
+    swing_twist,
+)
+
+__all__ = [
+    "as_rotvec",
+    "canonical",
+    "conjugate",
+    "from_axis_angle",
+    "from_matrix",
+    "from_rotvec",
+    "from_two_vectors",
+    "identity",
+    "multiply",
+    "rotate",
+    "swing_twist",
+]
+
+# Hamilton product: out[i] = sum_n sign[i, n] a[left[i, n]] b[right[i, n]], in quat.multiply's order
+_LEFT = np.array([[3, 0, 1, 2], [3, 0, 1, 2], [3, 0, 1, 2], [3, 0, 1, 2]])
+_RIGHT = np.array([[0, 3, 2, 1], [1, 2, 3, 0], [2, 1, 0, 3], [3, 0, 1, 2]])
+_SIGN = np.array([[1.0, 1.0, 1.0, -1.0], [1.0, -1.0, 1.0, 1.0], [1.0, 1.0, -1.0, 1.0],
+                  [1.0, -1.0, -1.0, -1.0]])  # fmt: skip
+_CONJ = np.array([-1.0, -1.0, -1.0, 1.0])
+_YZX = np.array([1, 2, 0])
+_ZXY = np.array([2, 0, 1])
+
+
+def multiply(a: Float, b: Float) -> Float:
+    """``a * b`` over broadcast batches ``(..., 4)`` (:func:`armatura.math.quat.multiply`)."""
+    return np.asarray((a[..., _LEFT] * b[..., _RIGHT] * _SIGN).sum(axis=-1))
+
+
+def conjugate(q: Float) -> Float:
+    """``(-x, -y, -z, w)``."""
+    return np.asarray(q * _CONJ)
+
+
+def rotate(q: Float, v: Float) -> Float:
+    """Vectors ``v (..., 3)`` rotated by unit ``q (..., 4)`` (:func:`armatura.math.quat.rotate`:
+    ``t = 2 u x v``, ``v + w t + u x t``)."""
+    u = q[..., :3]
+    t = 2.0 * (u[..., _YZX] * v[..., _ZXY] - u[..., _ZXY] * v[..., _YZX])
+    return np.asarray(
+        (v + q[..., 3:] * t) + (u[..., _YZX] * t[..., _ZXY] - u[..., _ZXY] * t[..., _YZX])
+    )
