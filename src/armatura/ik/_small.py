@@ -18,6 +18,7 @@ import numpy as np
 
 from armatura._checks import Float
 from armatura.ik.result import IKResult
+from armatura.skeleton import Pose, Skeleton
 
 Vec = tuple[float, float, float]
 Quat = tuple[float, float, float, float]
@@ -244,22 +245,22 @@ class Chain:
         return rot, pos
 
 
-def take_chain(skeleton: object, pose: object, joints: list[int]) -> Chain | None:
+def take_chain(skeleton: Skeleton, pose: Pose, joints: list[int]) -> Chain | None:
     """The :class:`Chain` of ``joints`` (a resolved chain, root first) in ``pose`` (batch
     shape ``()``), or None where the fast path does not apply: non-unit scales on the path
     from the skeleton root, or a zero-length bone (the batched path raises that error).
 
     With unit scales a joint's offset in its parent's rotated frame is its local translation
     (the batched path measures it from the model positions: the same to rounding)."""
-    from armatura.skeleton import Pose, Skeleton
-
-    assert isinstance(skeleton, Skeleton) and isinstance(pose, Pose)
     path = [*skeleton.ancestors(joints[0])][::-1]
     path.extend(joints)
-    if not (pose.scale[path] == 1.0).all():
+    index: slice | list[int] = path
+    if path[-1] - path[0] + 1 == len(path):  # contiguous (parents come first): a view
+        index = slice(path[0], path[-1] + 1)
+    if not (pose.scale[index] == 1.0).all():
         return None
-    rows = pose.rotation[path].tolist()
-    trans = pose.translation[path].tolist()
+    rows = pose.rotation[index].tolist()
+    trans = pose.translation[index].tolist()
     base = len(path) - len(joints)
     # forward kinematics down to the chain root: each path joint is the parent of the next
     anchor = IDENTITY

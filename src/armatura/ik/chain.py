@@ -54,6 +54,8 @@ def resolve_chain(skeleton: Skeleton, chain: Sequence[Joint]) -> NDArray[np.intp
     joints = np.array([skeleton.resolve(j) for j in chain], dtype=np.intp)
     if joints.size < 2:
         raise ValidationError(f"chain: expected at least 2 joints, got {joints.size}")
+    if not (skeleton.parents[joints[1:]] != joints[:-1]).any():
+        return joints
     for a, b in pairwise(joints):
         if skeleton.parents[b] != a:
             raise ValidationError(
