@@ -160,3 +160,78 @@ def test_two_bone_single_call_closed_form() -> None:
             assert abs(float(res.error) - (d - la - lb)) < 1e-12
             direction = (target - pa) / d
             assert np.abs(pc - (pa + direction * (la + lb))).max() < 1e-10
+
+
+def _tree() -> Skeleton:
+    """A root, a spine and two 4-joint arms: the right arm's path from the root skips the
+    left arm (a chain whose ancestors are rotated and not contiguous)."""
+    offsets = [[0, 1, 0], [0, 0.5, 0]]
+    offsets += [[0.2, 0.1, 0], [0.3, 0, 0], [0.28, 0, 0.02], [0.1, 0, 0]]
+    offsets += [[-0.2, 0.1, 0], [-0.3, 0, 0], [-0.28, 0, 0.02], [-0.1, 0, 0]]
+    names = ["root", "spine", "l0", "l1", "l2", "l3", "r0", "r1", "r2", "r3"]
+    return Skeleton.from_offsets(names, [-1, 0, 1, 2, 3, 4, 1, 6, 7, 8], offsets)
+
+
+def test_single_calls_on_a_branch_with_rotated_ancestors() -> None:
+    from ik_helpers import random_pose
+
+    sk = _tree()
+    rng = np.random.default_rng(21)
+    pose = random_pose(sk, 8, rng, spread=0.5)
+    model = local_to_model(sk, pose)[:, :, :3, 3]
+    targets = model[:, 6] + rng.normal(size=(8, 3)) * 0.35
+    chain = ["r0", "r1", "r2", "r3"]
+    for fn in SOLVERS.values():
+        batch = fn(sk, pose, chain, targets)
+        for i in range(8):
+            one = fn(sk, _row(pose, i), chain, targets[i])
+            assert _quat_close(one.rotations_local, batch.rotations_local[i]) < TOL
+            assert np.abs(one.positions - batch.positions[i]).max() < TOL
+            assert int(one.iterations) == int(batch.iterations[i])
+    batch = two_bone(sk, pose, ("r1", "r2", "r3"), targets)
+    for i in range(8):
+        one = two_bone(sk, _row(pose, i), ("r1", "r2", "r3"), targets[i])
+        assert _quat_close(one.rotations_local, batch.rotations_local[i]) < TOL
+        assert np.abs(one.positions - batch.positions[i]).max() < TOL
+
+
+def test_the_fast_paths_are_taken(monkeypatch: pytest.MonkeyPatch) -> None:
+    """One pose, one target, no limits: the batched setup is never reached; with limits or
+    a batch it is."""
+    import armatura.ik.ccd as ccd_module
+    import armatura.ik.fabrik as fabrik_module
+    import armatura.ik.jacobian as jacobian_module
+    import armatura.ik.two_bone as two_bone_module
+
+    def boom(*args: object, **kwargs: object) -> None:
+        raise AssertionError("batched path")
+
+    for module in (ccd_module, fabrik_module, jacobian_module):
+        monkeypatch.setattr(module, "prepare_chains", boom)
+    monkeypatch.setattr(two_bone_module, "_measure", boom)
+    problem = setup(10, 2, 1)
+    sk, chain, t = problem.skeleton, problem.chain, problem.targets[0]
+    for fn in SOLVERS.values():
+        assert fn(sk, sk.rest, chain, t).rotations_local.shape == (9, 4)
+        with pytest.raises(AssertionError, match="batched path"):
+            fn(sk, sk.rest, chain, t, limits=limits_for(10))
+        with pytest.raises(AssertionError, match="batched path"):
+            fn(sk, sk.rest, chain, problem.targets)
+    leg = _leg()
+    assert two_bone(leg, leg.rest, ("thigh", "shin", "foot"), [0.1, 0.4, 0.2]).error.shape == ()
+    with pytest.raises(AssertionError, match="batched path"):
+        two_bone(leg, leg.rest, ("thigh", "shin", "foot"), [[0.1, 0.4, 0.2]])
+
+
+def test_single_call_bad_input_is_still_a_validation_error() -> None:
+    from armatura.errors import ValidationError
+
+    problem = setup(10, 2, 1)
+    sk, chain = problem.skeleton, problem.chain
+    for fn in SOLVERS.values():
+        with pytest.raises(ValidationError, match="target"):
+            fn(sk, sk.rest, chain, [np.nan, 0.0, 0.0])
+        with pytest.raises(ValidationError, match="max_iterations"):
+            fn(sk, sk.rest, chain, [0.1, 0.5, 0.0], max_iterations=-1)
+        with pytest.raises(ValidationError, match="tolerance"):
+            fn(sk, sk.rest, chain, [0.1, 0.5, 0.0], tolerance=0.0)
