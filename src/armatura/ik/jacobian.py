@@ -284,10 +284,11 @@ def _single(
         err = (err[0] * f, err[1] * f, err[2] * f)
         xx = yy = zz = xy = xz = yz = 0.0
         arms = []
+        ex, ey, ez = end
         for s in range(m):
-            r = S.sub(end, pos[s])
-            arms.append(r)
-            rx, ry, rz = r
+            ps = pos[s]
+            rx, ry, rz = ex - ps[0], ey - ps[1], ez - ps[2]
+            arms.append((rx, ry, rz))
             xx += ry * ry + rz * rz
             yy += rx * rx + rz * rz
             zz += rx * rx + ry * ry
@@ -297,6 +298,11 @@ def _single(
         y0, y1, y2 = _solve3((xx + lam2, yy + lam2, zz + lam2, xy, xz, yz), err)
         q = list(local)
         px, py, pz, pw = chain.anchor
+        # the new chain's forward kinematics, joint by joint as the rotations are made
+        cx, cy, cz, cw = px, py, pz, pw
+        at = chain.root
+        r_new, p_new = [], [at]
+        offsets = chain.offsets
         pi_ = math.pi
         for s in range(m):
             rx, ry, rz = arms[s]
@@ -326,9 +332,27 @@ def _single(
             oz = aw * bz + ax * by - ay * bx + az * bw
             ow = aw * bw - ax * bx - ay * by - az * bz
             n = math.sqrt(ox * ox + oy * oy + oz * oz + ow * ow)
-            q[s] = (ox / n, oy / n, oz / n, ow / n)
+            bx, by, bz, bw = ox / n, oy / n, oz / n, ow / n
+            q[s] = (bx, by, bz, bw)
             px, py, pz, pw = rot[s]
-        r_new, p_new = chain.forward(q)
+            cx, cy, cz, cw = (
+                cw * bx + cx * bw + cy * bz - cz * by,
+                cw * by - cx * bz + cy * bw + cz * bx,
+                cw * bz + cx * by - cy * bx + cz * bw,
+                cw * bw - cx * bx - cy * by - cz * bz,
+            )
+            r_new.append((cx, cy, cz, cw))
+            ox, oy, oz = offsets[s + 1]
+            tx = 2.0 * (cy * oz - cz * oy)
+            ty = 2.0 * (cz * ox - cx * oz)
+            tz = 2.0 * (cx * oy - cy * ox)
+            at = (
+                at[0] + (ox + cw * tx + (cy * tz - cz * ty)),
+                at[1] + (oy + cw * ty + (cz * tx - cx * tz)),
+                at[2] + (oz + cw * tz + (cx * ty - cy * tx)),
+            )
+            p_new.append(at)
+        r_new.append(S.qmul((cx, cy, cz, cw), local[m]))
         new_error = S.norm(S.sub(goal, p_new[m]))
         worse = new_error > error
         step_scale = step_scale * 0.5 if worse else min(1.0, step_scale * 2.0)
