@@ -44,19 +44,22 @@ def reference(
     dcutoff: float,
     derivative: str = "filtered",
 ) -> list[float]:
-    """OneEuroFilter(x, rate, mincutoff, beta, dcutoff) of the CHI 2012 paper, one scalar."""
+    """OneEuroFilter(x, rate, mincutoff, beta, dcutoff) of the CHI 2012 paper, one scalar, with
+    its derivative filter started on the first derivative (the second sample) instead of on a
+    zero fed at the first sample (armatura's start-up fix: a hand already moving when tracking
+    starts is not held back by the derivative filter's own lag)."""
     xfilt, dxfilt = LowPass(), LowPass()
     out = []
     last = None
     for x, t in zip(xs, ts, strict=True):
         if last is None:
-            dx, rate = 0.0, 1.0
+            rate, edx = 1.0, 0.0  # the derivative filter starts on its first value (below)
         else:
             rate = 1.0 / (t - last)
             previous = xfilt.hatxprev if derivative == "filtered" else xfilt.xprev
             dx = (x - previous) * rate
+            edx = dxfilt.filter(dx, alpha(rate, dcutoff))
         last = t
-        edx = dxfilt.filter(dx, alpha(rate, dcutoff))
         cutoff = mincutoff + beta * abs(edx)
         out.append(xfilt.filter(x, alpha(rate, cutoff)))
     return out

@@ -10,11 +10,14 @@ with ``Te = t[i] - t[i-1]`` and ``alpha(fc) = 1 / (1 + tau / Te)``, ``tau = 1 / 
     fc    = min_cutoff + beta * |dxhat|
     xhat  = alpha(fc) * x[i] + (1 - alpha(fc)) * xhat[i-1]
 
-and at the first sample ``xhat = x[0]``, ``dxhat = 0``. The paper's pseudo-code takes the
-derivative against the previous *filtered* value (``derivative="filtered"``, the default);
-the authors' later reference implementations take it against the previous *raw* value
-(``derivative="raw"``), which makes ``dxhat`` the signal's speed and ``beta`` a cutoff per unit
-of speed. Timestamps may be irregular: ``Te`` is taken per step.
+and at the first sample ``xhat = x[0]``; the derivative filter takes its first value as it comes
+(``dxhat = dx`` on the second sample, not a blend with zero), so a hand that is already moving
+when tracking starts gets the high cutoff at once instead of lagging for the derivative filter's
+start-up (``1 / (2 pi d_cutoff)``, 159 ms at 1 Hz). The paper's pseudo-code takes the derivative
+against the previous *filtered* value (``derivative="filtered"``, the default); the authors'
+later reference implementations take it against the previous *raw* value (``derivative="raw"``),
+which makes ``dxhat`` the signal's speed and ``beta`` a cutoff per unit of speed. Timestamps may
+be irregular: ``Te`` is taken per step.
 
 :func:`one_euro` filters every scalar channel of ``values (T, ...)`` independently (each has its
 own cutoff). :func:`one_euro_quat` filters orientations ``(T, ..., 4)`` on the rotation group:
@@ -135,11 +138,14 @@ def one_euro(
     x_hat = np.where(mask[0], x[0], np.nan)
     dx_hat = np.zeros(x.shape[1:])
     raw = x[0].copy()
+    primed = np.zeros(x.shape[1:], dtype=bool)  # the derivative filter has its first value
     out[0] = x_hat
     for i in range(1, x.shape[0]):  # causal recursion: the time loop is inherent
         live, restart = mask[i], mask[i] & ~mask[i - 1]
         ref = x_hat if derivative == "filtered" else raw
-        d = ad[i - 1] * ((x[i] - ref) / te[i - 1]) + (1.0 - ad[i - 1]) * dx_hat
+        rate = (x[i] - ref) / te[i - 1]
+        d = np.where(primed, ad[i - 1] * rate + (1.0 - ad[i - 1]) * dx_hat, rate)
+        primed = np.where(live, ~restart, primed)
         a = _alpha(f_min + slope * np.abs(d), te[i - 1])
         filtered = a * x[i] + (1.0 - a) * x_hat
         x_hat = np.where(live, np.where(restart, x[i], filtered), x_hat)
@@ -174,6 +180,7 @@ def one_euro_quat(
     q_hat = np.where(live_all[0][..., None], x[0], np.nan)
     dx_hat = np.zeros((*batch[1:], 3))
     raw = x[0].copy()
+    primed = np.zeros(batch[1:], dtype=bool)  # the derivative filter has its first value
     out[0] = q_hat
     for i in range(1, x.shape[0]):  # causal recursion: the time loop is inherent
         live, restart = live_all[i], live_all[i] & ~live_all[i - 1]
@@ -184,7 +191,9 @@ def one_euro_quat(
             if derivative == "filtered"
             else quat.as_rotvec(quat.multiply(x[i], quat.conjugate(raw)))
         )
-        d = ad[i - 1] * (rate / te[i - 1]) + (1.0 - ad[i - 1]) * dx_hat
+        d = np.where(primed[..., None], ad[i - 1] * (rate / te[i - 1]) + (1.0 - ad[i - 1]) * dx_hat,
+                     rate / te[i - 1])  # fmt: skip
+        primed = np.where(live, ~restart, primed)
         a = _alpha(f_min + slope * np.linalg.norm(d, axis=-1), te[i - 1])
         filtered = quat.multiply(quat.from_rotvec(a[..., None] * v), held)
         # a restart takes the sample, on the side of the held value (hemisphere continuity)

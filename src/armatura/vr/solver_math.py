@@ -44,8 +44,8 @@ _RIGHT = np.array([[0, 3, 2, 1], [1, 2, 3, 0], [2, 1, 0, 3], [3, 0, 1, 2]])
 _SIGN = np.array([[1.0, 1.0, 1.0, -1.0], [1.0, -1.0, 1.0, 1.0], [1.0, 1.0, -1.0, 1.0],
                   [1.0, -1.0, -1.0, -1.0]])  # fmt: skip
 _CONJ = np.array([-1.0, -1.0, -1.0, 1.0])
-_YZX = np.array([1, 2, 0])
-_ZXY = np.array([2, 0, 1])
+_CROSS_A = np.array([[1, 2, 0], [2, 0, 1]])  # (a_y, a_z, a_x) and (a_z, a_x, a_y)
+_CROSS_B = np.array([[2, 0, 1], [1, 2, 0]])
 
 
 def multiply(a: Float, b: Float) -> Float:
@@ -58,11 +58,15 @@ def conjugate(q: Float) -> Float:
     return np.asarray(q * _CONJ)
 
 
+def _cross(a: Float, b: Float) -> Float:
+    """``a x b`` over ``(..., 3)``: both products in one gather each."""
+    p = a[..., _CROSS_A] * b[..., _CROSS_B]
+    return np.asarray(p[..., 0, :] - p[..., 1, :])
+
+
 def rotate(q: Float, v: Float) -> Float:
     """Vectors ``v (..., 3)`` rotated by unit ``q (..., 4)`` (:func:`armatura.math.quat.rotate`:
     ``t = 2 u x v``, ``v + w t + u x t``)."""
     u = q[..., :3]
-    t = 2.0 * (u[..., _YZX] * v[..., _ZXY] - u[..., _ZXY] * v[..., _YZX])
-    return np.asarray(
-        (v + q[..., 3:] * t) + (u[..., _YZX] * t[..., _ZXY] - u[..., _ZXY] * t[..., _YZX])
-    )
+    t = 2.0 * _cross(u, v)
+    return np.asarray((v + q[..., 3:] * t) + _cross(u, t))
