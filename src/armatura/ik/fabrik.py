@@ -270,20 +270,19 @@ def _iterate_s(
     new[m] = goal
     turn_by = S.turn_by
     for i in range(m - 1, -1, -1):
-        ox, oy, oz = off[i + 1]
-        x, y, z, w = model[i]
-        tx, ty, tz = 2.0 * (y * oz - z * oy), 2.0 * (z * ox - x * oz), 2.0 * (x * oy - y * ox)
-        bone = (ox + w * tx + (y * tz - z * ty), oy + w * ty + (z * tx - x * tz),
-                oz + w * tz + (x * ty - y * tx))  # fmt: skip
+        # the bone as posed is p[i + 1] - p[i] (r and p are one forward kinematics); the
+        # shortest arc turns it onto d at its own length
         target = new[i + 1]
-        pi = p[i]
-        mi = turn_by(bone, (target[0] - pi[0], target[1] - pi[1], target[2] - pi[2]), model[i])
+        pi, pn = p[i], p[i + 1]
+        dx, dy, dz = target[0] - pi[0], target[1] - pi[1], target[2] - pi[2]
+        mi = turn_by((pn[0] - pi[0], pn[1] - pi[1], pn[2] - pi[2]), (dx, dy, dz), model[i])
         model[i] = mi
-        x, y, z, w = mi
-        tx, ty, tz = 2.0 * (y * oz - z * oy), 2.0 * (z * ox - x * oz), 2.0 * (x * oy - y * ox)
-        bx = ox + w * tx + (y * tz - z * ty)
-        by = oy + w * ty + (z * tx - x * tz)
-        bz = oz + w * tz + (x * ty - y * tx)
+        dd = dx * dx + dy * dy + dz * dz
+        if dd > 1e-300:
+            f = lengths[i + 1] / math.sqrt(dd)
+            bx, by, bz = dx * f, dy * f, dz * f
+        else:
+            bx, by, bz = S.qrot(mi, off[i + 1])
         back[i] = (bx, by, bz)
         new[i] = (target[0] - bx, target[1] - by, target[2] - bz)
     out = list(q)
