@@ -8,6 +8,7 @@ the target (or stop improving). See ``docs/ik.md``.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
@@ -165,9 +166,10 @@ def unfold(link: Linkage, local: Float, goal: Float, constraint: Constraint, tol
 def _single(chain: _small.Chain, goal: _small.Vec, tol: float, max_iterations: int) -> IKResult:
     """:func:`ccd` of one chain, one target, no limits, in Python floats. In a sweep, joint k
     sees its own and its parent's model rotation and its position as they were when the sweep
-    began (only the joints below k have moved), so only the effector position is carried
-    from joint to joint; the local rotations and the final forward kinematics are those of
-    the batched path."""
+    began (only the joints below k have moved), so only the effector is carried from joint to
+    joint: the shortest arc puts it on the ray from joint k to the goal, at its distance from
+    joint k. The local rotations and the forward kinematics after each sweep are those of the
+    batched path."""
     S = _small
     local = list(chain.local)
     rot, pos = chain.forward(local)
@@ -181,14 +183,23 @@ def _single(chain: _small.Chain, goal: _small.Vec, tol: float, max_iterations: i
         q = list(local)
         end = pos[m]
         for k in range(m - 1, -1, -1):
-            parent = chain.anchor if k == 0 else rot[k - 1]
-            pk, rk = pos[k], rot[k]
-            arm = (end[0] - pk[0], end[1] - pk[1], end[2] - pk[2])
-            turned = S.turn_by(arm, (goal[0] - pk[0], goal[1] - pk[1], goal[2] - pk[2]), rk)
-            wanted = S.qmul(S.qconj(parent), turned)
-            kept = S.qmul(S.qmul(parent, wanted), S.qconj(rk))
-            q[k] = wanted
-            end = S.add(pk, S.qrot(kept, arm))
+            px, py, pz, pw = chain.anchor if k == 0 else rot[k - 1]
+            pk = pos[k]
+            ax, ay, az = end[0] - pk[0], end[1] - pk[1], end[2] - pk[2]
+            wx, wy, wz = goal[0] - pk[0], goal[1] - pk[1], goal[2] - pk[2]
+            bx, by, bz, bw = S.turn_by((ax, ay, az), (wx, wy, wz), rot[k])
+            # conj(parent) * turn * r[k]: the joint's new local rotation
+            q[k] = (
+                pw * bx - px * bw - py * bz + pz * by,
+                pw * by + px * bz - py * bw - pz * bx,
+                pw * bz - px * by + py * bx - pz * bw,
+                pw * bw + px * bx + py * by + pz * bz,
+            )
+            # the turn puts the effector on the ray to the goal, at its distance from joint k
+            arm2, want2 = ax * ax + ay * ay + az * az, wx * wx + wy * wy + wz * wz
+            if arm2 > 1e-300 and want2 > 1e-300:
+                f = math.sqrt(arm2) / math.sqrt(want2)
+                end = (pk[0] + wx * f, pk[1] + wy * f, pk[2] + wz * f)
         for k in range(m):
             q[k] = S.qnormalize(q[k])
         rot, pos = chain.forward(q)
