@@ -27,6 +27,7 @@ from armatura.cli import (
     machine,
     reduce,
     sample,
+    springs,
     vr,
 )
 from armatura.cli._command import Command
@@ -55,6 +56,11 @@ _COMMANDS = (
         "Make a face speak text, timings or audio; write glTF (+ preview).",
     ),
     ("crowd", crowd.crowd, "Run a crowd scene or scenario; write glTF, a preview and CSV."),
+    (
+        "springs",
+        springs.springs,
+        "Swing hair and tails as spring bones; bake them into motion.",
+    ),
 )
 for _name, _function, _help in _COMMANDS:
     app.command(_name, help=_help, cls=Command)(_function)
