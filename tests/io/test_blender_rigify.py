@@ -34,6 +34,8 @@ from cli_run import run_cli
 
 FPS = 30
 HEAD, FOOT = "spine.006", "foot.L"
+WALK = Path(__file__).parents[1] / "data" / "bvh" / "cmu_131_01_start_walk_stop.bvh"
+VR_SOLVES = {"driven_exact.glb": ("--no-smooth",), "driven.glb": ()}
 
 
 @dataclass
@@ -118,6 +120,14 @@ def rig(blender: Any, tmp_path_factory: pytest.TempPathFactory) -> Rig:
     for k in ok:
         if k.endswith(".glb"):
             made.gltf_frames[str(made.out(k))] = _gltf_frames(_bvh_times(made.bvh))
+    # the VR avatar: a trace of the CMU walk drives Blender's Rigify human (item 15.6)
+    trace = made.out("walk.csv")
+    made.runs["walk.csv"] = run_cli("vr", "trace", str(WALK), "-o", str(trace))
+    for key, options in VR_SOLVES.items():
+        made.runs[key] = run_cli("vr", "solve", str(trace), "--avatar", "rig.glb", "-o", key,
+                                 *options, cwd=folder)  # fmt: skip
+        if made.runs[key].returncode == 0:
+            made.gltf_frames[str(made.out(key))] = _vr_frames(trace)[1]
     requests = [
         {"path": path, "fps": FPS, "frames": sorted(set(frames))}
         for path, frames in made.gltf_frames.items()
@@ -240,3 +250,46 @@ def test_info_reports_the_rest_height_along_z(rig: Rig) -> None:
     assert found, f"no height in:\n{done.stdout[-2000:]}"
     printed = float(found.group(1))
     assert printed == pytest.approx(height, rel=0.02), found.group(0)
+
+
+def _vr_frames(trace_path: Path) -> tuple[NDArray[np.intp], list[float]]:
+    """Every 40th trace sample (3 a second at 120 Hz) and the Blender frames of its times."""
+    from armatura.io.trace_files import read_trace
+
+    times = read_trace(trace_path).times
+    rows = np.arange(0, times.size, 40)
+    return rows, [float(t) * FPS for t in times[rows]]
+
+
+def test_vr_solve_drives_blenders_rigify_avatar(rig: Rig, gltf_validator: Any) -> None:
+    """``armatura vr solve walk.csv --avatar rig.glb``: in Blender's glTF import of the result
+    the head bone stands on the headset's head point and the hands on the controllers' wrist
+    points (the trace's devices with the default offsets undone); the armature object keeps
+    its rest transform (the hips carry the travel)."""
+    from armatura.io.trace_files import read_trace
+    from armatura.math import quat
+    from armatura.vr.simulate import DeviceOffsets
+
+    trace = read_trace(rig.converted("walk.csv"))
+    rows, frames = _vr_frames(rig.converted("walk.csv"))
+    offsets = DeviceOffsets().positions()
+    targets = trace.positions[rows] - quat.rotate(trace.rotations[rows], offsets)  # (F, 3, 3)
+    bones = [HEAD, "hand.L", "hand.R"]
+    errors = {}
+    for key in VR_SOLVES:
+        out = rig.converted(key)
+        got = rig.gltf_imports[str(out)]
+        heads = np.array([[got["heads"][repr(f)][n] for n in bones] for f in frames])
+        errors[key] = np.linalg.norm(_file_axes(heads) - targets, axis=-1)  # (F, 3)
+        assert gltf_validator.problems(gltf_validator.reports([out])[out]) == []
+    exact = errors["driven_exact.glb"]
+    assert exact.max() < 0.002, f"unsmoothed: head/hands up to {exact.max():.4f} m off"
+    smoothed = errors["driven.glb"]
+    assert smoothed[:, 0].mean() < 0.02, f"head {smoothed[:, 0].mean():.4f} m off on average"
+    driven = read_gltf(rig.out("driven_exact.glb"))
+    armature = driven.node_names.index("metarig")
+    channels = [c for c in driven.clips[0].channels if c.target == "metarig"]
+    for channel in channels:
+        values = channel.track.values.reshape(len(channel.track.times), -1)
+        assert np.ptp(values, axis=0).max() < 1e-6, f"metarig {channel.path} moves"
+    assert armature >= 0

@@ -28,15 +28,17 @@ from armatura.app.outputs import PREVIEW_SUFFIXES, all_or_none, check_outputs
 from armatura.app.units import read_bvh_in_meters, rest_height
 from armatura.errors import ValidationError
 from armatura.io import bvh, gltf
+from armatura.io.bone_map_file import read_bone_map
 from armatura.io.trace_files import read_trace, write_trace
 from armatura.motion import humanoid_skeleton
 from armatura.render.preview import write_preview
 from armatura.scene.model import Asset
 from armatura.scene.motion_asset import motion_to_asset
 from armatura.skeleton import Skeleton, local_to_model
+from armatura.skeleton.carry import carry_motion_to
 from armatura.vr.calibrate import DRILLIS_CONTINI, calibrate_from_height, scale_avatar
 from armatura.vr.evaluate import FIGURES, Evaluation, evaluate
-from armatura.vr.rig import rig_from_skeleton
+from armatura.vr.rig import AvatarRig, rig_from_skeleton
 from armatura.vr.simulate import DeviceOffsets, trace_from_motion
 from armatura.vr.smoothing import Smoothing, smooth_trace
 from armatura.vr.solver import AvatarPose, solve
@@ -114,10 +116,17 @@ class SolveResult:
 
 
 def _avatar(
-    path: Path | None, trace: Trace, height: float | None, arm_span: float | None
-) -> tuple[Skeleton, str, float, Asset | None]:
-    """The avatar skeleton: the user's (BVH or glTF), or the humanoid sized to the user (the
-    given height, else the headset's standing height; the given arm span, else proportional)."""
+    path: Path | None,
+    trace: Trace,
+    height: float | None,
+    arm_span: float | None,
+    bone_map: Path | None,
+) -> tuple[AvatarRig, str, float, Asset | None]:
+    """The avatar's rig: the user's (BVH or glTF; its roles found by the bone map, or named
+    in the ``bone_map`` file), or the humanoid sized to the user (the given height, else the
+    headset's standing height; the given arm span, else proportional)."""
+    if path is None and bone_map is not None:
+        raise ValidationError("`bone_map` names the roles of an avatar's joints: give `avatar`")
     if path is None:
         if height is None:
             valid = trace.valid[:, 0]
@@ -138,7 +147,8 @@ def _avatar(
         label = f"built-in humanoid, {height:.2f} m"
         if arm_span is not None:
             label += f", arm span {arm_span:.2f} m"
-        return scale_avatar(base, rig_from_skeleton(base), body), label, height, None
+        scaled = scale_avatar(base, rig_from_skeleton(base), body)
+        return rig_from_skeleton(scaled), label, height, None
     check_suffix(path, _MOTIONS, "avatar")
     asset = None
     if path.suffix.lower() == ".bvh":
@@ -146,7 +156,12 @@ def _avatar(
     else:
         asset = gltf.read(path)
         skeleton = asset.skeleton
-    return skeleton, f"{path.name}", rest_height(skeleton), asset
+    roles = read_bone_map(bone_map, skeleton.names) if bone_map is not None else None
+    try:
+        rig = rig_from_skeleton(skeleton, roles)
+    except ValidationError as exc:  # say whose joints these are
+        raise ValidationError(f"{path}: {exc}") from None
+    return rig, f"{path.name}", rest_height(skeleton), asset
 
 
 def run_solve(
@@ -161,18 +176,24 @@ def run_solve(
     offsets: bool = True,
     fps: float = 30.0,
     progress: Progress | None = None,
+    bone_map: str | os.PathLike[str] | None = None,
 ) -> SolveResult:
-    """Solve the avatar for a trace file and write it (.glb, .gltf or .bvh) (+ preview)."""
+    """Solve the avatar for a trace file and write it (.glb, .gltf or .bvh) (+ preview).
+
+    The travel is carried by the avatar's hips: joints above them (an armature node, a root
+    bone) keep their rest transforms, so meshes hung from them that are not skinned stay put
+    (:func:`~armatura.skeleton.carry.carry_motion_to`)."""
     paths = check_outputs(output=(output, _MOTIONS), preview=(preview, PREVIEW_SUFFIXES))
     out = paths["output"]
     trace = read_trace(trace_path)
-    skeleton, label, height, user = _avatar(
-        Path(avatar) if avatar is not None else None, trace, height, arm_span
-    )
+    rig, label, height, user = _avatar(
+        Path(avatar) if avatar is not None else None, trace, height, arm_span,
+        Path(bone_map) if bone_map is not None else None,
+    )  # fmt: skip
     seen = smooth_trace(trace, Smoothing()) if smooth else trace
     device = DeviceOffsets() if offsets else DeviceOffsets.zero()
-    pose = solve(skeleton, seen, offsets=device)
-    local = pose.pose
+    pose = solve(rig, seen, offsets=device)
+    local = carry_motion_to(pose.skeleton, pose.pose, rig.pelvis)
     clip = record("vr", pose.skeleton, pose.times, local)
     with all_or_none(*paths.values()):
         if out.suffix.lower() == ".bvh":

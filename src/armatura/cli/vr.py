@@ -73,6 +73,13 @@ def solve(
         bool,
         typer.Option("--offsets/--no-offsets", help="Undo the default device offsets."),
     ] = True,
+    bone_map: Annotated[
+        Path | None,
+        typer.Option(
+            "--map",
+            help='A TOML file naming the avatar\'s joints by role ([roles] head = "Head_M").',
+        ),
+    ] = None,
 ) -> None:
     from rich.progress import Progress
 
@@ -82,7 +89,7 @@ def solve(
         task = bar.add_task("rendering preview", total=None)
         result = run_solve(
             source, output, avatar=avatar, height=height, arm_span=arm_span, preview=preview,
-            smooth=smooth, offsets=offsets,
+            smooth=smooth, offsets=offsets, bone_map=bone_map,
             progress=lambda done, total: bar.update(task, completed=done, total=total),
         )  # fmt: skip
     typer.echo(f"avatar: {result.avatar}; {result.frames} frames; "

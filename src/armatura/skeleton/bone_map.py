@@ -288,7 +288,8 @@ def find_bone_map(skeleton: Skeleton, roles: Mapping[str, int | str] | None = No
         common &= {chest, *skeleton.ancestors(chest)}
         if common:
             f.roles["hips"] = max(common)
-    looked = "the common ancestor of the legs and the head" if len(thighs) == 2 else None
+    found_legs = len(thighs) == 2 and chest is not None
+    looked = "the common ancestor of the legs and the head" if found_legs else None
     hips = f.take("hips", f.roles.get("hips"), looked)
     if hips is not None and chest is not None and "spine" not in f.roles:
         between = skeleton.chain(hips, chest)[1:] if hips in skeleton.ancestors(chest) else []
