@@ -1,1 +1,32 @@
-"""Physics: ragdolls (pure data specs, MuJoCo behind one adapter) and spring bones (pure numpy)."""
+"""Physics: ragdolls (pure data specs, MuJoCo behind one adapter) and spring bones (pure numpy).
+
+- :class:`RagdollSpec` (:mod:`~armatura.physics.ragdoll_spec`): bodies, capsules, masses,
+  joints and excluded contacts as arrays; :func:`ragdoll_from_skeleton`
+  (:mod:`~armatura.physics.rig`) makes one for any humanoid the bone map reads;
+  :mod:`~armatura.physics.segments` holds de Leva's mass table and the radii.
+- :func:`passive_ragdoll` (:mod:`~armatura.physics.passive`): a clip's pose and velocity let go
+  and baked back to a clip; :func:`export_mjcf` writes the MuJoCo model.
+- :mod:`~armatura.physics.coords`: poses as generalized coordinates and back.
+
+``mujoco`` is imported only by :mod:`armatura.physics._mujoco`, inside its functions: importing
+this package does not load it (``pip install armatura[physics]`` installs it).
+"""
+
+from armatura.physics._mujoco import Push, export_mjcf
+from armatura.physics.passive import PassiveResult, lowest_point, passive_ragdoll, settle_time
+from armatura.physics.ragdoll_spec import RagdollSpec
+from armatura.physics.rig import ragdoll_from_skeleton
+from armatura.physics.settings import Prop, Settings
+
+__all__ = [
+    "PassiveResult",
+    "Prop",
+    "Push",
+    "RagdollSpec",
+    "Settings",
+    "export_mjcf",
+    "lowest_point",
+    "passive_ragdoll",
+    "ragdoll_from_skeleton",
+    "settle_time",
+]

@@ -1,0 +1,255 @@
+"""The MuJoCo adapter: the only module that imports ``mujoco`` (lazily, inside each function).
+
+**Axes.** None are converted: armatura's +Y up, meters, seconds and radians go to MuJoCo as
+they are; gravity is set to ``(0, -g, 0)`` and the floor plane (MuJoCo's planes face their
+local +Z) is turned to face +Y, at y = 0. **Quaternions** are swapped at this edge: armatura
+writes x, y, z, w, MuJoCo w, x, y, z (``qpos`` of the free root and of ball joints, body and
+inertia frames).
+
+**Model.** Built with ``mujoco.MjSpec`` from a :class:`~armatura.physics.RagdollSpec` and the
+start pose (the pose fixes the joints without a body: see the spec): the ragdoll's bodies in
+the spec's order (so MuJoCo's ``qpos`` is the layout of :mod:`armatura.physics.coords`), each
+with its capsule (or sphere), explicit mass and inertia, and its joint (free, welded, ball with
+its angle range, or hinges with theirs; joint ranges in radians: ``compiler.degree = False``);
+the excluded contact pairs; the floor; the props after the ragdoll. The integrator is
+``implicitfast`` (stiff contacts and light distal bodies stay stable at 240 Hz).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from armatura._checks import Float
+from armatura.math import quat
+from armatura.physics.coords import coordinate_count, quaternion_starts
+from armatura.physics.ragdoll_spec import RagdollSpec
+from armatura.physics.settings import Prop, Settings
+from armatura.skeleton import Pose, local_to_model
+
+__all__ = ["Push", "Record", "export_mjcf", "mujoco_version", "simulate"]
+
+_FLOOR_WXYZ = (np.sqrt(0.5), -np.sqrt(0.5), 0.0, 0.0)  # local +Z (plane normal) -> +Y
+
+
+def _wxyz(q: Float) -> list[float]:
+    q = np.asarray(q, dtype=np.float64)
+    return [float(q[3]), float(q[0]), float(q[1]), float(q[2])]
+
+
+def _swap_to_wxyz(q: Float, starts: Sequence[int]) -> Float:
+    out = np.array(q, dtype=np.float64)
+    for s in starts:
+        out[..., s : s + 4] = np.roll(out[..., s : s + 4], 1, axis=-1)
+    return out
+
+
+def _swap_to_xyzw(q: Float, starts: Sequence[int]) -> Float:
+    out = np.array(q, dtype=np.float64)
+    for s in starts:
+        out[..., s : s + 4] = np.roll(out[..., s : s + 4], -1, axis=-1)
+    return out
+
+
+@dataclass(frozen=True, slots=True)
+class Push:
+    """A force (N, model frame) on ``body`` at ``point`` (the body's frame) from ``start`` for
+    ``duration`` seconds of simulated time."""
+
+    body: int
+    point: tuple[float, float, float]
+    force: tuple[float, float, float]
+    start: float
+    duration: float
+
+
+@dataclass(frozen=True, slots=True)
+class Record:
+    """What :func:`simulate` recorded every ``every`` steps: ``coordinates (T, nq)``,
+    ``velocities (T, nv)`` (:mod:`armatura.physics.coords` layout, quaternions x, y, z, w),
+    ``kinetic (T,)`` (J), ``lowest (T,)`` (the lowest point of any capsule, m) and the
+    ``timestep`` (s)."""
+
+    coordinates: Float
+    velocities: Float
+    kinetic: Float
+    lowest: Float
+    timestep: float
+
+
+def mujoco_version() -> str:
+    import mujoco
+
+    return str(mujoco.__version__)
+
+
+def _body_frames(spec: RagdollSpec, start: Pose) -> tuple[Float, Float]:
+    """Each body's position and rotation (x, y, z, w) in its parent body's frame at the rest
+    rotation of its joint (the joint turns it from there); body 0's in the model frame, as
+    the start pose places it (for a free root MuJoCo's ``qpos`` places it afterwards)."""
+    model = local_to_model(spec.skeleton, start)
+    rest = spec.skeleton.rest.rotation
+    pos = np.zeros((spec.body_count, 3))
+    rot = np.zeros((spec.body_count, 4))
+    for b, j in enumerate(spec.body_joint):
+        j = int(j)
+        if b == 0:
+            frame = model[j]
+        else:
+            local = np.eye(4)
+            local[:3, :3] = quat.as_matrix(rest[j])
+            local[:3, 3] = start.translation[j]
+            above = model[int(spec.skeleton.parents[j])]
+            frame = np.linalg.inv(model[spec.body_joint[spec.body_parent[b]]]) @ above @ local
+        pos[b] = frame[:3, 3]
+        rot[b] = quat.from_matrix(frame[:3, :3])
+    return pos, rot
+
+
+def _build(spec: RagdollSpec, start: Pose, settings: Settings, props: Sequence[Prop]) -> Any:
+    import mujoco
+
+    m = mujoco.MjSpec()
+    m.modelname = "armatura_ragdoll"
+    m.compiler.degree = False
+    m.option.timestep = settings.timestep
+    m.option.gravity = [0.0, -settings.gravity, 0.0]
+    m.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    m.option.enableflags |= int(mujoco.mjtEnableBit.mjENBL_ENERGY)
+    if settings.floor:
+        m.worldbody.add_geom(
+            name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0.0, 0.0, 1.0],
+            quat=list(_FLOOR_WXYZ), friction=[settings.friction, 0.005, 0.0001],
+            solref=[2.0 * settings.timestep, 1.0], solimp=[0.95, 0.99, 0.001, 0.5, 2.0],
+        )  # fmt: skip
+    # stiff contacts: the time constant at MuJoCo's floor of two steps, a hard impedance
+    contact = {"solref": [2.0 * settings.timestep, 1.0], "solimp": [0.95, 0.99, 0.001, 0.5, 2.0]}
+    pos, rot = _body_frames(spec, start)
+    bodies: list[Any] = []
+    names = spec.body_names
+    for b in range(spec.body_count):
+        parent = m.worldbody if b == 0 else bodies[int(spec.body_parent[b])]
+        body = parent.add_body(name=names[b], pos=pos[b].tolist(), quat=_wxyz(rot[b]))
+        body.explicitinertial = True
+        body.mass = float(spec.mass[b])
+        body.ipos = spec.com[b].tolist()
+        body.iquat = _wxyz(spec.inertia_rotation[b])
+        body.inertia = spec.inertia[b].tolist()
+        a, z = spec.capsule[b]
+        geom: dict[str, Any] = {"name": f"{names[b]}_capsule", "size": [spec.radius[b], 0, 0]}
+        if np.linalg.norm(z - a) > 1e-9:
+            geom.update(type=mujoco.mjtGeom.mjGEOM_CAPSULE, fromto=[*a.tolist(), *z.tolist()])
+        else:
+            geom.update(type=mujoco.mjtGeom.mjGEOM_SPHERE, pos=a.tolist())
+        if not settings.self_collision:
+            geom.update(contype=2, conaffinity=1)
+        body.add_geom(friction=[settings.friction, 0.005, 0.0001], mass=0, **contact, **geom)
+        kind = spec.joint_type[b]
+        common = {"damping": settings.damping, "armature": settings.armature}
+        if kind == "free":
+            body.add_freejoint(name=f"{names[b]}_free")
+        elif kind == "ball":
+            body.add_joint(
+                name=f"{names[b]}_ball", type=mujoco.mjtJoint.mjJNT_BALL,
+                range=[0.0, float(spec.ball_range[b])], limited=mujoco.mjtLimited.mjLIMITED_TRUE,
+                **common,
+            )  # fmt: skip
+        elif kind == "hinges":
+            for k, h in enumerate(spec.hinges_of(b)):
+                body.add_joint(
+                    name=f"{names[b]}_hinge{k}", type=mujoco.mjtJoint.mjJNT_HINGE,
+                    axis=spec.hinge_axis[h].tolist(), range=spec.hinge_range[h].tolist(),
+                    limited=mujoco.mjtLimited.mjLIMITED_TRUE, **common,
+                )  # fmt: skip
+        bodies.append(body)
+    for a, b in spec.exclude:
+        m.add_exclude(bodyname1=names[a], bodyname2=names[b])
+    for k, prop in enumerate(props):
+        body = m.worldbody.add_body(
+            name=f"prop{k}", pos=list(prop.position), quat=_wxyz(np.asarray(prop.rotation))
+        )
+        shape = mujoco.mjtGeom.mjGEOM_BOX if prop.kind == "box" else mujoco.mjtGeom.mjGEOM_CAPSULE
+        body.add_geom(type=shape, size=list(prop.size), friction=[settings.friction, 0.005, 1e-4],
+                      mass=prop.mass or 0.0)  # fmt: skip
+        if prop.mass is not None:
+            body.add_freejoint(name=f"prop{k}_free")
+    return m
+
+
+def export_mjcf(
+    spec: RagdollSpec, start: Pose, settings: Settings | None = None, props: Sequence[Prop] = ()
+) -> str:
+    """The model as MJCF text (``MjSpec.to_xml``), which ``mujoco.MjModel.from_xml_string``
+    loads back."""
+    m = _build(spec, start, settings or Settings(), props)
+    m.compile()
+    return str(m.to_xml())
+
+
+def _lowest(model: Any, data: Any, count: int) -> float:
+    """The lowest point (y) of the ragdoll's capsules and spheres."""
+    out = np.inf
+    for g in range(model.ngeom):
+        b = int(model.geom_bodyid[g])
+        if not 1 <= b <= count:
+            continue
+        r, half = model.geom_size[g, 0], model.geom_size[g, 1]
+        axis = data.geom_xmat[g].reshape(3, 3)[1, 2]  # the y of the geom's local Z
+        extent = half * abs(axis) if model.geom_type[g] != 2 else 0.0
+        out = min(out, float(data.geom_xpos[g, 1] - extent - r))
+    return out
+
+
+def simulate(
+    spec: RagdollSpec,
+    start: Pose,
+    coordinates: Float,
+    velocities: Float,
+    *,
+    steps: int,
+    every: int = 1,
+    settings: Settings | None = None,
+    props: Sequence[Prop] = (),
+    pushes: Sequence[Push] = (),
+) -> Record:
+    """Run ``steps`` steps from ``coordinates`` / ``velocities`` (the spec's layout, for the
+    model built on ``start``), recording the state before the first step and after every
+    ``every`` steps."""
+    import mujoco
+
+    settings = settings or Settings()
+    m = _build(spec, start, settings, props)
+    model = m.compile()
+    data = mujoco.MjData(model)
+    nq, nv = coordinate_count(spec)
+    starts = quaternion_starts(spec)
+    data.qpos[:nq] = _swap_to_wxyz(coordinates, starts)
+    data.qvel[:nv] = velocities
+    mujoco.mj_forward(model, data)
+    frames = steps // every + 1
+    qpos, qvel = np.zeros((frames, nq)), np.zeros((frames, nv))
+    kinetic, lowest = np.zeros(frames), np.zeros(frames)
+    count = spec.body_count
+
+    def keep(k: int) -> None:
+        qpos[k], qvel[k] = data.qpos[:nq], data.qvel[:nv]
+        kinetic[k] = data.energy[1]
+        lowest[k] = _lowest(model, data, count)
+
+    keep(0)
+    dt = settings.timestep
+    for n in range(steps):
+        data.qfrc_applied[:] = 0.0
+        for push in pushes:
+            if push.start <= n * dt < push.start + push.duration:
+                body = push.body + 1
+                point = data.xpos[body] + data.xmat[body].reshape(3, 3) @ np.asarray(push.point)
+                mujoco.mj_applyFT(model, data, np.asarray(push.force, dtype=np.float64),
+                                  np.zeros(3), point, body, data.qfrc_applied)  # fmt: skip
+        mujoco.mj_step(model, data)
+        if (n + 1) % every == 0:
+            keep((n + 1) // every)
+    return Record(_swap_to_xyzw(qpos, starts), qvel, kinetic, lowest, dt)
