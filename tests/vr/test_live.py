@@ -23,6 +23,7 @@ from armatura.motion.humanoid import humanoid_skeleton
 from armatura.skeleton import Skeleton, local_to_model
 from armatura.vr import LiveAvatar
 from armatura.vr.simulate import DeviceOffsets, trace_from_motion
+from armatura.vr.smoothing import Smoothing, smooth_trace
 from armatura.vr.solver import solve
 from armatura.vr.solver_filters import smooth
 from armatura.vr.trace import Trace
@@ -58,9 +59,12 @@ def _live(skeleton: Skeleton, trace: Trace, **kw: object) -> tuple[np.ndarray, n
     return np.array(t), np.array(r)
 
 
-def _assert_same(skeleton: Skeleton, trace: Trace, **kw: object) -> None:
-    offline = solve(skeleton, trace, **kw)  # type: ignore[arg-type]
-    translation, rotation = _live(skeleton, trace, **kw)
+def _assert_same(
+    skeleton: Skeleton, trace: Trace, smoothing: Smoothing | None = None, **kw: object
+) -> None:
+    seen = trace if smoothing is None else smooth_trace(trace, smoothing)
+    offline = solve(skeleton, seen, **kw)  # type: ignore[arg-type]
+    translation, rotation = _live(skeleton, trace, smoothing=smoothing, **kw)
     np.testing.assert_allclose(translation, offline.pose.translation, rtol=0, atol=1e-9)
     np.testing.assert_allclose(rotation, offline.pose.rotation, rtol=0, atol=1e-9)
 
@@ -83,6 +87,15 @@ def test_live_equals_offline_on_boxing_irregular_times_and_a_reset_gap() -> None
     trace = trace_from_motion(skeleton, world, times, dropout=0.1, rng=rng)
     trace = Trace(jittered, trace.positions, trace.rotations, trace.valid)
     _assert_same(skeleton, trace)
+
+
+def test_live_smoothing_equals_offline_smooth_trace(walk) -> None:  # type: ignore[no-untyped-def]
+    skeleton, world, times = walk
+    offsets = DeviceOffsets()
+    rng = np.random.default_rng(8)
+    trace = trace_from_motion(skeleton, world, times, offsets=offsets, noise=0.003,
+                              rotation_noise=0.01, dropout=0.2, rng=rng)  # fmt: skip
+    _assert_same(skeleton, trace, Smoothing(), offsets=offsets)
 
 
 def test_invalid_headset_frames(walk) -> None:  # type: ignore[no-untyped-def]

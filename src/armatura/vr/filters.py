@@ -42,6 +42,7 @@ channels, devices and avatars) is an array axis, and each step is a few numpy op
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
@@ -51,7 +52,15 @@ from armatura._checks import Float, as_float
 from armatura.errors import ValidationError
 from armatura.math import quat
 
-__all__ = ["Derivative", "latency_estimate", "one_euro", "one_euro_quat"]
+__all__ = [
+    "Derivative",
+    "EuroState",
+    "latency_estimate",
+    "one_euro",
+    "one_euro_quat",
+    "one_euro_quat_step",
+    "one_euro_step",
+]
 
 Derivative = Literal["filtered", "raw"]
 
@@ -135,24 +144,95 @@ def one_euro(
     if mask is None:
         mask = np.ones(x.shape, dtype=bool)
     x = np.where(mask, x, 0.0)
-    x_hat = np.where(mask[0], x[0], np.nan)
-    dx_hat = np.zeros(x.shape[1:])
-    raw = x[0].copy()
-    primed = np.zeros(x.shape[1:], dtype=bool)  # the derivative filter has its first value
-    out[0] = x_hat
+    state = EuroState.start(x[0], mask[0])
+    out[0] = state.value
     for i in range(1, x.shape[0]):  # causal recursion: the time loop is inherent
-        live, restart = mask[i], mask[i] & ~mask[i - 1]
-        ref = x_hat if derivative == "filtered" else raw
-        rate = (x[i] - ref) / te[i - 1]
-        d = np.where(primed, ad[i - 1] * rate + (1.0 - ad[i - 1]) * dx_hat, rate)
-        primed = np.where(live, ~restart, primed)
-        a = _alpha(f_min + slope * np.abs(d), te[i - 1])
-        filtered = a * x[i] + (1.0 - a) * x_hat
-        x_hat = np.where(live, np.where(restart, x[i], filtered), x_hat)
-        dx_hat = np.where(live, np.where(restart, 0.0, d), dx_hat)
-        raw = np.where(live, x[i], raw)
-        out[i] = x_hat
+        out[i] = one_euro_step(state, x[i], mask[i], te[i - 1], ad[i - 1], f_min, slope,
+                               derivative)  # fmt: skip
     return out
+
+
+@dataclass(slots=True)
+class EuroState:
+    """The running state of one-euro filters over a batch of channels: the output ``value``
+    (NaN before any valid sample), the filtered derivative, the last raw sample, whether the
+    derivative filter has its first value and whether the last sample was valid."""
+
+    value: Float
+    derivative: Float
+    raw: Float
+    primed: NDArray[np.bool_]
+    live: NDArray[np.bool_]
+
+    @classmethod
+    def start(cls, x: Float, live: NDArray[np.bool_], *, rotation: bool = False) -> EuroState:
+        """The state after the first sample ``x`` (valid where ``live``)."""
+        mask = live[..., None] if rotation else live
+        shape = (*x.shape[:-1], 3) if rotation else x.shape
+        return cls(np.where(mask, x, np.nan), np.zeros(shape), x.copy(),
+                   np.zeros(live.shape, dtype=bool), live.copy())  # fmt: skip
+
+
+def one_euro_step(
+    state: EuroState,
+    x: Float,
+    live: NDArray[np.bool_],
+    te: Float | float,
+    ad: Float | float,
+    f_min: float,
+    slope: float,
+    derivative: str,
+) -> Float:
+    """One sample of :func:`one_euro` (``x`` zero where not ``live``; ``te`` the step, ``ad``
+    the derivative filter's alpha, broadcastable to ``x``): updates ``state``, returns the
+    output. :class:`armatura.vr.live.LiveAvatar` steps it once a frame."""
+    restart = live & ~state.live
+    ref = state.value if derivative == "filtered" else state.raw
+    rate = (x - ref) / te
+    d = np.where(state.primed, ad * rate + (1.0 - ad) * state.derivative, rate)
+    state.primed = np.where(live, ~restart, state.primed)
+    a = _alpha(f_min + slope * np.abs(d), te)  # type: ignore[arg-type]
+    filtered = a * x + (1.0 - a) * state.value
+    state.value = np.where(live, np.where(restart, x, filtered), state.value)
+    state.derivative = np.where(live, np.where(restart, 0.0, d), state.derivative)
+    state.raw = np.where(live, x, state.raw)
+    state.live = live
+    return state.value
+
+
+def one_euro_quat_step(
+    state: EuroState,
+    x: Float,
+    live: NDArray[np.bool_],
+    te: Float | float,
+    ad: Float | float,
+    f_min: float,
+    slope: float,
+    derivative: str,
+) -> Float:
+    """One sample of :func:`one_euro_quat` (``x`` unit, identity where not ``live``; ``te``
+    and ``ad`` broadcastable to ``live``): updates ``state``, returns the output."""
+    restart = live & ~state.live
+    q_hat = state.value
+    held = np.where(np.isnan(q_hat), quat.identity(), q_hat)  # NaN before any valid sample
+    v = quat.as_rotvec(quat.multiply(x, quat.conjugate(held)))
+    rate = v if derivative == "filtered" else quat.as_rotvec(
+        quat.multiply(x, quat.conjugate(state.raw)))  # fmt: skip
+    te3, ad3 = np.asarray(te)[..., None], np.asarray(ad)[..., None]
+    d = np.where(state.primed[..., None], ad3 * (rate / te3) + (1.0 - ad3) * state.derivative,
+                 rate / te3)  # fmt: skip
+    state.primed = np.where(live, ~restart, state.primed)
+    a = _alpha(f_min + slope * np.linalg.norm(d, axis=-1), te)  # type: ignore[arg-type]
+    filtered = quat.multiply(quat.from_rotvec(a[..., None] * v), held)
+    # a restart takes the sample, on the side of the held value (hemisphere continuity)
+    side = np.where(np.einsum("...i,...i->...", x, held) < 0, -1.0, 1.0)[..., None]
+    fresh = np.where(np.isnan(q_hat), x, side * x)
+    state.value = np.where(live[..., None], np.where(restart[..., None], fresh, filtered), q_hat)
+    state.derivative = np.where(live[..., None], np.where(restart[..., None], 0.0, d),
+                                state.derivative)  # fmt: skip
+    state.raw = np.where(live[..., None], x, state.raw)
+    state.live = live
+    return state.value
 
 
 def one_euro_quat(
@@ -177,32 +257,11 @@ def one_euro_quat(
         raise ValidationError("q: expected unit quaternions, got a zero quaternion")
     x = np.where(live_all[..., None], rotations / norms[..., None], quat.identity())
     out = np.empty_like(x)
-    q_hat = np.where(live_all[0][..., None], x[0], np.nan)
-    dx_hat = np.zeros((*batch[1:], 3))
-    raw = x[0].copy()
-    primed = np.zeros(batch[1:], dtype=bool)  # the derivative filter has its first value
-    out[0] = q_hat
+    state = EuroState.start(x[0], live_all[0], rotation=True)
+    out[0] = state.value
     for i in range(1, x.shape[0]):  # causal recursion: the time loop is inherent
-        live, restart = live_all[i], live_all[i] & ~live_all[i - 1]
-        held = np.where(np.isnan(q_hat), quat.identity(), q_hat)  # NaN before any valid sample
-        v = quat.as_rotvec(quat.multiply(x[i], quat.conjugate(held)))
-        rate = (
-            v
-            if derivative == "filtered"
-            else quat.as_rotvec(quat.multiply(x[i], quat.conjugate(raw)))
-        )
-        d = np.where(primed[..., None], ad[i - 1] * (rate / te[i - 1]) + (1.0 - ad[i - 1]) * dx_hat,
-                     rate / te[i - 1])  # fmt: skip
-        primed = np.where(live, ~restart, primed)
-        a = _alpha(f_min + slope * np.linalg.norm(d, axis=-1), te[i - 1])
-        filtered = quat.multiply(quat.from_rotvec(a[..., None] * v), held)
-        # a restart takes the sample, on the side of the held value (hemisphere continuity)
-        side = np.where(np.einsum("...i,...i->...", x[i], held) < 0, -1.0, 1.0)[..., None]
-        fresh = np.where(np.isnan(q_hat), x[i], side * x[i])
-        q_hat = np.where(live[..., None], np.where(restart[..., None], fresh, filtered), q_hat)
-        dx_hat = np.where(live[..., None], np.where(restart[..., None], 0.0, d), dx_hat)
-        raw = np.where(live[..., None], x[i], raw)
-        out[i] = q_hat
+        out[i] = one_euro_quat_step(state, x[i], live_all[i], te[i - 1], ad[i - 1], f_min, slope,
+                                    derivative)  # fmt: skip
     return out
 
 

@@ -31,10 +31,12 @@ from armatura.errors import ValidationError
 from armatura.skeleton import Pose, Skeleton
 from armatura.vr import solver_math as quat
 from armatura.vr.calibrate import Body
+from armatura.vr.filters import EuroState, one_euro_quat_step, one_euro_step
 from armatura.vr.locomotion import StepParams
 from armatura.vr.locomotion_steps import LiveSteps
 from armatura.vr.rig import AvatarRig
 from armatura.vr.simulate import DeviceOffsets
+from armatura.vr.smoothing import Smoothing
 from armatura.vr.solver import (
     Setup,
     SolverParams,
@@ -156,7 +158,9 @@ class _LiveClock:
 class LiveAvatar:
     """A stateful three-point solver: :meth:`update` one frame at a time (see the module
     docstring). ``rig``, ``body``, ``offsets`` and ``params`` as :func:`~armatura.vr.solver
-    .solve` takes them; ``count``: None for one avatar, or the number solved together."""
+    .solve` takes them; ``count``: None for one avatar, or the number solved together;
+    ``smoothing``: one-euro filter the devices first, as
+    :func:`~armatura.vr.smoothing.smooth_trace` does (default: none)."""
 
     def __init__(
         self,
@@ -166,11 +170,15 @@ class LiveAvatar:
         body: Body | None = None,
         offsets: DeviceOffsets | None = None,
         params: SolverParams = _DEFAULT_PARAMS,
+        smoothing: Smoothing | None = None,
     ) -> None:
         if count is not None and (
             isinstance(count, bool) or not isinstance(count, int | np.integer) or count < 1
         ):
             raise ValidationError(f"count: expected None or an integer >= 1, got {count!r}")
+        if smoothing is not None and not isinstance(smoothing, Smoothing):
+            raise ValidationError(f"smoothing: expected Smoothing, got {type(smoothing).__name__}")
+        self._smoothing = smoothing
         self._setup = prepare(rig, body, offsets, params)
         self._single = count is None
         self._count = 1 if count is None else int(count)
@@ -209,6 +217,8 @@ class LiveAvatar:
         self._translation = self._rest_translation.copy()
         self._rotation = self._rest_rotation.copy()
         self._reached = np.zeros((n, 2), dtype=bool)
+        self._euro: tuple[EuroState, EuroState] | None = None
+        self._euro_time = np.zeros(n)
 
     def _inputs(
         self, time: ArrayLike, positions: ArrayLike, rotations: ArrayLike, valid: ArrayLike
@@ -238,6 +248,29 @@ class LiveAvatar:
             return t, p[None], r[None], v[None]
         return t, p, r, v
 
+    def _smooth(self, t: Float, p: Float, r: Float, v: NDArray[np.bool_]) -> tuple[Float, Float]:
+        """One sample of :func:`armatura.vr.smoothing.smooth_trace` (the one-euro filters of
+        positions and rotations, invalid samples held, restarted when tracking returns)."""
+        sm = self._smoothing
+        if sm is None:
+            return p, r
+        x = np.where(v[..., None], p, 0.0)
+        norms = np.linalg.norm(np.where(v[..., None], r, 1.0), axis=-1)
+        q = np.where(v[..., None], r / norms[..., None], quat.identity())
+        if self._euro is None:
+            self._euro = (EuroState.start(x, np.broadcast_to(v[..., None], x.shape).copy()),
+                          EuroState.start(q, v.copy(), rotation=True))  # fmt: skip
+        else:
+            te = t - self._euro_time
+            ad = 1.0 / (1.0 + 1.0 / (2 * np.pi * sm.d_cutoff * te))
+            mask = np.broadcast_to(v[..., None], x.shape)
+            one_euro_step(self._euro[0], x, mask, te[:, None, None], ad[:, None, None],
+                          sm.min_cutoff, sm.beta, "filtered")  # fmt: skip
+            one_euro_quat_step(self._euro[1], q, v, te[:, None], ad[:, None],
+                               sm.rotation_min_cutoff, sm.rotation_beta, "filtered")  # fmt: skip
+        self._euro_time = t
+        return self._euro[0].value, self._euro[1].value
+
     def update(
         self, time: ArrayLike, positions: ArrayLike, rotations: ArrayLike, valid: ArrayLike
     ) -> Pose:
@@ -246,6 +279,8 @@ class LiveAvatar:
         unit quaternions x, y, z, w, ``valid (3,)`` bool (with ``count``: a leading ``(N,)``
         axis on each, ``time`` a number or ``(N,)``). Invalid samples are never read."""
         t, p, r, v = self._inputs(time, positions, rotations, valid)
+        if self._smoothing is not None:
+            p, r = self._smooth(t, p, r, v)
         setup = self._setup
         dev_rot, dev_pos = devices(setup, p, r)
         head = v[:, 0]
