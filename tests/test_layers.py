@@ -18,7 +18,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("ik",),
     ("motion",),
     ("scene",),
-    ("face", "vr", "agents", "physics"),
+    ("face", "vr", "agents", "physics", "capture"),
     ("io",),
     ("render",),
     ("app",),
