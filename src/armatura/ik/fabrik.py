@@ -196,33 +196,42 @@ def fabrik(
     return result(problem, local, pos, error, iterations)
 
 
-def _aim_s(local: _small.Quat, offset: _small.Vec, direction: _small.Vec) -> _small.Quat:
-    """:func:`armatura.ik.chain.aim` of one rotation."""
-    S = _small
-    out = S.turn_by(S.qrot(local, offset), direction, local)
-    if S.qdot(out, local) < 0:
-        return (-out[0], -out[1], -out[2], -out[3])
-    return out
-
-
 def _aim_chain_s(
     chain: _small.Chain, local: list[_small.Quat], positions: list[_small.Vec]
 ) -> tuple[list[_small.Quat], list[_small.Quat]]:
     """:func:`armatura.ik.reconstruct.aim_chain` of one chain, without limits; and the model
-    rotations of the result (the parent frames it builds)."""
-    S = _small
+    rotations of the result (the parent frames it builds). In model space: with ``P`` the
+    solved parent frame, ``P * aim(q, offset, conj(P) * d) = rotation_between(P q offset, d)
+    * P q``; the local rotation is ``conj(P)`` times that, in ``q``'s hemisphere."""
     out = list(local)
-    parent = chain.anchor
     model = []
     offsets = chain.offsets
+    turn_by = _small.turn_by
+    px, py, pz, pw = chain.anchor
     for i in range(len(local) - 1):
         a, b = positions[i], positions[i + 1]
-        direction = S.qrot(S.qconj(parent), (b[0] - a[0], b[1] - a[1], b[2] - a[2]))
-        q = _aim_s(local[i], offsets[i + 1], direction)
-        out[i] = q
-        parent = S.qmul(parent, q)
-        model.append(parent)
-    model.append(S.qmul(parent, local[-1]))
+        qx, qy, qz, qw = local[i]
+        # the frame before the aim, P * q, and the bone it carries
+        x = pw * qx + px * qw + py * qz - pz * qy
+        y = pw * qy - px * qz + py * qw + pz * qx
+        z = pw * qz + px * qy - py * qx + pz * qw
+        w = pw * qw - px * qx - py * qy - pz * qz
+        ox, oy, oz = offsets[i + 1]
+        tx, ty, tz = 2.0 * (y * oz - z * oy), 2.0 * (z * ox - x * oz), 2.0 * (x * oy - y * ox)
+        bone = (ox + w * tx + (y * tz - z * ty), oy + w * ty + (z * tx - x * tz),
+                oz + w * tz + (x * ty - y * tx))  # fmt: skip
+        frame = turn_by(bone, (b[0] - a[0], b[1] - a[1], b[2] - a[2]), (x, y, z, w))
+        bx, by, bz, bw = frame
+        x = pw * bx - px * bw - py * bz + pz * by
+        y = pw * by + px * bz - py * bw - pz * bx
+        z = pw * bz - px * by + py * bx - pz * bw
+        w = pw * bw + px * bx + py * by + pz * bz
+        if x * qx + y * qy + z * qz + w * qw < 0:
+            x, y, z, w = -x, -y, -z, -w
+        out[i] = (x, y, z, w)
+        model.append(frame)
+        px, py, pz, pw = frame
+    model.append(_small.qmul((px, py, pz, pw), local[-1]))
     return out, model
 
 
