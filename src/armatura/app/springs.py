@@ -68,7 +68,10 @@ def parse_chain(text: str, skeleton: Skeleton) -> tuple[str, str]:
     if ":" not in text:
         raise ValidationError(f"chain {text!r}: expected ROOT:TIP, two joint names")
     name = next((tip for _, tip in _splits(text, skeleton)), text.split(":")[0])
-    skeleton.index(name)  # raises "joint 'x' not found; joints are: ..."
+    try:
+        skeleton.index(name)
+    except ValidationError as exc:
+        raise ValidationError(f"chain {text!r}: {exc}") from None
     raise ValidationError(f"chain {text!r}: expected ROOT:TIP, two joint names")
 
 
@@ -94,7 +97,10 @@ def parse_collider(text: str, skeleton: Skeleton) -> Collider:
         return Collider(joint, radius, tail=local[:3, 3])
     name = text.split(":")[0]
     if name not in skeleton.names:
-        skeleton.index(name)
+        try:
+            skeleton.index(name)
+        except ValidationError as exc:
+            raise ValidationError(f"collider {text!r}: {exc}") from None
     raise ValidationError(f"collider {text!r}: expected JOINT:RADIUS[:TO_JOINT]")
 
 
@@ -132,10 +138,20 @@ def run_springs(
         raise ValidationError(f"fps: expected a positive frame rate, got {fps}")
     if not chains:
         raise ValidationError("chain: expected at least one ROOT:TIP")
+    for name, value, high in (
+        ("stiffness", stiffness, math.inf), ("drag", drag, 1.0), ("gravity", gravity, math.inf),
+        ("hit_radius", hit_radius, math.inf),
+    ):  # fmt: skip
+        if not (math.isfinite(value) and 0.0 <= value <= high):
+            span = "in [0, 1]" if high == 1.0 else ">= 0"
+            raise ValidationError(f"{name}: expected a number {span}, got {value}")
     motion = _load(Path(file), clip, scale)
     skeleton = motion.skeleton
-    if center is not None:
-        skeleton.index(center)
+    if center is not None and center not in skeleton.names:
+        try:
+            skeleton.index(center)
+        except ValidationError as exc:
+            raise ValidationError(f"center: {exc}") from None
     parsed = [parse_chain(text, skeleton) for text in chains]
     spring_chains = [
         SpringChain(root, tip, stiffness=stiffness, drag=drag, gravity_power=gravity,
