@@ -92,6 +92,7 @@ from armatura.vr.solver_limbs import (
     reach_twist,
     rest_chain_of,
 )
+from armatura.vr.solver_math import cross
 from armatura.vr.trace import Trace
 
 __all__ = ["AvatarPose", "Clock", "Setup", "SolverParams", "prepare", "solve", "solve_frames"]
@@ -312,7 +313,7 @@ def _heading(
     head_delta = quat.multiply(head_rotation, quat.conjugate(q0[rig.head]))
     forward = quat.rotate(head_delta, np.array([0.0, 0.0, 1.0]))
     lateral = quat.rotate(head_delta, np.array([1.0, 0.0, 0.0]))
-    facing = forward + np.cross(lateral, _Y)
+    facing = forward + cross(lateral, _Y)
     head_yaw = clock.unwrap(yaw_of(facing))
     yaw = head_yaw.copy()
     left, right = rig.left, rig.right
@@ -322,7 +323,7 @@ def _heading(
         across[:, 1] = 0.0
         across = np.where(hands_valid[:, None], across, 0.0)
         width = np.linalg.norm(across, axis=-1)
-        hand_facing = np.cross(across, _Y)
+        hand_facing = cross(across, _Y)
         agree = np.sum(hand_facing * facing, axis=-1) / np.maximum(
             width * np.linalg.norm(facing, axis=-1), 1e-12)  # fmt: skip
         shoulder = max(float(np.linalg.norm(p0[left.upper_arm] - p0[right.upper_arm])), 1e-6)
@@ -351,10 +352,11 @@ def _spine(
         f = (k + 1) / n_neck
         fractions.append((params.spine_swing + (1 - params.spine_swing) * f,
                           params.spine_twist + (1 - params.spine_twist) * f))  # fmt: skip
-    fractions.append((1.0, 1.0))
-    deltas = {}
-    for j, (fs, ft) in zip(chain, fractions, strict=True):
-        deltas[j] = quat.multiply(heading, quat.multiply(power(swing, fs), power(twist, ft)))
+    # all chain joints at once: (N, K, 4), K the chain's joints (the head's is exact, below)
+    share = np.array(fractions)
+    parts = quat.multiply(power(swing[:, None], share[:, 0]), power(twist[:, None], share[:, 1]))
+    posed = quat.multiply(heading[:, None], parts)
+    deltas = {j: posed[:, k] for k, j in enumerate(chain[:-1])}
     deltas[rig.head] = head_delta
     return deltas
 

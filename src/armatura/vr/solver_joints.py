@@ -87,6 +87,19 @@ def _posed_joints(rig: AvatarRig, skeleton: Skeleton) -> list[int]:
     return sorted(need)
 
 
+def _placed_joints(rig: AvatarRig, skeleton: Skeleton) -> set[int]:
+    """The joints whose world position the pass reads: the parents of the clavicles, upper
+    arms and thighs (their solves start from the parent's frame) and those parents' ancestors."""
+    starts = [j for x in rig.limbs for j in (x.clavicle, x.upper_arm, x.thigh) if j >= 0]
+    need: set[int] = set()
+    for j in starts:
+        p = int(skeleton.parents[j])
+        if p >= 0:
+            need.add(p)
+            need.update(int(a) for a in skeleton.ancestors(p))
+    return need
+
+
 def pose_joints(
     rig: AvatarRig,
     skeleton: Skeleton,
@@ -105,7 +118,7 @@ def pose_joints(
     chest = rig.spine[-1]
     deltas = goals.deltas
     world_rot = np.empty((count, len(skeleton), 4))
-    world_pos = np.empty((count, len(skeleton), 3))
+    world_pos = np.zeros((count, len(skeleton), 3))  # only the joints in `placed` are set
     local = np.broadcast_to(r_loc, (count, *r_loc.shape)).copy()
     reached = np.ones((count, 2), dtype=bool)
     side_of = {limb.upper_arm: s for s, limb in enumerate(rig.limbs)}
@@ -114,6 +127,7 @@ def pose_joints(
     hand_of = {limb.hand: s for s, limb in enumerate(rig.limbs)}
     foot_of = {limb.foot: s for s, limb in enumerate(rig.limbs)}
     solved: dict[int, Float] = {}  # local rotations fixed by a chain solve
+    placed = _placed_joints(rig, skeleton)
     for j in _posed_joints(rig, skeleton):
         p = int(skeleton.parents[j])
         if p < 0:
@@ -160,7 +174,8 @@ def pose_joints(
         elif want is not None:
             local[:, j] = quat.multiply(quat.conjugate(prot), want)
         world_rot[:, j] = quat.multiply(prot, local[:, j])  # joint_to_model, lean
-        world_pos[:, j] = ppos + quat.rotate(prot, t_loc[j])
+        if j in placed:
+            world_pos[:, j] = ppos + quat.rotate(prot, t_loc[j])
         if j == rig.pelvis:
             world_pos[:, j] = goals.pelvis
     return local, reached

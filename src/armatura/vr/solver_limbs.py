@@ -106,17 +106,26 @@ def chain_ik(
     len_a, len_b = _norm(ab), _norm(bc)
     reach = len_a + len_b
     ab_u = ab / len_a[..., None]
-    # the bend plane: toward the pole (the current knee side carried along as the fallback)
+    # the bend plane: toward the pole (the current knee side carried along as the fallback,
+    # computed only where needed: the same result, fewer operations per call)
     to_target = target - a
     dist = _norm(to_target)
-    current = _unit_or(ab + bc, ab_u, reach)
-    u = _unit_or(to_target, current, reach)
-    ref_side = _perpendicular(u)
-    knee_now = _unit_or(_reject_unit(ab, current), ref_side, reach)
-    carried = quat.rotate(quat.from_two_vectors(current, u), knee_now)
-    v = _unit_or(_reject_unit(carried, u), ref_side)
+    u = to_target / np.where(dist > 1e-9 * reach, dist, 1.0)[..., None]
+    near = dist <= 1e-9 * reach
+    if np.any(near):
+        current = _unit_or(ab + bc, ab_u, reach)
+        u = np.where(near[..., None], current, u)
     to_pole = pole - a
-    v = _unit_or(_reject_unit(to_pole, u), v, reach)
+    across = _reject_unit(to_pole, u)
+    width = _norm(across)
+    v = across / np.where(width > 1e-9 * reach, width, 1.0)[..., None]
+    on_axis = width <= 1e-9 * reach
+    if np.any(on_axis):  # the pole on the axis: keep the current plane
+        current = _unit_or(ab + bc, ab_u, reach)
+        ref_side = _perpendicular(u)
+        knee_now = _unit_or(_reject_unit(ab, current), ref_side, reach)
+        carried = quat.rotate(quat.from_two_vectors(current, u), knee_now)
+        v = np.where(on_axis[..., None], _unit_or(_reject_unit(carried, u), ref_side), v)
     # the triangle (1 - cos written as products: stable near full extension and fold)
     d_eff = np.clip(soft_distance(dist, reach, soft), np.abs(len_a - len_b), reach)
     gap = reach - d_eff
@@ -127,10 +136,15 @@ def chain_ik(
     interior = np.pi - 2.0 * np.arcsin(np.sqrt(np.clip(0.5 * one_plus, 0.0, 1.0)))
     # bend the lower joint about the current bend normal, then swing the chain about the root
     b_dir = np.cos(root_angle)[..., None] * u + np.sin(root_angle)[..., None] * v
-    normal_pref = _cross(_reject_unit(to_pole, ab_u), ab_u)
-    normal_fallback = _unit_or(normal_pref, _perpendicular(ab_u), reach)
-    normal = _unit_or(_cross(ab, bc), normal_fallback, len_a * len_b)
-    interior_now = np.arctan2(_norm(_cross(-ab, bc)), (-ab * bc).sum(axis=-1))
+    bent = _cross(ab, bc)
+    bent_norm = _norm(bent)
+    straight = bent_norm <= 1e-9 * len_a * len_b
+    normal = bent / np.where(straight, 1.0, bent_norm)[..., None]
+    if np.any(straight):  # a straight chain: bend toward the pole's side
+        normal_pref = _cross(_reject_unit(to_pole, ab_u), ab_u)
+        normal_fallback = _unit_or(normal_pref, _perpendicular(ab_u), reach)
+        normal = np.where(straight[..., None], normal_fallback, normal)
+    interior_now = np.arctan2(bent_norm, (-ab * bc).sum(axis=-1))
     bend = quat.from_axis_angle(normal, interior_now - interior)
     # the rotation taking (AB, normal, AB x normal) onto (B' - A, v x u, ...): sum of outer
     # products of the frames' columns, in a fixed order (the same bits for any batch size)
@@ -180,7 +194,7 @@ def clavicle_reach(
         shoulder = quat.rotate(q, rest_direction)
         distance = np.linalg.norm(target - shoulder, axis=-1)
         gap = np.where(distance > (1.0 + 1e-9) * reach, distance - (1.0 - 1e-7) * reach, 0.0)
-        axis = np.cross(shoulder, target)
+        axis = quat.cross(shoulder, target)
         sin = np.linalg.norm(axis, axis=-1) / np.maximum(
             length * np.linalg.norm(target, axis=-1), 1e-12)  # fmt: skip
         # d|t - s| / d(angle) = -|s| sin(angle between s and t)

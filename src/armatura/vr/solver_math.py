@@ -28,6 +28,7 @@ __all__ = [
     "as_rotvec",
     "canonical",
     "conjugate",
+    "cross",
     "from_axis_angle",
     "from_matrix",
     "from_rotvec",
@@ -58,7 +59,7 @@ def conjugate(q: Float) -> Float:
     return np.asarray(q * _CONJ)
 
 
-def _cross(a: Float, b: Float) -> Float:
+def cross(a: Float, b: Float) -> Float:
     """``a x b`` over ``(..., 3)``: both products in one gather each."""
     p = a[..., _CROSS_A] * b[..., _CROSS_B]
     return np.asarray(p[..., 0, :] - p[..., 1, :])
@@ -68,5 +69,5 @@ def rotate(q: Float, v: Float) -> Float:
     """Vectors ``v (..., 3)`` rotated by unit ``q (..., 4)`` (:func:`armatura.math.quat.rotate`:
     ``t = 2 u x v``, ``v + w t + u x t``)."""
     u = q[..., :3]
-    t = 2.0 * _cross(u, v)
-    return np.asarray((v + q[..., 3:] * t) + _cross(u, t))
+    t = 2.0 * cross(u, v)
+    return np.asarray((v + q[..., 3:] * t) + cross(u, t))
