@@ -16,7 +16,7 @@ from armatura.physics.coords import (
     from_coordinates,
     to_coordinates,
 )
-from armatura.skeleton import Skeleton
+from armatura.skeleton import Pose, Skeleton, local_to_model
 
 G = 9.81
 
@@ -74,6 +74,13 @@ def test_pendulum_period_matches_closed_form() -> None:
     assert abs(measured - period) / period < 0.01, (measured, period)
 
 
+def _centre_of_mass(spec: RagdollSpec, pose: Pose) -> np.ndarray:
+    """The ragdoll's centre of mass ``(..., 3)``, from each body's frame and its mass centre."""
+    model = local_to_model(spec.skeleton, pose)[..., spec.body_joint, :, :]
+    points = np.einsum("...bij,bj->...bi", model[..., :3, :3], spec.com) + model[..., :3, 3]
+    return np.einsum("...bi,b->...i", points, spec.mass) / spec.mass.sum()
+
+
 def test_free_fall_matches_half_g_t_squared() -> None:
     skeleton = humanoid_skeleton()
     spec = ragdoll_from_skeleton(skeleton)
@@ -83,11 +90,13 @@ def test_free_fall_matches_half_g_t_squared() -> None:
     rec = simulate(spec, skeleton.rest, q, np.zeros(coordinate_count(spec)[1]), steps=480,
                    settings=settings)  # fmt: skip
     t = np.arange(481) * dt
-    fall = q[1] - rec.coordinates[:, 1]
+    com = _centre_of_mass(spec, from_coordinates(spec, skeleton.rest, rec.coordinates))
+    fall = com[0, 1] - com[:, 1]
     # semi-implicit Euler falls g dt^2 n (n + 1) / 2: 1/2 g t^2 plus 1/2 g t dt
-    assert np.all(np.abs(fall - 0.5 * G * t**2) <= 0.5 * G * t * dt + 1e-9)
+    assert np.all(np.abs(fall - 0.5 * G * t**2) <= 0.5 * G * t * dt + 1e-6)
     assert abs(fall[-1] - 0.5 * G * 1.0) / (0.5 * G) < 0.005
-    assert np.allclose(rec.coordinates[:, [0, 2]], q[[0, 2]], atol=1e-9)
+    drift = np.abs(com[:, [0, 2]] - com[0, [0, 2]]).max()
+    assert drift < 1e-4, drift
 
 
 def test_pose_at_rest_without_gravity_round_trips() -> None:

@@ -109,7 +109,13 @@ def _body_frames(spec: RagdollSpec, start: Pose) -> tuple[Float, Float]:
     return pos, rot
 
 
-def _build(spec: RagdollSpec, start: Pose, settings: Settings, props: Sequence[Prop]) -> Any:
+def _build(
+    spec: RagdollSpec,
+    start: Pose,
+    settings: Settings,
+    props: Sequence[Prop],
+    exclude: Sequence[tuple[int, int]] = (),
+) -> Any:
     import mujoco
 
     m = mujoco.MjSpec()
@@ -123,10 +129,11 @@ def _build(spec: RagdollSpec, start: Pose, settings: Settings, props: Sequence[P
         m.worldbody.add_geom(
             name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0.0, 0.0, 1.0],
             quat=list(_FLOOR_WXYZ), friction=[settings.friction, 0.005, 0.0001],
-            solref=[2.0 * settings.timestep, 1.0], solimp=[0.95, 0.99, 0.001, 0.5, 2.0],
+            solref=[2.0 * settings.timestep, 1.0], solimp=[0.99, 0.999, 0.001, 0.5, 2.0],
         )  # fmt: skip
     # stiff contacts: the time constant at MuJoCo's floor of two steps, a hard impedance
-    contact = {"solref": [2.0 * settings.timestep, 1.0], "solimp": [0.95, 0.99, 0.001, 0.5, 2.0]}
+    contact = {"solref": [2.0 * settings.timestep, 1.0], "solimp": [0.99, 0.999, 0.001, 0.5, 2.0]}
+    touch = {"margin": 0.0, **contact}
     pos, rot = _body_frames(spec, start)
     bodies: list[Any] = []
     names = spec.body_names
@@ -146,9 +153,12 @@ def _build(spec: RagdollSpec, start: Pose, settings: Settings, props: Sequence[P
             geom.update(type=mujoco.mjtGeom.mjGEOM_SPHERE, pos=a.tolist())
         if not settings.self_collision:
             geom.update(contype=2, conaffinity=1)
-        body.add_geom(friction=[settings.friction, 0.005, 0.0001], mass=0, **contact, **geom)
+        body.add_geom(friction=[settings.friction, 0.005, 0.0001], mass=0, **touch, **geom)
         kind = spec.joint_type[b]
-        common = {"damping": settings.damping, "armature": settings.armature}
+        common = {
+            "damping": settings.damping, "armature": settings.armature,
+            "solref_limit": contact["solref"], "solimp_limit": contact["solimp"], "margin": 0.03,
+        }  # fmt: skip
         if kind == "free":
             body.add_freejoint(name=f"{names[b]}_free")
         elif kind == "ball":
@@ -165,7 +175,7 @@ def _build(spec: RagdollSpec, start: Pose, settings: Settings, props: Sequence[P
                     limited=mujoco.mjtLimited.mjLIMITED_TRUE, **common,
                 )  # fmt: skip
         bodies.append(body)
-    for a, b in spec.exclude:
+    for a, b in sorted({(int(a), int(b)) for a, b in (*spec.exclude, *exclude)}):
         m.add_exclude(bodyname1=names[a], bodyname2=names[b])
     for k, prop in enumerate(props):
         body = m.worldbody.add_body(
@@ -214,14 +224,15 @@ def simulate(
     settings: Settings | None = None,
     props: Sequence[Prop] = (),
     pushes: Sequence[Push] = (),
+    exclude: Sequence[tuple[int, int]] = (),
 ) -> Record:
     """Run ``steps`` steps from ``coordinates`` / ``velocities`` (the spec's layout, for the
     model built on ``start``), recording the state before the first step and after every
-    ``every`` steps."""
+    ``every`` steps; ``exclude`` adds body pairs that do not collide."""
     import mujoco
 
     settings = settings or Settings()
-    m = _build(spec, start, settings, props)
+    m = _build(spec, start, settings, props, exclude)
     model = m.compile()
     data = mujoco.MjData(model)
     nq, nv = coordinate_count(spec)

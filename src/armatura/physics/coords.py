@@ -30,6 +30,7 @@ __all__ = [
     "coordinate_velocities",
     "from_coordinates",
     "quaternion_starts",
+    "stop_at_limits",
     "to_coordinates",
 ]
 
@@ -68,7 +69,7 @@ def quaternion_starts(spec: RagdollSpec) -> list[int]:
 
 
 #: Fastest joint rotation a start state keeps (rad/s; a pitcher's elbow reaches about 40).
-MAX_ANGULAR_SPEED = 30.0
+MAX_ANGULAR_SPEED = 20.0
 #: Fastest root translation a start state keeps (m/s; a sprinter reaches about 12).
 MAX_SPEED = 15.0
 
@@ -198,6 +199,28 @@ def clamp_coordinates(spec: RagdollSpec, coordinates: Float) -> tuple[Float, int
                 over[..., None], quat.from_axis_angle(axis, np.minimum(angle, limit)), q[..., a:z]
             )
     return q, moved
+
+
+def stop_at_limits(spec: RagdollSpec, coordinates: Float, velocities: Float) -> Float:
+    """``velocities`` without the motion that would take a joint sitting on a limit of its
+    range (as :func:`clamp_coordinates` leaves it) further out: a hinge's outward rate, a
+    ball's whole angular velocity."""
+    v = np.array(velocities, dtype=np.float64)
+    q = np.asarray(coordinates, dtype=np.float64)
+    for b, ((a, z, w), kind) in enumerate(zip(_slices(spec), spec.joint_type, strict=True)):
+        if kind == "hinges":
+            lo, hi = spec.hinge_range[spec.hinges_of(b)].T
+            n = z - a
+            rate = v[..., w : w + n]
+            out = ((q[..., a:z] <= lo + 1e-9) & (rate < 0)) | (
+                (q[..., a:z] >= hi - 1e-9) & (rate > 0)
+            )
+            v[..., w : w + n] = np.where(out, 0.0, rate)
+        elif kind == "ball":
+            _, angle = quat.as_axis_angle(q[..., a:z])
+            at_limit = angle >= spec.ball_range[b] - 1e-9
+            v[..., w : w + 3] = np.where(at_limit[..., None], 0.0, v[..., w : w + 3])
+    return v
 
 
 def _rotation_rate(q0: Float, q1: Float, h: float) -> Float:

@@ -5,8 +5,9 @@ difference over one frame either side (one-sided at the clip's ends; a joint fas
 :data:`~armatura.physics.coords.MAX_ANGULAR_SPEED` or a root faster than
 :data:`~armatura.physics.coords.MAX_SPEED` is slowed to it: a capture's first frame is often a
 T-pose the second frame jumps away from), moves every joint into
-its range (counting those it moved), lifts the figure when a capsule starts inside the floor
-(the ``lifted`` distance), simulates ``duration`` seconds and keys the result at ``fps``: the
+its range (counting those it moved; a joint left on a limit keeps no velocity out of it), lifts the figure when a capsule starts inside the floor
+(the ``lifted`` distance), lets bodies whose capsules already interpenetrate in the start
+pose pass through each other (a hand in a thigh; MuJoCo would throw them apart), simulates ``duration`` seconds and keys the result at ``fps``: the
 root's translation and every body joint's local rotation; joints without a body keep their
 start TRS. The clip starts at time 0 (the moment of release) and can be blended with, or
 written like, any other (:mod:`armatura.anim`, :mod:`armatura.io`).
@@ -37,9 +38,11 @@ from armatura.physics.coords import (
     clamp_coordinates,
     coordinate_velocities,
     from_coordinates,
+    stop_at_limits,
     to_coordinates,
 )
 from armatura.physics.ragdoll_spec import RagdollSpec
+from armatura.physics.rig import overlapping_pairs
 from armatura.physics.settings import Prop, Settings
 from armatura.skeleton import Pose, local_to_model
 
@@ -122,16 +125,20 @@ def passive_ragdoll(
     span = after - before
     velocities = coordinate_velocities(spec, q[0], q[2], span if span > 0 else 1.0)
     velocities, capped = cap_velocities(spec, velocities if span > 0 else 0.0 * velocities)
+    velocities = stop_at_limits(spec, coordinates, velocities)
     lifted = 0.0
     if spec.joint_type[0] == "free":
         low = float(lowest_point(spec, from_coordinates(spec, start, coordinates)))
         if low < 0.0:
             lifted = -low
             coordinates[1] += lifted
+    placed = from_coordinates(spec, start, coordinates)
+    frames_at = local_to_model(spec.skeleton, placed)[spec.body_joint]
+    touching = sorted(overlapping_pairs(frames_at, spec.capsule, spec.radius))
     frames = max(1, round(duration * fps))
     rec = _mujoco.simulate(
         spec, start, coordinates, velocities, steps=frames * every, every=every,
-        settings=settings, props=props, pushes=pushes,
+        settings=settings, props=props, pushes=pushes, exclude=touching,
     )  # fmt: skip
     if not np.all(np.isfinite(rec.coordinates)):
         raise ValidationError("ragdoll: the simulation diverged (NaN); try a smaller timestep")

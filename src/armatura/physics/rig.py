@@ -53,7 +53,7 @@ from armatura.physics.segments import (
 from armatura.skeleton import Skeleton, local_to_model
 from armatura.skeleton.bone_map import BoneMap, find_bone_map
 
-__all__ = ["ROLE_PRESET", "ragdoll_from_skeleton"]
+__all__ = ["ROLE_PRESET", "overlapping_pairs", "ragdoll_from_skeleton"]
 
 ROLE_PRESET: Mapping[str, str] = {
     "spine": "spine", "chest": "chest", "upperChest": "chest", "neck": "neck", "head": "head",
@@ -145,12 +145,20 @@ def _dofs(lim: JointLimit) -> tuple[BodyJoint, list[tuple[np.ndarray, float, flo
     return "hinges", hinges, 0.0
 
 
-def _segment_distance(p: np.ndarray, q: np.ndarray, r: np.ndarray, s: np.ndarray) -> float:
-    """Closest distance between segments ``pq`` and ``rs`` (sampled finely; rest pose only)."""
-    t = np.linspace(0.0, 1.0, 33)
-    a = p + t[:, None] * (q - p)
-    b = r + t[:, None] * (s - r)
-    return float(np.min(np.linalg.norm(a[:, None] - b[None], axis=-1)))
+def overlapping_pairs(
+    frames: np.ndarray, capsule: np.ndarray, radius: np.ndarray
+) -> set[tuple[int, int]]:
+    """Body pairs ``(a, b)``, ``a < b``, whose capsules intersect when the bodies stand at
+    ``frames (B, 4, 4)`` (the capsule axes sampled at 33 points each)."""
+    t = np.linspace(0.0, 1.0, 33)[:, None]
+    ends = np.einsum("bij,bkj->bki", frames[:, :3, :3], capsule) + frames[:, None, :3, 3]
+    points = ends[:, :1] + t[None] * (ends[:, 1:] - ends[:, :1])  # (B, 33, 3)
+    out = set()
+    for a in range(len(frames)):
+        gap = np.linalg.norm(points[a][None, :, None] - points[a + 1 :, None], axis=-1)
+        near = gap.min(axis=(1, 2)) < radius[a] + radius[a + 1 :]
+        out |= {(a, a + 1 + int(k)) for k in np.flatnonzero(near)}
+    return out
 
 
 def ragdoll_from_skeleton(
@@ -248,13 +256,8 @@ def ragdoll_from_skeleton(
             hinge_body.append(b)
             hinge_axis.append(ax)
             hinge_range.append((lo, hi))
-    exclude: set[tuple[int, int]] = {(parent[b], b) for b in range(1, count)}
-    for a in range(count):
-        for b in range(a + 1, count):
-            pa, qa = (model[joints[a]] @ np.append(capsule[a], np.ones((2, 1)), axis=1).T)[:3].T
-            pb, qb = (model[joints[b]] @ np.append(capsule[b], np.ones((2, 1)), axis=1).T)[:3].T
-            if _segment_distance(pa, qa, pb, qb) < radius[a] + radius[b]:
-                exclude.add((a, b))
+    exclude = {(parent[b], b) for b in range(1, count)}
+    exclude |= overlapping_pairs(model[joints], capsule, radius)
     return RagdollSpec(
         skeleton=skeleton,
         body_joint=np.array(joints),
