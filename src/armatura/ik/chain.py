@@ -435,9 +435,10 @@ def single(
             return None
         if t.shape != (3,):
             return None
-    goal = (float(t[0]), float(t[1]), float(t[2]))
-    if not (math.isfinite(goal[0]) and math.isfinite(goal[1]) and math.isfinite(goal[2])):
+    gx, gy, gz = t.tolist()
+    if not (math.isfinite(gx) and math.isfinite(gy) and math.isfinite(gz)):
         return None
+    goal = (gx, gy, gz)
     if tolerance is not None and (not np.isfinite(tolerance) or tolerance <= 0):
         return None
     chain = _small.take_chain(skeleton, pose, [int(j) for j in joints])

@@ -164,7 +164,10 @@ def dls(
     chains = _chains(skeleton, chain_or_effectors)
     if not np.isfinite(damping) or damping < 0:
         raise ValidationError(f"damping: expected a number >= 0, got {damping!r}")
-    goals = None if len(chains) == 1 and not _is_nested(chain_or_effectors) else len(chains)
+    flat = isinstance(chain_or_effectors[0], (int, str, np.integer))
+    goals = (
+        None if len(chains) == 1 and (flat or not _is_nested(chain_or_effectors)) else len(chains)
+    )
     if goals is None:
         one = single(skeleton, pose, chains[0], targets, limits, tolerance, max_iterations)
         if one is not None:
