@@ -277,18 +277,40 @@ def _iterate_s(
     model = list(r)
     back: list[_small.Vec] = [(0.0, 0.0, 0.0)] * m
     new[m] = goal
-    turn_by = S.turn_by
+    turn_by, sqrt = S.turn_by, math.sqrt
     for i in range(m - 1, -1, -1):
         # the bone as posed is p[i + 1] - p[i] (r and p are one forward kinematics); the
-        # shortest arc turns it onto d at its own length
+        # shortest arc (S.turn_by, written out) turns it onto d, where it lies at its length
         target = new[i + 1]
         pi, pn = p[i], p[i + 1]
         dx, dy, dz = target[0] - pi[0], target[1] - pi[1], target[2] - pi[2]
-        mi = turn_by((pn[0] - pi[0], pn[1] - pi[1], pn[2] - pi[2]), (dx, dy, dz), model[i])
-        model[i] = mi
+        ux, uy, uz = pn[0] - pi[0], pn[1] - pi[1], pn[2] - pi[2]
+        nu2 = ux * ux + uy * uy + uz * uz
         dd = dx * dx + dy * dy + dz * dz
+        mi = None
+        if nu2 > 1e-300 and dd > 1e-300:
+            nu, nd = sqrt(nu2), sqrt(dd)
+            ax, ay, az = ux / nu, uy / nu, uz / nu
+            bx, by, bz = dx / nd, dy / nd, dz / nd
+            c = ax * bx + ay * by + az * bz
+            wx, wy, wz = bx - c * ax, by - c * ay, bz - c * az
+            x, y, z = ay * wz - az * wy, az * wx - ax * wz, ax * wy - ay * wx
+            w = (x * x + y * y + z * z) / (1.0 + abs(c)) if c < 0 else 1.0 + c
+            if w >= 1e-200:
+                n = sqrt(x * x + y * y + z * z + w * w)
+                x, y, z, w = x / n, y / n, z / n, w / n
+                qx, qy, qz, qw = model[i]
+                mi = (
+                    w * qx + x * qw + y * qz - z * qy,
+                    w * qy - x * qz + y * qw + z * qx,
+                    w * qz + x * qy - y * qx + z * qw,
+                    w * qw - x * qx - y * qy - z * qz,
+                )
+        if mi is None:
+            mi = turn_by((ux, uy, uz), (dx, dy, dz), model[i])
+        model[i] = mi
         if dd > 1e-300:
-            f = lengths[i + 1] / math.sqrt(dd)
+            f = lengths[i + 1] / sqrt(dd)
             bx, by, bz = dx * f, dy * f, dz * f
         else:
             bx, by, bz = S.qrot(mi, off[i + 1])
@@ -302,7 +324,30 @@ def _iterate_s(
     for i in range(m):
         nxt = new[i + 1]
         dx, dy, dz = nxt[0] - at[0], nxt[1] - at[1], nxt[2] - at[2]
-        frame = turn_by(back[i], (dx, dy, dz), model[i])
+        ux, uy, uz = back[i]
+        nu2 = ux * ux + uy * uy + uz * uz
+        dd = dx * dx + dy * dy + dz * dz
+        frame = None
+        if nu2 > 1e-300 and dd > 1e-300:
+            nu, nd = sqrt(nu2), sqrt(dd)
+            ax, ay, az = ux / nu, uy / nu, uz / nu
+            bx, by, bz = dx / nd, dy / nd, dz / nd
+            c = ax * bx + ay * by + az * bz
+            wx, wy, wz = bx - c * ax, by - c * ay, bz - c * az
+            x, y, z = ay * wz - az * wy, az * wx - ax * wz, ax * wy - ay * wx
+            w = (x * x + y * y + z * z) / (1.0 + abs(c)) if c < 0 else 1.0 + c
+            if w >= 1e-200:
+                n = sqrt(x * x + y * y + z * z + w * w)
+                x, y, z, w = x / n, y / n, z / n, w / n
+                qx, qy, qz, qw = model[i]
+                frame = (
+                    w * qx + x * qw + y * qz - z * qy,
+                    w * qy - x * qz + y * qw + z * qx,
+                    w * qz + x * qy - y * qx + z * qw,
+                    w * qw - x * qx - y * qy - z * qz,
+                )
+        if frame is None:
+            frame = turn_by((ux, uy, uz), (dx, dy, dz), model[i])
         # conj(parent) * frame
         bx, by, bz, bw = frame
         x = pw * bx - px * bw - py * bz + pz * by
@@ -312,13 +357,12 @@ def _iterate_s(
         qi = q[i]
         if x * qi[0] + y * qi[1] + z * qi[2] + w * qi[3] < 0:
             x, y, z, w = -x, -y, -z, -w
-        n = math.sqrt(x * x + y * y + z * z + w * w)
+        n = sqrt(x * x + y * y + z * z + w * w)
         out[i] = (x / n, y / n, z / n, w / n)
         px, py, pz, pw = frame
         rot[i] = frame
-        dd = dx * dx + dy * dy + dz * dz
         if dd > 1e-300:
-            f = lengths[i + 1] / math.sqrt(dd)
+            f = lengths[i + 1] / sqrt(dd)
             at = (at[0] + dx * f, at[1] + dy * f, at[2] + dz * f)
         else:
             at = S.add(at, S.qrot(frame, off[i + 1]))
