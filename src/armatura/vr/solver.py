@@ -82,7 +82,14 @@ from armatura.vr.locomotion import Footsteps
 from armatura.vr.rig import AvatarRig, rig_from_skeleton
 from armatura.vr.simulate import DeviceOffsets
 from armatura.vr.solver_filters import power, smooth
-from armatura.vr.solver_joints import Goals, pose_joints, yaw_of, yaw_quat
+from armatura.vr.solver_joints import (
+    Goals,
+    placed_joints,
+    pose_joints,
+    posed_joints,
+    yaw_of,
+    yaw_quat,
+)
 from armatura.vr.solver_limbs import (
     _ELBOW,
     _KNEE,
@@ -209,6 +216,7 @@ class Setup(NamedTuple):
     ankle_height: float
     lengths: Float
     chains: dict[int, tuple[Float, Float]]
+    joints: tuple[list[int], set[int]]
 
 
 def prepare(
@@ -255,6 +263,7 @@ def prepare(
         ankle_height=float(np.mean([p0[x.foot][1] for x in rig.limbs]) - floor),
         lengths=lengths,
         chains=chains,
+        joints=(posed_joints(rig, skeleton), placed_joints(rig, skeleton)),
     )
 
 
@@ -422,7 +431,8 @@ def solve_frames(
     hands = hand_targets(rig, clock, dev_pos, dev_rot, valid, chest, deltas[rig.spine[-1]],
                          p0, q0)  # 8: tracking loss  # fmt: skip
     feet_targets = clock.feet(plan_pelvis, yaw)  # 7
-    goals = Goals(deltas, pelvis, chest, hands, feet_targets, setup.reach, setup.chains)
+    goals = Goals(deltas, pelvis, chest, hands, feet_targets, setup.reach, setup.chains,
+                  setup.joints)  # fmt: skip
     local, reached = pose_joints(rig, skeleton, goals, (p0, q0, setup.t_loc), params, clock)
     return local, pelvis, reached
 

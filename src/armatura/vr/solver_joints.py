@@ -22,7 +22,15 @@ from armatura.vr.solver_limbs import arm, clavicle_reach, clavicle_swing, leg
 if TYPE_CHECKING:
     from armatura.vr.solver import Clock, SolverParams
 
-__all__ = ["Goals", "clavicle_rotation", "pose_joints", "yaw_of", "yaw_quat"]
+__all__ = [
+    "Goals",
+    "clavicle_rotation",
+    "placed_joints",
+    "pose_joints",
+    "posed_joints",
+    "yaw_of",
+    "yaw_quat",
+]
 
 _Y = np.array([0.0, 1.0, 0.0])
 
@@ -46,6 +54,7 @@ class Goals(NamedTuple):
     feet: tuple[Float, Float]
     reach: list[float]
     chains: dict[int, tuple[Float, Float]] | None = None
+    joints: tuple[list[int], set[int]] | None = None
 
 
 def clavicle_rotation(
@@ -72,7 +81,7 @@ def clavicle_rotation(
     return quat.multiply(parent_delta, quat.multiply(shrug, q0[j]))
 
 
-def _posed_joints(rig: AvatarRig, skeleton: Skeleton) -> list[int]:
+def posed_joints(rig: AvatarRig, skeleton: Skeleton) -> list[int]:
     """The joints the pass must visit, parents first: those with a role and their ancestors
     (the others, fingers, toes and end sites, keep their rest local rotations, and no role
     reads their frames)."""
@@ -87,7 +96,7 @@ def _posed_joints(rig: AvatarRig, skeleton: Skeleton) -> list[int]:
     return sorted(need)
 
 
-def _placed_joints(rig: AvatarRig, skeleton: Skeleton) -> set[int]:
+def placed_joints(rig: AvatarRig, skeleton: Skeleton) -> set[int]:
     """The joints whose world position the pass reads: the parents of the clavicles, upper
     arms and thighs (their solves start from the parent's frame) and those parents' ancestors."""
     starts = [j for x in rig.limbs for j in (x.clavicle, x.upper_arm, x.thigh) if j >= 0]
@@ -127,8 +136,8 @@ def pose_joints(
     hand_of = {limb.hand: s for s, limb in enumerate(rig.limbs)}
     foot_of = {limb.foot: s for s, limb in enumerate(rig.limbs)}
     solved: dict[int, Float] = {}  # local rotations fixed by a chain solve
-    placed = _placed_joints(rig, skeleton)
-    for j in _posed_joints(rig, skeleton):
+    order, placed = goals.joints or (posed_joints(rig, skeleton), placed_joints(rig, skeleton))
+    for j in order:
         p = int(skeleton.parents[j])
         if p < 0:
             prot, ppos = quat.identity(count), np.zeros((count, 3))

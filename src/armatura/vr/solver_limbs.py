@@ -194,6 +194,8 @@ def clavicle_reach(
         shoulder = quat.rotate(q, rest_direction)
         distance = np.linalg.norm(target - shoulder, axis=-1)
         gap = np.where(distance > (1.0 + 1e-9) * reach, distance - (1.0 - 1e-7) * reach, 0.0)
+        if not np.any(gap > 0.0):  # in reach everywhere: the remaining steps turn by zero
+            break
         axis = quat.cross(shoulder, target)
         sin = np.linalg.norm(axis, axis=-1) / np.maximum(
             length * np.linalg.norm(target, axis=-1), 1e-12)  # fmt: skip

@@ -16,7 +16,6 @@ from armatura._checks import Float
 from armatura.math.quat import (
     as_rotvec,
     canonical,
-    from_axis_angle,
     from_matrix,
     from_rotvec,
     from_two_vectors,
@@ -71,3 +70,12 @@ def rotate(q: Float, v: Float) -> Float:
     u = q[..., :3]
     t = 2.0 * cross(u, v)
     return np.asarray((v + q[..., 3:] * t) + cross(u, t))
+
+
+def from_axis_angle(axis: Float, angle: Float | float) -> Float:
+    """Rotation of ``angle`` about ``axis (..., 3)`` (normalized here; non-zero, not checked),
+    broadcast (:func:`armatura.math.quat.from_axis_angle`)."""
+    half = 0.5 * np.asarray(angle, dtype=np.float64)
+    xyz = axis / np.sqrt((axis * axis).sum(axis=-1))[..., None] * np.sin(half)[..., None]
+    w = np.broadcast_to(np.cos(half)[..., None], (*xyz.shape[:-1], 1))
+    return np.concatenate([xyz, w], axis=-1)
