@@ -25,6 +25,7 @@ from armatura.cli import (
     info,
     lipsync,
     machine,
+    ragdoll,
     reduce,
     sample,
     springs,
@@ -61,6 +62,7 @@ _COMMANDS = (
         springs.springs,
         "Swing hair and tails as spring bones; bake them into motion.",
     ),
+    ("ragdoll", ragdoll.ragdoll, "Let a figure fall as a ragdoll; write the fall or its MJCF."),
 )
 for _name, _function, _help in _COMMANDS:
     app.command(_name, help=_help, cls=Command)(_function)
