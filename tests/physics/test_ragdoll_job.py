@@ -1,0 +1,123 @@
+"""``armatura ragdoll``: the fall as GLB (Khronos validator) and BVH, the MJCF export loaded back
+into MuJoCo, the push, and the one-line errors."""
+
+from __future__ import annotations
+
+import math
+import shutil
+import warnings
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+mujoco = pytest.importorskip("mujoco")
+
+from armatura.anim import sample  # noqa: E402
+from armatura.app.ragdoll import parse_push, run_ragdoll  # noqa: E402
+from armatura.app.units import read_bvh_in_meters  # noqa: E402
+from armatura.errors import ValidationError  # noqa: E402
+from armatura.io import bvh, gltf  # noqa: E402
+from armatura.physics import ragdoll_from_skeleton  # noqa: E402
+from armatura.skeleton import local_to_model  # noqa: E402
+
+from assets import TEST_DATA  # noqa: E402
+from cli_run import run_cli  # noqa: E402
+
+HOP = TEST_DATA / "bvh" / "cmu_131_03_start_hop_stop.bvh"
+
+
+def _hop(tmp_path: Path) -> Path:
+    shutil.copy(HOP, tmp_path / "hop.bvh")
+    return tmp_path / "hop.bvh"
+
+
+def test_glb_passes_the_validator_and_bvh_reads_back(tmp_path: Path, gltf_validator: Any) -> None:
+    hop = _hop(tmp_path)
+    out = tmp_path / "fall.glb"
+    report = run_ragdoll(hop, at=2.0, duration=1.0, output=out)
+    assert report.written == (out,)
+    assert gltf_validator.problems(gltf_validator.reports([out])[out]) == []
+    asset = gltf.read(out)
+    assert asset.clips and math.isclose(asset.clips[0].end, 1.0, abs_tol=1e-3)
+    back = tmp_path / "fall.bvh"
+    run_ragdoll(hop, at=2.0, duration=1.0, output=back)
+    data = bvh.read(back)
+    assert data.frame_time == pytest.approx(1 / 120, rel=1e-3)
+    assert len(data.skeleton) == len(read_bvh_in_meters(hop)[0].skeleton)
+
+
+def test_mjcf_loads_back_with_the_same_bodies_and_joints(tmp_path: Path) -> None:
+    hop = _hop(tmp_path)
+    report = run_ragdoll(hop, export=tmp_path / "ragdoll.xml")
+    model = mujoco.MjModel.from_xml_path(str(tmp_path / "ragdoll.xml"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        spec = ragdoll_from_skeleton(read_bvh_in_meters(hop)[0].skeleton)
+    assert model.nbody == spec.body_count + 1  # and the world
+    assert model.njnt == report.joints == spec.hinge_body.size + 1 + spec.joint_type.count("ball")
+    assert model.opt.gravity[1] == pytest.approx(-9.81) and model.opt.gravity[2] == 0
+    assert [model.body(b + 1).name for b in range(spec.body_count)] == list(spec.body_names)
+
+
+def test_push_moves_the_fall_its_way(tmp_path: Path) -> None:
+    hop = _hop(tmp_path)
+    plain, pushed = tmp_path / "plain.bvh", tmp_path / "pushed.bvh"
+    run_ragdoll(hop, at=2.0, duration=1.0, output=plain)
+    run_ragdoll(hop, at=2.0, duration=1.0, output=pushed, pushes=["Chest2:0,0,-600@0"])
+    ends = []
+    for path in (plain, pushed):
+        data = bvh.read(path)
+        p = local_to_model(data.skeleton, sample(data.clip, data.skeleton, np.array([1.0])))
+        ends.append(p[0, data.skeleton.index("Chest2"), :3, 3])
+    assert ends[1][2] < ends[0][2] - 0.1  # shoved towards -Z by 60 N s
+
+
+def test_parse_push() -> None:
+    skeleton = read_bvh_in_meters(HOP)[0].skeleton
+    assert parse_push("LeftWrist:0,1.5,-2@0.25", skeleton) == ("LeftWrist", (0, 1.5, -2), 0.25)
+    for bad, message in (
+        ("Nope:0,0,1@0", "no joint 'Nope'"),
+        ("LeftWrist:0,0@0", "three force components"),
+        ("LeftWrist:nan,0,0@0", "finite"),
+        ("LeftWrist:0,0,0@-1", ">= 0"),
+        ("LeftWrist", "JOINT:FX,FY,FZ@TIME"),
+    ):
+        with pytest.raises(ValidationError, match=message):
+            parse_push(bad, skeleton)
+
+
+def test_cli_ragdoll_prints_and_errors(tmp_path: Path) -> None:
+    hop = _hop(tmp_path)
+    done = run_cli("ragdoll", str(hop), "--at", "2", "--duration", "0.5", "-o", "f.bvh",
+                   cwd=tmp_path)  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert "ragdoll: 19 bodies, 37 joints" in done.stdout and "wrote f.bvh" in done.stdout
+    for args, message in (
+        (["--at", "2", "--push", "Nope:0,0,1@0", "-o", "x.glb"], "no joint 'Nope'"),
+        (["--at", "nan", "-o", "x.glb"], "--at: expected a finite time"),
+        (["-o", "x.glb"], "--at: expected --at T"),
+        (["--at", "99", "-o", "x.glb"], "within the clip"),
+    ):
+        done = run_cli("ragdoll", str(hop), *args, cwd=tmp_path)
+        assert done.returncode == 1
+        lines = done.stderr.strip().splitlines()
+        assert len(lines) == 1 and message in lines[0], done.stderr
+        assert not (tmp_path / "x.glb").exists()
+
+
+def test_a_start_inside_the_floor_is_lifted_with_a_note(tmp_path: Path) -> None:
+    hop = _hop(tmp_path)
+    sunk = tmp_path / "sunk.bvh"
+    text = hop.read_text().splitlines()
+    start = text.index("MOTION") + 3
+    for k in range(start, len(text)):  # every frame 10 cm (1.77 CMU units) lower
+        values = text[k].split()
+        values[1] = f"{float(values[1]) - 1.77:.4f}"
+        text[k] = " ".join(values)
+    sunk.write_text("\n".join(text) + "\n")
+    done = run_cli("ragdoll", "sunk.bvh", "--at", "2", "--duration", "0.3", "-o", "f.glb",
+                   cwd=tmp_path)  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert "cm into the floor: lifted" in done.stdout
