@@ -21,7 +21,6 @@ from armatura.errors import ValidationError  # noqa: E402
 from armatura.io import bvh, gltf  # noqa: E402
 from armatura.physics import ragdoll_from_skeleton  # noqa: E402
 from armatura.skeleton import local_to_model  # noqa: E402
-
 from assets import TEST_DATA  # noqa: E402
 from cli_run import run_cli  # noqa: E402
 

@@ -47,9 +47,10 @@ _PUSH = re.compile(r"^(?P<joint>[^:@]+):(?P<force>[^@]+)@(?P<time>.+)$")
 @dataclass(frozen=True, slots=True)
 class RagdollReport:
     """What the job did: the files it wrote, the figure's ``bodies`` and ``joints`` (as MuJoCo
-    counts them: the free root, each ball, each hinge), the ``timestep`` (s), ``settled`` (s after release when the kinetic energy
-    fell under 1% of its peak for good; None if it never did), the lowest capsule point
-    (m) and ``notes`` (the start lifted out of the floor, joints moved into their ranges)."""
+    counts them: the free root, each ball, each hinge), the ``timestep`` (s), ``settled`` (s
+    after release when the kinetic energy fell under 1% of its peak for good; None if it
+    never did), the lowest capsule point (m) and ``notes`` (the start lifted out of the
+    floor, joints moved into their ranges)."""
 
     written: tuple[Path, ...]
     bodies: int

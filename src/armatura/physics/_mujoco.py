@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from armatura._checks import Float
+from armatura.errors import ValidationError
 from armatura.math import quat
 from armatura.physics.coords import coordinate_count, quaternion_starts
 from armatura.physics.ragdoll_spec import RagdollSpec
@@ -261,6 +262,11 @@ def simulate(
                 mujoco.mj_applyFT(model, data, np.asarray(push.force, dtype=np.float64),
                                   np.zeros(3), point, body, data.qfrc_applied)  # fmt: skip
         mujoco.mj_step(model, data)
+        if data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number:
+            raise ValidationError(
+                f"ragdoll: the simulation diverged at {(n + 1) * dt:.3f} s (MuJoCo: bad "
+                "acceleration); try a smaller timestep or slower start"
+            )
         if (n + 1) % every == 0:
             keep((n + 1) // every)
     return Record(_swap_to_xyzw(qpos, starts), qvel, kinetic, lowest, dt)

@@ -1,20 +1,26 @@
 """The passive ragdoll: a clip's pose and velocity at one time, let go, baked back to a clip.
 
-:func:`passive_ragdoll` samples ``clip`` at ``at`` and takes the velocities by a central
-difference over one frame either side (one-sided at the clip's ends; a joint faster than
-:data:`~armatura.physics.coords.MAX_ANGULAR_SPEED` or a root faster than
-:data:`~armatura.physics.coords.MAX_SPEED` is slowed to it: a capture's first frame is often a
-T-pose the second frame jumps away from), moves every joint into
-its range (counting those it moved; a joint left on a limit keeps no velocity out of it), lifts the figure when a capsule starts inside the floor
-(the ``lifted`` distance), lets bodies whose capsules already interpenetrate in the start
-pose pass through each other (a hand in a thigh; MuJoCo would throw them apart), simulates ``duration`` seconds and keys the result at ``fps``: the
-root's translation and every body joint's local rotation; joints without a body keep their
-start TRS. The clip starts at time 0 (the moment of release) and can be blended with, or
-written like, any other (:mod:`armatura.anim`, :mod:`armatura.io`).
+:func:`passive_ragdoll`, in order:
+
+1. samples ``clip`` at ``at`` and takes the velocities by a central difference over one
+   frame either side (one-sided at the clip's ends);
+2. slows a joint faster than :data:`~armatura.physics.coords.MAX_ANGULAR_SPEED` or a root
+   faster than :data:`~armatura.physics.coords.MAX_SPEED` to that speed (a capture's first
+   frame is often a T-pose that the second frame jumps away from): ``capped`` counts them;
+3. moves every joint into its range (``clamped`` counts them); a joint left on a limit keeps
+   no velocity out of it;
+4. lifts the figure when a capsule starts inside the floor (``lifted``, meters);
+5. lets bodies whose capsules already interpenetrate in the start pose pass through each
+   other (a hand in a thigh: MuJoCo would throw them apart);
+6. simulates ``duration`` seconds and keys the result at ``fps``: the root's translation and
+   every body joint's local rotation; joints without a body keep their start TRS.
+
+The clip starts at time 0 (the moment of release) and can be blended with, or written like,
+any other (:mod:`armatura.anim`, :mod:`armatura.io`).
 
 **Time step.** The largest step no longer than ``settings.timestep`` that divides the frame
-time (at 120 fps and the default 1/480 s: 4 steps a frame; at 100 fps: 1/500 s); the result says
-which.
+time (at 120 fps and the default 1/480 s: 4 steps a frame; at 100 fps: 1/500 s); the result
+says which.
 """
 
 from __future__ import annotations

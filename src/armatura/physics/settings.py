@@ -22,8 +22,9 @@ class Settings:
     """``timestep`` (s; the integrator is MuJoCo's ``implicitfast``; 1/480 s by default,
     which keeps a falling body's capsules within a few millimetres of the floor on impact,
     where 1/240 s lets them sink 1 to 3 cm), ``gravity`` (m/s^2 along -Y), ``floor`` (a
-    plane at y = 0), ``friction`` (sliding, of every contact), ``damping`` (N m s/rad of every joint dof: what lets a fallen ragdoll come to rest), ``armature``
-    (kg m^2 added to every joint dof's inertia, which keeps light distal bodies stable),
+    plane at y = 0), ``friction`` (sliding, of every contact), ``damping`` (N m s/rad of
+    every joint dof: what lets a fallen ragdoll come to rest), ``armature`` (kg m^2 added to
+    every joint dof's inertia, which keeps light distal bodies stable),
     ``self_collision`` (bodies collide with each other, except the spec's excluded pairs)."""
 
     timestep: float = 1.0 / 480.0
