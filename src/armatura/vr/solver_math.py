@@ -44,8 +44,8 @@ _RIGHT = np.array([[0, 3, 2, 1], [1, 2, 3, 0], [2, 1, 0, 3], [3, 0, 1, 2]])
 _SIGN = np.array([[1.0, 1.0, 1.0, -1.0], [1.0, -1.0, 1.0, 1.0], [1.0, 1.0, -1.0, 1.0],
                   [1.0, -1.0, -1.0, -1.0]])  # fmt: skip
 _CONJ = np.array([-1.0, -1.0, -1.0, 1.0])
-_CROSS_A = np.array([[1, 2, 0], [2, 0, 1]])  # (a_y, a_z, a_x) and (a_z, a_x, a_y)
-_CROSS_B = np.array([[2, 0, 1], [1, 2, 0]])
+_CROSS_A = np.array([1, 2, 0, 2, 0, 1])  # (a_y, a_z, a_x) then (a_z, a_x, a_y)
+_CROSS_B = np.array([2, 0, 1, 1, 2, 0])
 
 
 def multiply(a: Float, b: Float) -> Float:
@@ -61,7 +61,7 @@ def conjugate(q: Float) -> Float:
 def cross(a: Float, b: Float) -> Float:
     """``a x b`` over ``(..., 3)``: both products in one gather each."""
     p = a[..., _CROSS_A] * b[..., _CROSS_B]
-    return np.asarray(p[..., 0, :] - p[..., 1, :])
+    return np.asarray(p[..., :3] - p[..., 3:])
 
 
 def rotate(q: Float, v: Float) -> Float:
