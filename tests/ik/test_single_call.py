@@ -235,3 +235,19 @@ def test_single_call_bad_input_is_still_a_validation_error() -> None:
             fn(sk, sk.rest, chain, [0.1, 0.5, 0.0], max_iterations=-1)
         with pytest.raises(ValidationError, match="tolerance"):
             fn(sk, sk.rest, chain, [0.1, 0.5, 0.0], tolerance=0.0)
+
+
+def test_single_call_on_the_chain_line_equals_the_batch() -> None:
+    """A straight chain with the target on its line (the case the solvers first bend, left
+    to the batched path by the fast paths) and one off it, alone and in a batch."""
+    sk = Skeleton.from_offsets(
+        list("abcd"), [-1, 0, 1, 2], [[0, 0, 0], [0, 1, 0], [0, 1, 0], [0, 1, 0]]
+    )
+    targets = np.array([[0.0, 1.5, 0.0], [0.3, 1.2, 0.4]])
+    for fn in SOLVERS.values():
+        batch = fn(sk, sk.rest, [0, 1, 2, 3], targets)
+        for i in range(2):
+            one = fn(sk, sk.rest, [0, 1, 2, 3], targets[i])
+            assert bool(one.reached)
+            assert _quat_close(one.rotations_local, batch.rotations_local[i]) < TOL
+            assert np.abs(one.positions - batch.positions[i]).max() < TOL

@@ -304,12 +304,13 @@ def unfold_stuck(chain: Chain, pos: list[Vec], goal: Vec, tol: float) -> bool:
     path."""
     line = sub(pos[-1], pos[0])
     size = norm(line)
-    across = max(norm(cross(sub(b, a), line)) for a, b in pairwise(pos))
-    aim_off = norm(cross(sub(goal, pos[0]), line))
     sc = size * chain.total
+    if not (norm(cross(sub(goal, pos[0]), line)) <= 1e-9 * sc and size > 0):
+        return False  # the target is off the chain's line (the usual case: no bones to check)
+    across = max(norm(cross(sub(b, a), line)) for a, b in pairwise(pos))
     reach = norm(sub(goal, pos[0])) < chain.total - tol
     missed = norm(sub(goal, pos[-1])) > tol
-    return across <= 1e-9 * sc and aim_off <= 1e-9 * sc and size > 0 and reach and missed
+    return across <= 1e-9 * sc and reach and missed
 
 
 def turn_by(u: Vec, v: Vec, q: Quat) -> Quat:
