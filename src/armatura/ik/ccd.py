@@ -177,6 +177,7 @@ def _single(chain: _small.Chain, goal: _small.Vec, tol: float, max_iterations: i
     error = S.norm(S.sub(goal, pos[m]))
     iterations = 0
     done = not error > tol
+    sqrt = math.sqrt
     for _ in range(max_iterations):
         if done:
             break
@@ -187,7 +188,29 @@ def _single(chain: _small.Chain, goal: _small.Vec, tol: float, max_iterations: i
             pk = pos[k]
             ax, ay, az = end[0] - pk[0], end[1] - pk[1], end[2] - pk[2]
             wx, wy, wz = goal[0] - pk[0], goal[1] - pk[1], goal[2] - pk[2]
-            bx, by, bz, bw = S.turn_by((ax, ay, az), (wx, wy, wz), rot[k])
+            arm2, want2 = ax * ax + ay * ay + az * az, wx * wx + wy * wy + wz * wz
+            turned = None
+            if arm2 > 1e-300 and want2 > 1e-300:  # S.turn_by written out
+                na, nw = sqrt(arm2), sqrt(want2)
+                ux, uy, uz = ax / na, ay / na, az / na
+                vx, vy, vz = wx / nw, wy / nw, wz / nw
+                c = ux * vx + uy * vy + uz * vz
+                dx, dy, dz = vx - c * ux, vy - c * uy, vz - c * uz
+                x, y, z = uy * dz - uz * dy, uz * dx - ux * dz, ux * dy - uy * dx
+                w = (x * x + y * y + z * z) / (1.0 + abs(c)) if c < 0 else 1.0 + c
+                if w >= 1e-200:
+                    n = sqrt(x * x + y * y + z * z + w * w)
+                    x, y, z, w = x / n, y / n, z / n, w / n
+                    rx, ry, rz, rw = rot[k]
+                    turned = (
+                        w * rx + x * rw + y * rz - z * ry,
+                        w * ry - x * rz + y * rw + z * rx,
+                        w * rz + x * ry - y * rx + z * rw,
+                        w * rw - x * rx - y * ry - z * rz,
+                    )
+            if turned is None:
+                turned = S.turn_by((ax, ay, az), (wx, wy, wz), rot[k])
+            bx, by, bz, bw = turned
             # conj(parent) * turn * r[k]: the joint's new local rotation
             q[k] = (
                 pw * bx - px * bw - py * bz + pz * by,
@@ -196,9 +219,8 @@ def _single(chain: _small.Chain, goal: _small.Vec, tol: float, max_iterations: i
                 pw * bw + px * bx + py * by + pz * bz,
             )
             # the turn puts the effector on the ray to the goal, at its distance from joint k
-            arm2, want2 = ax * ax + ay * ay + az * az, wx * wx + wy * wy + wz * wz
             if arm2 > 1e-300 and want2 > 1e-300:
-                f = math.sqrt(arm2) / math.sqrt(want2)
+                f = sqrt(arm2) / sqrt(want2)
                 end = (pk[0] + wx * f, pk[1] + wy * f, pk[2] + wz * f)
         for k in range(m):
             q[k] = S.qnormalize(q[k])
