@@ -116,8 +116,9 @@ def _solve(config: Config) -> list[Row]:
     ]  # fmt: skip
 
 
-def _median_call(update: Callable[[int], object], calls: int) -> float:
-    """Median seconds of ``update(i)`` over ``calls`` calls (after 20 warm-up calls)."""
+def _median_call(update: Callable[[int], object], calls: int) -> tuple[float, float]:
+    """Median and 10th-percentile seconds of ``update(i)`` over ``calls`` calls (after 20
+    warm-up calls; the percentile shows what a quiet machine gives when others share it)."""
     for i in range(20):
         update(i)
     spans = np.empty(calls)
@@ -125,7 +126,7 @@ def _median_call(update: Callable[[int], object], calls: int) -> float:
         start = time.perf_counter()
         update(20 + i)
         spans[i] = time.perf_counter() - start
-    return float(np.median(spans))
+    return float(np.median(spans)), float(np.percentile(spans, 10))
 
 
 def _live(config: Config) -> list[Row]:
@@ -159,17 +160,19 @@ def _live(config: Config) -> list[Row]:
         return many.update(trace.times[k], trace.positions[at], trace.rotations[at],
                            trace.valid[at])  # fmt: skip
 
-    t_one = _median_call(single, calls)
-    t_many = _median_call(batched, calls // 4 if config.quick else calls)
+    t_one, fast_one = _median_call(single, calls)
+    t_many, fast_many = _median_call(batched, calls // 4 if config.quick else calls)
     budget = "90 Hz frame 11.1 ms; targets 1 ms (1 avatar), 5 ms (100 avatars)"
     return [
         Row(GROUP, "vr live update, 1 avatar (median per call)", "offline solve, per frame",
             t_one, per_frame, None,
-            f"{1e6 * t_one:,.0f} us per update; offline {frames / offline.seconds:,.0f} "
+            f"{1e6 * t_one:,.0f} us per update (10th percentile {1e6 * fast_one:,.0f} us); "
+            f"offline {frames / offline.seconds:,.0f} "
             f"frames/s; {budget}", (calls, offline.runs)),
         Row(GROUP, f"vr live update, {count} avatars batched (median per call)",
             f"{count} single-avatar updates", t_many, count * t_one, None,
-            f"{1e3 * t_many:.2f} ms per call, {1e6 * t_many / count:.1f} us per avatar; "
+            f"{1e3 * t_many:.2f} ms per call (10th percentile {1e3 * fast_many:.2f} ms), "
+            f"{1e6 * t_many / count:.1f} us per avatar; "
             f"offline {1e6 * per_frame:.1f} us per frame", (calls, calls)),
     ]  # fmt: skip
 
