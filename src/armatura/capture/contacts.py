@@ -25,9 +25,9 @@ from armatura.errors import ValidationError
 
 __all__ = ["CONTACT_HEIGHT", "CONTACT_SPEED", "MIN_DURATION", "contact_intervals", "find_contacts"]
 
-CONTACT_HEIGHT = 0.05
+CONTACT_HEIGHT = 0.08
 """Default height (m) above the ground under which a joint may be in contact."""
-CONTACT_SPEED = 0.3
+CONTACT_SPEED = 0.8
 """Default horizontal speed (m/s) under which a low joint is in contact."""
 MIN_DURATION = 0.1
 """Default shortest contact and shortest gap between contacts (s)."""

@@ -20,8 +20,8 @@ source drives an A-pose target (the arms are laid down by ``A`` before the motio
 applied), and because everything is model space, the joints' local axes never meet.
 
 **Root.** The target's hips move by the source's hips position in model space times
-``scale``, the ratio of leg lengths (each leg length the rest height of the hips above the
-lowest foot or toe joint, along the body's up), turned by ``G^-1``: scaled about the origin,
+``scale``, the ratio of leg lengths (:func:`leg_length`: the hips' height over the soles with
+the legs straight down), turned by ``G^-1``: scaled about the origin,
 so a floor at ``y = 0`` stays at ``y = 0`` and a cadence keeps its stride per leg length.
 Joints above the hips (an armature node, a ``root`` bone) keep their rest transforms and the
 hips carry the travel (as :func:`armatura.skeleton.carry.carry_motion_to` does).
@@ -117,18 +117,27 @@ def _body_frame(bones: BoneMap) -> Float:
 
 
 def leg_length(bones: BoneMap) -> float:
-    """The rest height of the hips joint above the lowest foot or toe joint, along the body's
-    up (hips to head), in the skeleton's units."""
+    """The height of the hips joint over the soles with the legs straight down: the hips'
+    rest height above the upper-leg joints, plus the upper and lower leg bones, plus the rest
+    height of the ankles above the lowest foot or toe joint (heights along the body's up, the
+    mean of both sides), in the skeleton's units. A rest pose with splayed or bent legs gives
+    the same length as a straight one."""
     p = _rest_positions(bones.skeleton)
     up = _body_frame(bones)[:, 1]
-    feet = [
-        bones[r] for r in ("leftFoot", "rightFoot", "leftToes", "rightToes") if r in bones.roles
-    ]
-    length = float(np.dot(p[bones["hips"]], up) - min(np.dot(p[j], up) for j in feet))
-    if not length > 0.0:
-        raise ValidationError(
-            f"bone map: the hips are not above the feet in the rest pose (leg length {length:g})"
+    total = 0.0
+    for side in ("left", "right"):
+        hip, knee, ankle = (bones[side + part] for part in ("UpperLeg", "LowerLeg", "Foot"))
+        low = min(np.dot(p[j], up) for j in (ankle, bones.get(side + "Toes") or ankle))
+        total += float(
+            np.dot(p[bones["hips"]] - p[hip], up)
+            + np.linalg.norm(p[knee] - p[hip])
+            + np.linalg.norm(p[ankle] - p[knee])
+            + np.dot(p[ankle], up)
+            - low
         )
+    length = total / 2.0
+    if not length > 0.0:
+        raise ValidationError(f"bone map: the legs have no length in the rest pose ({length:g})")
     return length
 
 
