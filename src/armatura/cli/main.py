@@ -27,6 +27,7 @@ from armatura.cli import (
     machine,
     ragdoll,
     reduce,
+    retarget,
     sample,
     springs,
     vr,
@@ -63,6 +64,7 @@ _COMMANDS = (
         "Swing hair and tails as spring bones; bake them into motion.",
     ),
     ("ragdoll", ragdoll.ragdoll, "Let a figure fall as a ragdoll; write the fall or its MJCF."),
+    ("retarget", retarget.retarget, "Move a capture onto another character or an anonymous body."),
 )
 for _name, _function, _help in _COMMANDS:
     app.command(_name, help=_help, cls=Command)(_function)
