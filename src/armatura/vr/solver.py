@@ -301,11 +301,14 @@ def devices(setup: Setup, positions: Float, rotations: Float) -> tuple[Float, Fl
 def _chain_offsets(
     chain: list[int], skeleton: Skeleton, deltas: dict[int, Float], p0: Float, count: int
 ) -> dict[int, Float]:
-    """Positions of the chain joints relative to the pelvis, posed by the world ``deltas``."""
+    """Positions of the chain joints relative to the pelvis, posed by the world ``deltas``
+    (the chain is one parent chain: all its bones rotated in one call, then summed in order)."""
+    bones = p0[chain[1:]] - p0[chain[:-1]]  # (K, 3)
+    turned = quat.rotate(np.stack([deltas[j] for j in chain[:-1]], axis=1), bones)
+    reach = np.cumsum(turned, axis=1)
     rel = {chain[0]: np.zeros((count, 3))}
-    for j in chain[1:]:
-        p = int(skeleton.parents[j])
-        rel[j] = rel[p] + quat.rotate(deltas[p], p0[j] - p0[p])
+    for k, j in enumerate(chain[1:]):
+        rel[j] = reach[:, k]
     return rel
 
 

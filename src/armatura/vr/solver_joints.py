@@ -180,9 +180,12 @@ def pose_joints(
             solved[limb.thigh], solved[limb.shin] = result.rotations_local.transpose(1, 0, 2)
         if j in solved:
             local[:, j] = solved[j]
+            world_rot[:, j] = quat.multiply(prot, local[:, j])  # joint_to_model, lean
         elif want is not None:
             local[:, j] = quat.multiply(quat.conjugate(prot), want)
-        world_rot[:, j] = quat.multiply(prot, local[:, j])  # joint_to_model, lean
+            world_rot[:, j] = want  # prot * local, to rounding
+        else:
+            world_rot[:, j] = quat.multiply(prot, local[:, j])
         if j in placed:
             world_pos[:, j] = ppos + quat.rotate(prot, t_loc[j])
         if j == rig.pelvis:
