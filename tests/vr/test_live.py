@@ -21,7 +21,7 @@ from armatura.io import bvh
 from armatura.math import quat
 from armatura.motion.humanoid import humanoid_skeleton
 from armatura.skeleton import Skeleton, local_to_model
-from armatura.vr import LiveAvatar
+from armatura.vr import LiveAvatar, calibrate_from_height
 from armatura.vr.simulate import DeviceOffsets, trace_from_motion
 from armatura.vr.smoothing import Smoothing, smooth_trace
 from armatura.vr.solver import solve
@@ -96,6 +96,13 @@ def test_live_smoothing_equals_offline_smooth_trace(walk) -> None:  # type: igno
     trace = trace_from_motion(skeleton, world, times, offsets=offsets, noise=0.003,
                               rotation_noise=0.01, dropout=0.2, rng=rng)  # fmt: skip
     _assert_same(skeleton, trace, Smoothing(), offsets=offsets)
+
+
+def test_live_equals_offline_with_a_body_and_the_humanoid(walk) -> None:  # type: ignore[no-untyped-def]
+    skeleton, world, times = walk
+    trace = trace_from_motion(skeleton, world[:120], times[:120])
+    body = calibrate_from_height(1.62)
+    _assert_same(humanoid_skeleton(), trace, body=body)
 
 
 def test_invalid_headset_frames(walk) -> None:  # type: ignore[no-untyped-def]
