@@ -15,7 +15,7 @@ directions that lies outside every collider; a tail whose whole bone sphere lies
 collider (its head within it) cannot get out and is reported.
 
 :func:`sweep` is continuous: the frame is cut into sub-steps so short that no tail moves,
-relative to any collider, by more than half of ``r + h`` in one of them (the head, the bone
+relative to any collider, by more than 0.9 ``(r + h)`` in one of them (the head, the bone
 length, the tail's direction and both ends of each collider moving linearly through the
 frame), and the tail follows the frame's path by increments, pushed out at each sub-step. A
 tail therefore cannot cross a collider between frames, however fast either moves.
@@ -32,6 +32,10 @@ __all__ = ["MAX_SUBSTEPS", "inside", "push_out", "sweep"]
 
 #: Most sub-steps of one frame (relative motion per frame up to 5,000 collider radii).
 MAX_SUBSTEPS = 10_000
+#: Largest relative motion of a sub-step, as a share of ``r + h``: below 1, a tail that starts
+#: outside cannot pass the collider's axis in one sub-step, so the push sends it back out on
+#: the side it came from.
+STEP = 0.9
 #: Rounds of projection before the fallback search.
 ROUNDS = 8
 Bool = NDArray[np.bool_]
@@ -165,7 +169,7 @@ def sweep(
     length1 = np.linalg.norm(target - head1, axis=-1)
     u0 = (tail0 - head0) / length0[:, None]
     u1 = (target - head1) / length1[:, None]
-    moved = np.abs(ends1 - ends0).sum(axis=-1).max(axis=-1)  # (K,), a bound on |delta|
+    moved = np.linalg.norm(ends1 - ends0, axis=-1).max(axis=-1)  # (K,): any segment point
     tail_bound = (
         np.linalg.norm(head1 - head0, axis=-1)
         + np.pi * np.maximum(length0, length1) * np.linalg.norm(u1 - u0, axis=-1)
@@ -173,11 +177,21 @@ def sweep(
     )
     relative = tail_bound[:, None] + moved[None, :]  # (n, K)
     # each tail's own sub-step count, set by the pairs that can meet during the frame (a
-    # tail's result does not depend on the other tails swept with it)
-    start = _clearance(tail0, ends0, reach, mask)
-    near = mask & (start <= relative)
-    steps = np.where(near, np.ceil(relative / (0.5 * np.maximum(reach, 1e-12))), 1.0)
+    # tail's result does not depend on the other tails swept with it); pairs that cannot
+    # meet are left out of the sub-steps
+    near = mask & (_clearance(tail0, ends0, reach, mask) <= relative)
+    if not near.any():
+        tail, stuck = push_out(target, head1, length1, ends1, reach, mask)
+        return tail, stuck, 1
+    ends_all, reach_all = ends1, reach
+    steps = np.where(near, np.ceil(relative / (STEP * np.maximum(reach, 1e-12))), 1.0)
     counts = np.clip(steps.max(axis=-1), 1, MAX_SUBSTEPS).astype(np.int64)
+    # each tail's near colliders only, first in its row: (n, m) with m the most of any tail
+    width = int(near.sum(axis=-1).max())
+    order = np.argsort(~near, axis=-1, kind="stable")[:, :width]
+    near = np.take_along_axis(near, order, axis=-1)
+    reach = np.take_along_axis(reach, order, axis=-1)
+    ends0, ends1 = ends0[order], ends1[order]  # (n, m, 2, 3)
     tail, path = tail0.copy(), tail0.copy()
     stuck = np.zeros(n, dtype=bool)
     for i in range(1, int(counts.max()) + 1):
@@ -190,6 +204,8 @@ def sweep(
         moved_tail = tail[rows] + (point - path[rows])
         path[rows] = point
         moved_tail = head + length[:, None] * _unit(moved_tail - head, u)
-        ends = _lerp(ends0[None], ends1[None], s[:, :, None, None])
-        tail[rows], stuck[rows] = push_out(moved_tail, head, length, ends, reach[rows], mask[rows])
+        ends = _lerp(ends0[rows], ends1[rows], s[:, :, None, None])
+        tail[rows], stuck[rows] = push_out(moved_tail, head, length, ends, reach[rows], near[rows])
+    # the pushes are not in the bound: a last look at every collider of each tail
+    tail, stuck = push_out(tail, head1, length1, ends_all, reach_all, mask)
     return tail, stuck, int(counts.max())

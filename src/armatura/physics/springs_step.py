@@ -79,16 +79,32 @@ def _unit(v: Float, fallback: Float) -> Float:
     return np.where(n > 1e-300, v / np.where(n > 1e-300, n, 1.0), fallback)
 
 
+def _centres(rig: SpringRig, model: Float) -> tuple[Float, Float] | None:
+    """Each link's center matrix from model matrices ``(..., J, 4, 4)``, and its inverse
+    (None when no chain has a center)."""
+    if not np.any(rig.center >= 0):
+        return None
+    eye = np.broadcast_to(np.eye(4), (*model.shape[:-3], rig.center.size, 4, 4))
+    picked = model[..., np.maximum(rig.center, 0), :, :]
+    centre = np.where((rig.center >= 0)[:, None, None], picked, eye)
+    return centre, transform.inverse(centre)
+
+
 def _frame(
-    rig: SpringRig, pose: Pose, model: Float, time: float, state: SpringState | None
+    rig: SpringRig,
+    pose: Pose,
+    model: Float,
+    time: float,
+    state: SpringState | None,
+    ends: Float,
+    centres: tuple[Float, Float] | None,
 ) -> SpringState:
-    """One frame: ``pose`` local ``(J, .)`` and its model matrices ``(J, 4, 4)``."""
+    """One frame: ``pose`` local ``(J, .)``, its model matrices ``(J, 4, 4)``, the colliders'
+    ``ends (K, 2, 3)`` and the links' center matrices and their inverses."""
     parents = rig.skeleton.parents
     t, r, s = pose.translation, pose.rotation, pose.scale
     world = model.copy()
-    ends = collider_ends_model(rig, model)
     reach = rig.collider_radius[None, :] + rig.hit_radius[:, None]
-    centre = np.where((rig.center >= 0)[:, None, None], model[np.maximum(rig.center, 0)], np.eye(4))
     links = rig.head.size
     tail, head = np.empty((links, 3)), np.empty((links, 3))
     rotation, inside = np.empty((links, 4)), np.zeros(links, dtype=bool)
@@ -110,8 +126,10 @@ def _frame(
         if state is None:
             goal, stuck = push_out(here + aim, here, length, ends, reach[level], rig.mask[level])
         else:
-            current = transform.transform_points(centre[level], state.current[level])
-            previous = transform.transform_points(centre[level], state.previous[level])
+            current, previous = state.current[level], state.previous[level]
+            if centres is not None:
+                current = transform.transform_points(centres[0][level], current)
+                previous = transform.transform_points(centres[0][level], previous)
             goal = (
                 current
                 + (current - previous) * (1.0 - rig.drag[level, None])
@@ -128,8 +146,7 @@ def _frame(
         rotation[level] = quat.normalize(quat.multiply(r[h], turn))
         world[h] = frame @ transform.from_trs(t[h], rotation[level], s[h])
         tail[level], head[level], inside[level] = goal, here, stuck
-    back = transform.inverse(centre)
-    current = transform.transform_points(back, tail)
+    current = tail if centres is None else transform.transform_points(centres[1], tail)
     previous = current if state is None else state.current
     return SpringState(time, current, previous, tail, head, ends, rotation, inside, substeps)
 
@@ -146,7 +163,9 @@ def start(rig: SpringRig, pose: Pose, time: float = 0.0) -> SpringState:
     """The state at ``time``: tails where the animated ``pose`` (``(J, .)``) puts them, pushed
     out of the colliders, at rest."""
     pose = _one(rig, pose)
-    return _frame(rig, pose, local_to_model(rig.skeleton, pose), float(time), None)
+    model = local_to_model(rig.skeleton, pose)
+    ends, centres = collider_ends_model(rig, model), _centres(rig, model)
+    return _frame(rig, pose, model, float(time), None, ends, centres)
 
 
 def step(state: SpringState, rig: SpringRig, pose: Pose, time: float) -> SpringState:
@@ -154,7 +173,9 @@ def step(state: SpringState, rig: SpringRig, pose: Pose, time: float) -> SpringS
     pose = _one(rig, pose)
     if not (np.isfinite(time) and time > state.time):
         raise ValidationError(f"time: expected a time after {state.time}, got {time}")
-    return _frame(rig, pose, local_to_model(rig.skeleton, pose), float(time), state)
+    model = local_to_model(rig.skeleton, pose)
+    ends, centres = collider_ends_model(rig, model), _centres(rig, model)
+    return _frame(rig, pose, model, float(time), state, ends, centres)
 
 
 def _times(times: ArrayLike) -> Float:
@@ -173,10 +194,15 @@ def simulate(rig: SpringRig, pose: Pose, times: ArrayLike) -> SpringResult:
     if not isinstance(pose, Pose) or pose.shape != (t.size,):
         raise ValidationError(f"pose: expected a Pose of shape ({t.size}, J) (one per time)")
     model = local_to_model(rig.skeleton, pose)
-    state = _frame(rig, pose[0], model[0], float(t[0]), None)
+    ends, centres = collider_ends_model(rig, model), _centres(rig, model)
+
+    def at(k: int) -> tuple[Float, tuple[Float, Float] | None]:
+        return ends[k], None if centres is None else (centres[0][k], centres[1][k])
+
+    state = _frame(rig, pose[0], model[0], float(t[0]), None, *at(0))
     states = [state]
     for k in range(1, t.size):
-        state = _frame(rig, pose[k], model[k], float(t[k]), state)
+        state = _frame(rig, pose[k], model[k], float(t[k]), state, *at(k))
         states.append(state)
     return SpringResult(
         t,
