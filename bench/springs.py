@@ -25,6 +25,7 @@ import statistics
 import sys
 import time
 from collections.abc import Callable
+from functools import partial
 from pathlib import Path
 
 if __name__ == "__main__":  # run as a script: find armatura's sources if it is not installed
@@ -95,6 +96,10 @@ def _rigs(
     return batched, single
 
 
+def _each(rigs: list[SpringRig], pose: Pose, times: np.ndarray) -> list[object]:
+    return [simulate(r, pose, times) for r in rigs]
+
+
 def plain_vrm(offsets: np.ndarray, root: np.ndarray, dt: float) -> np.ndarray:
     """VRM's reference update as loops over joints (no colliders), one chain of straight
     links under a root that only translates; stiffness 1, drag 0.4, gravity 1 down."""
@@ -144,9 +149,9 @@ def main(argv: list[str] | None = None) -> None:
         for cols in (None, colliders):
             batched, single = _rigs(skeleton, chains, cols)
             work = chains * LINKS * frames
-            ours = _best(lambda r=batched: simulate(r, pose, times), repeats)
+            ours = _best(partial(simulate, batched, pose, times), repeats)
             few = single[: min(chains, 20)]  # one at a time: time 20 chains, scale up
-            one = _best(lambda: [simulate(r, pose, times) for r in few], 1) * chains / len(few)
+            one = _best(partial(_each, few, pose, times), 1) * chains / len(few)
             a = simulate(batched, pose, times).tail
             b = np.concatenate([simulate(r, pose, times).tail for r in few], axis=1)
             diff = float(np.abs(a[:, : b.shape[1]] - b).max())
