@@ -51,7 +51,11 @@ def resolve_chain(skeleton: Skeleton, chain: Sequence[Joint]) -> NDArray[np.intp
         raise ValidationError(
             f"chain: expected a sequence of joint indices or names, got {type(chain).__name__}"
         )
-    joints = np.array([skeleton.resolve(j) for j in chain], dtype=np.intp)
+    n = len(skeleton)
+    joints = np.array(
+        [j if type(j) is int and 0 <= j < n else skeleton.resolve(j) for j in chain],
+        dtype=np.intp,
+    )
     if joints.size < 2:
         raise ValidationError(f"chain: expected at least 2 joints, got {joints.size}")
     if not (skeleton.parents[joints[1:]] != joints[:-1]).any():
