@@ -120,3 +120,16 @@ def test_a_start_inside_the_floor_is_lifted_with_a_note(tmp_path: Path) -> None:
                    cwd=tmp_path)  # fmt: skip
     assert done.returncode == 0, done.stderr
     assert "cm into the floor: lifted" in done.stdout
+
+
+def test_gltf_in_and_a_rig_it_cannot_read(tmp_path: Path) -> None:
+    hop = _hop(tmp_path)
+    first = tmp_path / "fall.glb"
+    run_ragdoll(hop, at=2.0, duration=0.5, output=first)
+    again = run_ragdoll(first, at=0.5, duration=0.5, output=tmp_path / "again.glb")
+    assert again.bodies == 19 and again.lowest is not None and again.lowest > -0.01
+    shutil.copy(TEST_DATA / "gltf" / "Fox" / "Fox.glb", tmp_path / "Fox.glb")
+    done = run_cli("ragdoll", "Fox.glb", "--at", "0", "-o", "x.glb", cwd=tmp_path)
+    assert done.returncode == 1
+    assert "cannot rig this skeleton as a humanoid" in done.stderr.strip().splitlines()[0]
+    assert not (tmp_path / "x.glb").exists()

@@ -114,10 +114,11 @@ def passive_ragdoll(
         if not isinstance(value, int | float) or not math.isfinite(value):
             raise ValidationError(f"{label}: expected a finite number, got {value!r}")
     duration, fps = positive(duration, "duration"), positive(fps, "fps")
-    if not clip.start - 1e-9 <= at <= clip.end + 1e-9:
+    if not clip.start - 1e-3 <= at <= clip.end + 1e-3:  # 1 ms: glTF keeps times in float32
         raise ValidationError(
             f"at: expected a time within the clip, {clip.start:g} to {clip.end:g} s, got {at:g}"
         )
+    at = min(max(float(at), clip.start), clip.end)
     settings = settings or Settings()
     dt, every = _timestep(fps, settings.timestep)
     settings = dataclasses.replace(settings, timestep=dt)
