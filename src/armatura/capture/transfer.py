@@ -50,14 +50,26 @@ def source_contacts(
     min_duration: float = MIN_DURATION,
 ) -> dict[str, NDArray[np.bool_]]:
     """Contacts of the source's feet, toes and hands (the roles both maps have) in ``pose``
-    ``(T, J_source, .)`` at ``times (T,)``."""
+    ``(T, J_source, .)`` at ``times (T,)``: the feet on each one's lowest height, the hands
+    on the lowest foot's."""
     roles = [r for r in CONTACT_ROLES if r in mapping.roles]
-    if not roles:
-        return {}
-    joints = [mapping.source[r] for r in roles]
-    positions = local_to_model(mapping.source.skeleton, pose)[:, joints][..., :3, 3]
-    found = find_contacts(positions, times, height=height, speed=speed, min_duration=min_duration)
-    return {r: found[:, k] for k, r in enumerate(roles) if found[:, k].any()}
+    feet = [r for r in roles if not r.endswith("Hand")]
+    hands = [r for r in roles if r.endswith("Hand")]
+    skeleton = mapping.source.skeleton
+    model = local_to_model(skeleton, pose)
+    out: dict[str, NDArray[np.bool_]] = {}
+    floor: float | str = "lowest"
+    for group in (feet, hands):  # hands touch the floor the feet stand on
+        if not group:
+            continue
+        positions = model[:, [mapping.source[r] for r in group]][..., :3, 3]
+        found = find_contacts(
+            positions, times, height=height, speed=speed, min_duration=min_duration,
+            ground=floor,  # type: ignore[arg-type]
+        )  # fmt: skip
+        out.update({r: found[:, k] for k, r in enumerate(group) if found[:, k].any()})
+        floor = float(positions[..., 1].min())
+    return out
 
 
 def transfer(
