@@ -276,6 +276,7 @@ def _single(
     lam2 = (damping * chain.total) ** 2
     cap = MAX_ERROR * chain.total
     step_scale = 1.0
+    sqrt, sin, cos, max_step = math.sqrt, math.sin, math.cos, MAX_STEP
     done = error <= tol
     for _ in range(max_iterations):
         if done:
@@ -310,8 +311,9 @@ def _single(
         for s in range(m):
             rx, ry, rz = arms[s]
             dx, dy, dz = ry * y2 - rz * y1, rz * y0 - rx * y2, rx * y1 - ry * y0
-            angle = math.sqrt(dx * dx + dy * dy + dz * dz)
-            f = min(1.0, MAX_STEP / (angle if angle > 0 else 1.0)) * step_scale
+            angle = sqrt(dx * dx + dy * dy + dz * dz)
+            # min(1, MAX_STEP / angle) (1 for angle 0), without the call
+            f = (max_step / angle if angle > max_step else 1.0) * step_scale
             dx, dy, dz = dx * f, dy * f, dz * f
             # the step in the parent's frame: rotate by conj(parent)
             tx = 2.0 * (-py * dz + pz * dy)
@@ -322,19 +324,19 @@ def _single(
             vz = dz + pw * tz + (-px * ty + py * tx)
             # from_rotvec: exp(v / 2) with numpy's sinc
             hx, hy, hz = vx * 0.5, vy * 0.5, vz * 0.5
-            theta = math.sqrt(hx * hx + hy * hy + hz * hz)
+            theta = sqrt(hx * hx + hy * hy + hz * hz)
             if theta == 0.0:
                 sinc = 1.0
             else:
                 arg = pi_ * (theta / pi_)
-                sinc = math.sin(arg) / arg
-            ax, ay, az, aw = hx * sinc, hy * sinc, hz * sinc, math.cos(theta)
+                sinc = sin(arg) / arg
+            ax, ay, az, aw = hx * sinc, hy * sinc, hz * sinc, cos(theta)
             bx, by, bz, bw = local[s]
             ox = aw * bx + ax * bw + ay * bz - az * by
             oy = aw * by - ax * bz + ay * bw + az * bx
             oz = aw * bz + ax * by - ay * bx + az * bw
             ow = aw * bw - ax * bx - ay * by - az * bz
-            n = math.sqrt(ox * ox + oy * oy + oz * oz + ow * ow)
+            n = sqrt(ox * ox + oy * oy + oz * oz + ow * ow)
             bx, by, bz, bw = ox / n, oy / n, oz / n, ow / n
             q[s] = (bx, by, bz, bw)
             px, py, pz, pw = rot[s]
