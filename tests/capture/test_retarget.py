@@ -16,6 +16,7 @@ from armatura.capture import (
     character_height,
     contact_intervals,
     find_contacts,
+    foot_strikes,
     gait_features,
     kept,
     leg_length,
@@ -224,14 +225,17 @@ def test_anonymous_body_keeps_the_gait(walk) -> None:  # type: ignore[no-untyped
     assert p[body.index("LeftToes"), 1] == pytest.approx(0.0, abs=1e-12)
     bones_s, bones_t = find_bone_map(skeleton), find_bone_map(body)
     moved = transfer(retarget_map(bones_s, bones_t), pose, times)
-    before = gait_features(bones_s, _positions(skeleton, pose), times)
-    after = gait_features(bones_t, _positions(body, moved.pose), times)
-    share = kept(before, after)
+    here, there = _positions(skeleton, pose), _positions(body, moved.pose)
+    events = foot_strikes(bones_s, here, times)
+    before = gait_features(bones_s, here, times, strikes=events)
+    share = kept(before, gait_features(bones_t, there, times, strikes=events))
     assert 80 < before.cadence < 130  # steps/min of a walk
-    assert abs(share["arm_swing"] - 1) < 0.1
-    assert abs(share["stride"] - 1) < 0.25
-    assert abs(share["cadence"] - 1) < 0.15
-    assert abs(share["trunk_lean_difference"]) < 4.0
+    assert share["cadence"] == 1.0  # the retarget does not retime
+    assert abs(share["arm_swing"] - 1) < 0.05
+    assert abs(share["stride"] - 1) < 0.05
+    assert abs(share["trunk_lean_difference"]) < 3.0
+    alone = gait_features(bones_t, there, times)  # the target's own strikes
+    assert abs(alone.cadence / before.cadence - 1) < 0.1
 
 
 def test_find_contacts_closed_form() -> None:

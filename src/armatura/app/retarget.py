@@ -26,7 +26,7 @@ from armatura.anim.sample import sample
 from armatura.app.outputs import all_or_none, check_outputs
 from armatura.app.units import read_bvh_in_meters
 from armatura.capture.anonymous import neutral_body
-from armatura.capture.gait_features import gait_features, kept
+from armatura.capture.gait_features import foot_strikes, gait_features, kept
 from armatura.capture.metrics import round_trip_error
 from armatura.capture.retarget import retarget_map
 from armatura.capture.transfer import transfer
@@ -129,12 +129,14 @@ def run_retarget(
     moved = transfer(mapping, pose, times, contacts=contacts)
     result_clip = record("retarget", tgt_skeleton, times, moved.pose)
     gait = None
-    if anonymous:
-        before = gait_features(src_bones, local_to_model(src_skeleton, pose)[..., :3, 3], times)
-        after = gait_features(
-            tgt_bones, local_to_model(tgt_skeleton, moved.pose)[..., :3, 3], times
-        )
-        gait = kept(before, after)
+    if anonymous:  # measured at the source's foot strikes, and each on its own
+        here = local_to_model(src_skeleton, pose)[..., :3, 3]
+        there = local_to_model(tgt_skeleton, moved.pose)[..., :3, 3]
+        events = foot_strikes(src_bones, here, times)
+        before = gait_features(src_bones, here, times, strikes=events)
+        gait = kept(before, gait_features(tgt_bones, there, times, strikes=events))
+        alone = gait_features(tgt_bones, there, times)
+        gait["cadence_detected"] = alone.cadence / before.cadence
     with all_or_none(out):
         if out.suffix.lower() == ".bvh":
             bvh.write(out, tgt_skeleton, result_clip, frame_time=1.0 / rate)

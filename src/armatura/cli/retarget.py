@@ -52,6 +52,7 @@ def retarget(
         typer.echo(
             f"gait kept (target / source): cadence {g['cadence']:.3f}, stride per leg length "
             f"{g['stride']:.3f}, arm swing {g['arm_swing']:.3f}; trunk lean "
-            f"{g['trunk_lean_difference']:+.2f} deg"
+            f"{g['trunk_lean_difference']:+.2f} deg (at the source's foot strikes; cadence "
+            f"with the target's own strikes {g['cadence_detected']:.3f})"
         )
     typer.echo(f"wrote {run.output}")
