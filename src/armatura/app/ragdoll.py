@@ -1,7 +1,8 @@
 """``armatura ragdoll``: let a motion's figure go as a passive ragdoll; write the fall.
 
 Load (a BVH in meters by :func:`armatura.app.units.read_bvh_in_meters`, or glTF / GLB), build
-the ragdoll (:func:`armatura.physics.ragdoll_from_skeleton`), simulate from the pose and
+the ragdoll (:func:`armatura.physics.ragdoll_from_skeleton`; a glTF character's capsule radii
+fitted to its skinned mesh, :func:`armatura.physics.fit.fitted_radii`), simulate from the pose and
 velocity at ``--at`` (:func:`armatura.physics.passive_ragdoll`), write the baked clip (.glb /
 .gltf, or .bvh in meters) and a preview, or write the MuJoCo model (``--export``, MJCF). Every
 output path is checked before the simulation runs and all of them are written or none.
@@ -30,9 +31,11 @@ from armatura.errors import ValidationError
 from armatura.io import bvh, gltf
 from armatura.io.files import replacing
 from armatura.physics import Push, export_mjcf, passive_ragdoll, ragdoll_from_skeleton
+from armatura.physics.fit import fitted_radii
 from armatura.physics.passive import settle_time
 from armatura.physics.ragdoll_spec import RagdollSpec
 from armatura.render.preview import write_preview
+from armatura.scene.model import Asset
 from armatura.scene.motion_asset import motion_to_asset
 from armatura.skeleton import Skeleton
 from armatura.skeleton.fk import local_to_model
@@ -103,13 +106,13 @@ def _pushes(spec: RagdollSpec, texts: Sequence[str]) -> list[Push]:
     return out
 
 
-def _load(path: Path) -> tuple[Skeleton, Clip, float, list[str]]:
+def _load(path: Path) -> tuple[Skeleton, Clip, float, Asset | None, list[str]]:
     notes: list[str] = []
     if path.suffix.lower() == ".bvh":
         data, _units = read_bvh_in_meters(path, notes=notes)
-        return data.skeleton, data.clip, data.frame_time, notes
+        return data.skeleton, data.clip, data.frame_time, None, notes
     motion = read_motion(path)
-    return motion.skeleton, motion.clip, motion.frame_time or 1.0 / 30.0, notes
+    return motion.skeleton, motion.clip, motion.frame_time or 1.0 / 30.0, motion.asset, notes
 
 
 def run_ragdoll(
@@ -140,8 +143,13 @@ def run_ragdoll(
     )
     if at is not None and not math.isfinite(at):
         raise ValidationError(f"at: expected a finite time in seconds, got {at}")
-    skeleton, clip, frame_time, notes = _load(source)
+    skeleton, clip, frame_time, asset, notes = _load(source)
     spec = ragdoll_from_skeleton(skeleton, total_mass=mass)
+    if asset is not None and asset.skins:
+        fitted = fitted_radii(asset, spec)
+        if fitted:
+            spec = ragdoll_from_skeleton(skeleton, total_mass=mass, radii=fitted)
+            notes.append(f"capsule radii of {len(fitted)} bodies fitted to the skinned mesh")
     joints = int(spec.hinge_body.size) + sum(k in ("free", "ball") for k in spec.joint_type)
     fps = round(1.0 / frame_time, 6)
     written: list[Path] = []

@@ -3,7 +3,8 @@
 - :class:`RagdollSpec` (:mod:`~armatura.physics.ragdoll_spec`): bodies, capsules, masses,
   joints and excluded contacts as arrays; :func:`ragdoll_from_skeleton`
   (:mod:`~armatura.physics.rig`) makes one for any humanoid the bone map reads;
-  :mod:`~armatura.physics.segments` holds de Leva's mass table and the radii.
+  :mod:`~armatura.physics.segments` holds de Leva's mass table and the radii;
+  :func:`ragdoll_from_asset` (:mod:`~armatura.physics.fit`) fits the radii to a skinned mesh.
 - :func:`passive_ragdoll` (:mod:`~armatura.physics.passive`): a clip's pose and velocity let go
   and baked back to a clip; :func:`export_mjcf` writes the MuJoCo model.
 - :mod:`~armatura.physics.coords`: poses as generalized coordinates and back.
@@ -13,6 +14,7 @@ this package does not load it (``pip install armatura[physics]`` installs it).
 """
 
 from armatura.physics._mujoco import Push, export_mjcf
+from armatura.physics.fit import fitted_radii, ragdoll_from_asset
 from armatura.physics.passive import PassiveResult, lowest_point, passive_ragdoll, settle_time
 from armatura.physics.ragdoll_spec import RagdollSpec
 from armatura.physics.rig import ragdoll_from_skeleton
@@ -25,8 +27,10 @@ __all__ = [
     "RagdollSpec",
     "Settings",
     "export_mjcf",
+    "fitted_radii",
     "lowest_point",
     "passive_ragdoll",
+    "ragdoll_from_asset",
     "ragdoll_from_skeleton",
     "settle_time",
 ]

@@ -167,12 +167,20 @@ def ragdoll_from_skeleton(
     total_mass: float = 75.0,
     bone_map: BoneMap | None = None,
     fixed_root: bool = False,
+    radii: Mapping[str, float] | None = None,
 ) -> RagdollSpec:
     """The ragdoll of a humanoid ``skeleton`` (module doc): ``total_mass`` kg split by de Leva's
     table; ``bone_map`` when the roles are known (default: found by name and topology; a
     skeleton the bone map cannot read is a ValidationError naming the missing roles);
-    ``fixed_root`` hangs the hips from the world instead of a free joint."""
+    ``fixed_root`` hangs the hips from the world instead of a free joint; ``radii`` (joint
+    name -> meters) replaces the table's radius of the bodies riding those joints (as
+    :func:`armatura.physics.fit.fitted_radii` measures them on a skinned mesh)."""
     total_mass = positive(total_mass, "total_mass")
+    radii = dict(radii or {})
+    for name, value in radii.items():
+        if name not in skeleton.names:
+            raise ValidationError(f"radii: no joint {name!r} in the skeleton")
+        positive(value, f"radii[{name!r}]")
     if bone_map is None:
         try:
             bone_map = find_bone_map(skeleton)
@@ -206,7 +214,7 @@ def ragdoll_from_skeleton(
     radius = np.zeros(count)
     role_of = [_inherited(skeleton, roles, j) for j in joints]
     for b, j in enumerate(joints):
-        radius[b] = ROLE_RADIUS[role_of[b]] * height
+        radius[b] = radii.get(skeleton.names[j], ROLE_RADIUS[role_of[b]] * height)
         pts = [(inverse[j] @ model[k])[:3, 3] for k in riders[b]]
         pts = [p for p in pts if np.linalg.norm(p) > 1e-4 * height]
         if pts:
