@@ -121,6 +121,13 @@ def _check(
     sw = None if swivel is None else np.asarray(swivel, dtype=np.float64)
     if sw is not None and not np.all(np.isfinite(sw)):
         raise ValidationError("swivel: expected finite numbers, got NaN or inf")
+    if (
+        pose.translation.ndim == 2
+        and t.ndim == 1
+        and (p is None or p.ndim == 1)
+        and (sw is None or sw.ndim == 0)
+    ):
+        return (ju, jl, je), t, p, sw, ()  # one pose, one target: nothing to broadcast
     batch = broadcast(
         "two_bone", np.empty(pose.shape), t[..., 0], *(() if p is None else (p[..., 0],)),
         *(() if sw is None else (sw,)),
@@ -353,6 +360,8 @@ def _single(
     steps of the batched path, operation for operation. None where it does not apply (a pose
     with non-unit scales on the chain's path: the batched path handles those)."""
     ju, jl, je = joints
+    if pose.joint_count != len(skeleton):
+        return None  # the batched path raises that error
     path = [je, *skeleton.ancestors(je)][::-1]
     if not (pose.scale[path] == 1.0).all():
         return None
@@ -426,11 +435,19 @@ def _single(
     bend = S.from_axis_angle(normal, interior_now - interior)
     target_normal = S.cross(v, u)
     z1, z2 = S.cross(b_dir, target_normal), S.cross(ab_u, normal)
-    m = tuple(
-        tuple(b_dir[i] * ab_u[k] + target_normal[i] * normal[k] + z1[i] * z2[k] for k in range(3))
-        for i in range(3)
-    )
-    swing = S.from_matrix(m)  # type: ignore[arg-type]
+    bx, by, bz = b_dir
+    tx, ty, tz = target_normal
+    ux_, uy_, uz_ = ab_u
+    nx, ny, nz = normal
+    m = (
+        (bx * ux_ + tx * nx + z1[0] * z2[0], bx * uy_ + tx * ny + z1[0] * z2[1],
+         bx * uz_ + tx * nz + z1[0] * z2[2]),
+        (by * ux_ + ty * nx + z1[1] * z2[0], by * uy_ + ty * ny + z1[1] * z2[1],
+         by * uz_ + ty * nz + z1[1] * z2[2]),
+        (bz * ux_ + tz * nx + z1[2] * z2[0], bz * uy_ + tz * ny + z1[2] * z2[1],
+         bz * uz_ + tz * nz + z1[2] * z2[2]),
+    )  # fmt: skip
+    swing = S.from_matrix(m)
     upper_local = S.qmul(S.qconj(parent_upper), S.qmul(swing, upper_model))
     lower_model = S.qmul(bend, S.qmul(parent_lower, lower_local))
     lower_new = S.qmul(S.qconj(parent_lower), lower_model)
