@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 from spring_reference import vrm_chain
 
@@ -307,3 +309,56 @@ def test_bad_collider_and_times() -> None:
         simulate(rig, skeleton.rest.broadcast_to((2,)), [0.0, 0.1, 0.2])
     with pytest.raises(ValidationError, match="time: expected a time after"):
         step(start(rig, skeleton.rest, 1.0), rig, skeleton.rest, 1.0)
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    speed=st.floats(0.5, 60.0),
+    heading=st.floats(0.0, 2 * np.pi),
+    height=st.floats(1.05, 1.5),
+    radius=st.floats(0.02, 0.15),
+    capsule=st.booleans(),
+    stiffness=st.floats(0.0, 4.0),
+    drag=st.floats(0.0, 1.0),
+)
+def test_no_tail_inside_whatever_the_sweep(
+    speed: float, heading: float, height: float, radius: float, capsule: bool,
+    stiffness: float, drag: float,
+) -> None:  # fmt: skip
+    # a collider crossing the hanging chain's vertical line in any horizontal direction, at
+    # any height along it below the fixed head h0 (a bone whose head lies inside a collider
+    # cannot leave it), at up to 60 m/s (2 m per frame)
+    assume(height < 1.5 - radius - 0.03)
+    skeleton = hanging(extra=[("bat", (0.0, 0.0, 0.0))])
+    times = np.arange(31) / 30.0
+    direction = np.array([np.cos(heading), 0.0, np.sin(heading)])
+    path = np.array([0.0, height, 0.0]) + np.outer(speed * (times - 0.5), direction)
+    tail = (0.0, 0.0, 0.0) if not capsule else tuple(0.15 * np.cross(direction, [0, 1, 0]))
+    collider = Collider("bat", radius, tail=tail if capsule else None)
+    chain = SpringChain("h0", "h4", stiffness=stiffness, drag=drag, gravity_power=1.0)
+    rig = spring_rig(skeleton, [chain], [collider])
+    result = simulate(rig, animated(skeleton, times, {"bat": path}), times)
+    b = path[:, None] + np.asarray(tail)
+    gap = segment_distance(result.tail, path[:, None], b) - (radius + 0.02)
+    assert gap.min() >= -1e-9
+    assert not result.inside.any()
+
+
+def test_ball_that_jumps_past_the_chain_between_frames_still_hits_it() -> None:
+    # at 60 m/s the ball is 1 m before the chain at one frame and 1 m past it at the next: it
+    # went through where the chain hangs, so the chain must have been knocked forward (+x);
+    # collisions tested at the frames only would miss it and leave the chain hanging
+    skeleton = hanging(extra=[("ball", (0.0, 0.0, 0.0))])
+    times = np.arange(4) / 30.0
+    path = np.array([-3.0, 1.3, 0.0]) + np.outer(60.0 * times, [1.0, 0, 0])
+    rig = spring_rig(
+        skeleton, [SpringChain("h0", "h4", gravity_power=1.0)], [Collider("ball", 0.08)]
+    )
+    result = simulate(rig, animated(skeleton, times, {"ball": path}), times)
+    assert result.substeps[2] > 10
+    rest = np.array([[0, 1.4, 0], [0, 1.3, 0], [0, 1.2, 0], [0, 1.1, 0]])
+    np.testing.assert_allclose(result.tail[1], rest, atol=1e-12)  # the ball is still far
+    knocked = result.tail[2] - rest
+    assert knocked[1:, 0].min() > 0.05  # pushed ahead of the ball, the way it went
+    gap = np.linalg.norm(result.tail - path[:, None], axis=-1) - 0.1
+    assert gap.min() >= -1e-9
