@@ -20,10 +20,11 @@ z) and its ``least_squares`` stopped as soon as it is within the tolerance (see
 better error.
 
 The second table is per call: the median of many single calls (one target, the rest pose, each
-solver's defaults) in microseconds, beside the batched time per solve and solves per second,
-and ikpy's median per call on the same chain; two-bone runs on a 3-joint chain of the same
-setup (:func:`armatura.app.ik_bench.setup` with 3 joints), against ikpy on that chain (6
-revolute links). Targets per call: two-bone <= 50 us, FABRIK and DLS <= 200 us.
+solver's defaults) in microseconds, the lowest of 5 such medians (the machine may be shared),
+beside the batched time per solve and solves per second, and ikpy's median per call on the same
+chain; two-bone runs on a 3-joint chain of the same setup (:func:`armatura.app.ik_bench.setup`
+with 3 joints), against ikpy on that chain (6 revolute links). Targets per call: two-bone <= 50
+us, FABRIK and DLS <= 200 us.
 """
 
 from __future__ import annotations
@@ -97,7 +98,7 @@ class Latency:
 def latencies(comparison: Comparison, quick: bool) -> list[Latency]:
     """Single-call latency of two-bone (3-joint chain) and of the chain solvers (the
     comparison's chain), with the batched figures and ikpy per call."""
-    calls = 100 if quick else 400
+    calls = 100 if quick else 200
     chain_peer = comparison.row("ikpy")
     out = []
     small = setup(3, 1_000 if quick else 10_000, 0)
@@ -234,7 +235,9 @@ def _print_latency(found: list[Latency]) -> None:
     from rich.console import Console
     from rich.table import Table
 
-    table = Table(title="IK, one call (batch 1, rest pose, the solver's defaults), median")
+    table = Table(
+        title="IK, one call (batch 1, rest pose, the solver's defaults): median, best of 5 rounds"
+    )
     columns = (
         "solver", "joints", "us / call", "batched us / solve", "batched solves / s",
         "call / batched", "ikpy us / call", "ikpy / ours (per call)",

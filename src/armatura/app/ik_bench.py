@@ -249,24 +249,28 @@ def run_solver(setup: Setup, solver: str, *, repeats: int = 3) -> Row:
     return _row(solver, setup, result.rotations_local, targets, result.iterations, best)
 
 
-def latency(setup: Setup, solver: str, *, calls: int = 200) -> float:
-    """Median microseconds of one call of ``solver`` for one target (a batch of one: the rest
-    pose, ``targets[k]`` as a ``(3,)`` array), called as a user would, with the solver's
-    defaults (the same tolerance and iteration cap as the batched rows), over ``calls``
-    calls cycling through the targets (after a few warm-up calls)."""
+def latency(setup: Setup, solver: str, *, calls: int = 200, rounds: int = 5) -> float:
+    """Microseconds of one call of ``solver`` for one target (a batch of one: the rest pose,
+    ``targets[k]`` as a ``(3,)`` array), called as a user would, with the solver's defaults
+    (the same tolerance and iteration cap as the batched rows): the median of ``calls``
+    calls cycling through the targets, the lowest of ``rounds`` such medians (after a few
+    warm-up calls), so that other work on a shared machine weighs less."""
     fn, _ = _solver(setup, solver)
     count = _check_count(calls, "calls", 1)
     skeleton, rest, chain = setup.skeleton, setup.skeleton.rest, setup.chain
     targets = [np.array(t) for t in setup.targets[: min(len(setup.targets), count)]]
     for t in targets[:_WARMUP]:
         fn(skeleton, rest, chain, t)
+    best = np.inf
     times = np.empty(count)
-    for k in range(count):
-        t = targets[k % len(targets)]
-        start = time.perf_counter()
-        fn(skeleton, rest, chain, t)
-        times[k] = time.perf_counter() - start
-    return float(np.median(times)) * 1e6
+    for _ in range(_check_count(rounds, "rounds", 1)):
+        for k in range(count):
+            t = targets[k % len(targets)]
+            start = time.perf_counter()
+            fn(skeleton, rest, chain, t)
+            times[k] = time.perf_counter() - start
+        best = min(best, float(np.median(times)))
+    return best * 1e6
 
 
 def ikpy_available() -> bool:
