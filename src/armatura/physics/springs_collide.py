@@ -103,7 +103,12 @@ def _off_cap(tail: Float, head: Float, length: Float, centre: Float, reach: Floa
     side = u - along[..., None] * c
     # a tail straight at the ball's centre leaves along any perpendicular
     other = np.where(np.abs(c[..., :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
-    side = _unit(side, _unit(np.cross(c, other), c))
+    perpendicular = np.stack(
+        [c[..., 1] * other[..., 2] - c[..., 2] * other[..., 1],
+         c[..., 2] * other[..., 0] - c[..., 0] * other[..., 2],
+         c[..., 0] * other[..., 1] - c[..., 1] * other[..., 0]], axis=-1,
+    )  # fmt: skip
+    side = _unit(side, _unit(perpendicular, c))
     sin_cap = np.sqrt(1.0 - cos_cap * cos_cap)
     moved = head + length[..., None] * (c * cos_cap[..., None] + side * sin_cap[..., None])
     return np.where((ok & (along > cos_cap))[..., None], moved, tail)

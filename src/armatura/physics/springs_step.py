@@ -33,7 +33,7 @@ from armatura.anim.clip import Channel, Clip
 from armatura.anim.sample import sample
 from armatura.anim.track import Track
 from armatura.errors import ValidationError
-from armatura.math import quat, transform
+from armatura.math import transform
 from armatura.physics.springs import SpringRig, collider_ends_model
 from armatura.physics.springs_collide import push_out, sweep
 from armatura.skeleton.fk import local_to_model
@@ -79,6 +79,69 @@ def _unit(v: Float, fallback: Float) -> Float:
     return np.where(n > 1e-300, v / np.where(n > 1e-300, n, 1.0), fallback)
 
 
+# lean forms of armatura.math for the inner loop (inputs already checked, shapes (n, .))
+def _cross(a: Float, b: Float) -> Float:
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
+    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
+    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    return out
+
+
+def _rotate(q: Float, v: Float) -> Float:
+    """``q`` (unit, x y z w) applied to ``v``."""
+    u, w = q[:, :3], q[:, 3:]
+    t = 2.0 * _cross(u, v)
+    return v + w * t + _cross(u, t)
+
+
+def _multiply(a: Float, b: Float) -> Float:
+    """Hamilton product ``a b`` (``b`` first)."""
+    au, aw, bu, bw = a[:, :3], a[:, 3:], b[:, :3], b[:, 3:]
+    xyz = aw * bu + bw * au + _cross(au, bu)
+    w = aw * bw - np.sum(au * bu, axis=-1, keepdims=True)
+    return np.concatenate([xyz, w], axis=-1)
+
+
+def _arc(u: Float, v: Float) -> Float:
+    """The shortest-arc rotation taking direction ``u`` to ``v`` (non-zero), normalized; a
+    half turn about a perpendicular axis when they are opposite."""
+    u = u / np.linalg.norm(u, axis=-1, keepdims=True)
+    v = v / np.linalg.norm(v, axis=-1, keepdims=True)
+    q = np.concatenate([_cross(u, v), 1.0 + np.sum(u * v, axis=-1, keepdims=True)], axis=-1)
+    opposite = q[:, 3] < 1e-12
+    if opposite.any():
+        other = np.where(np.abs(u[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+        axis = _cross(u, other)
+        q[opposite] = np.concatenate([axis, np.zeros((axis.shape[0], 1))], axis=-1)[opposite]
+    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+
+def _basis(q: Float, scale: Float) -> Float:
+    """Rotation matrices of ``q`` times ``scale`` per column, ``(n, 3, 3)``."""
+    x, y, z, w = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    m = np.empty((q.shape[0], 3, 3))
+    m[:, 0, 0] = 1 - 2 * (y * y + z * z)
+    m[:, 0, 1] = 2 * (x * y - w * z)
+    m[:, 0, 2] = 2 * (x * z + w * y)
+    m[:, 1, 0] = 2 * (x * y + w * z)
+    m[:, 1, 1] = 1 - 2 * (x * x + z * z)
+    m[:, 1, 2] = 2 * (y * z - w * x)
+    m[:, 2, 0] = 2 * (x * z - w * y)
+    m[:, 2, 1] = 2 * (y * z + w * x)
+    m[:, 2, 2] = 1 - 2 * (x * x + y * y)
+    return m * scale[:, None, :]
+
+
+def _child(frame: Float, translation: Float, rotation: Float, scale: Float) -> Float:
+    """``frame @ T R S`` for model matrices ``frame (n, 4, 4)``."""
+    out = np.empty_like(frame)
+    out[:, :3, :3] = frame[:, :3, :3] @ _basis(rotation, scale)
+    out[:, :3, 3] = np.einsum("nij,nj->ni", frame[:, :3, :3], translation) + frame[:, :3, 3]
+    out[:, 3] = frame[:, 3]
+    return out
+
+
 def _centres(rig: SpringRig, model: Float) -> tuple[Float, Float] | None:
     """Each link's center matrix from model matrices ``(..., J, 4, 4)``, and its inverse
     (None when no chain has a center)."""
@@ -92,19 +155,20 @@ def _centres(rig: SpringRig, model: Float) -> tuple[Float, Float] | None:
 
 def _frame(
     rig: SpringRig,
-    pose: Pose,
+    pose: tuple[Float, Float, Float],
     model: Float,
     time: float,
     state: SpringState | None,
     ends: Float,
     centres: tuple[Float, Float] | None,
 ) -> SpringState:
-    """One frame: ``pose`` local ``(J, .)``, its model matrices ``(J, 4, 4)``, the colliders'
-    ``ends (K, 2, 3)`` and the links' center matrices and their inverses."""
+    """One frame: local translation, rotation and scale ``(J, .)``, their model matrices
+    ``(J, 4, 4)``, the colliders' ``ends (K, 2, 3)`` and the links' center matrices and their
+    inverses."""
     parents = rig.skeleton.parents
-    t, r, s = pose.translation, pose.rotation, pose.scale
+    t, r, s = pose
     world = model.copy()
-    reach = rig.collider_radius[None, :] + rig.hit_radius[:, None]
+    reach = rig.collider_radius[None, :] + rig.hit_radius[:, None]  # (L, K)
     links = rig.head.size
     tail, head = np.empty((links, 3)), np.empty((links, 3))
     rotation, inside = np.empty((links, 4)), np.zeros(links, dtype=bool)
@@ -112,17 +176,17 @@ def _frame(
     dt = 0.0 if state is None else time - state.time
     for level, lead in zip(rig.levels, rig.between, strict=True):
         if lead.size:
-            local = transform.from_trs(t[lead], r[lead], s[lead])
-            world[lead] = world[parents[lead]] @ local
+            world[lead] = _child(world[parents[lead]], t[lead], r[lead], s[lead])
         if level.size == 0:
             continue
         h, c = rig.head[level], rig.tail[level]
         frame = world[parents[h]]
+        linear = frame[:, :3, :3]
         bone = s[h] * t[c]  # the tail in the head's frame before its rotation
-        aim = transform.transform_vectors(frame, quat.rotate(r[h], bone))
+        aim = np.einsum("nij,nj->ni", linear, _rotate(r[h], bone))
         length = np.linalg.norm(aim, axis=-1)
         direction = aim / length[:, None]
-        here = transform.transform_points(frame, t[h])
+        here = np.einsum("nij,nj->ni", linear, t[h]) + frame[:, :3, 3]
         if state is None:
             goal, stuck = push_out(here + aim, here, length, ends, reach[level], rig.mask[level])
         else:
@@ -141,14 +205,19 @@ def _frame(
                 reach[level], rig.mask[level],
             )  # fmt: skip
             substeps = max(substeps, count)
-        towards = np.linalg.solve(frame[:, :3, :3], (goal - here)[..., None])[..., 0]
-        turn = quat.from_two_vectors(bone, quat.rotate(quat.conjugate(r[h]), towards))
-        rotation[level] = quat.normalize(quat.multiply(r[h], turn))
-        world[h] = frame @ transform.from_trs(t[h], rotation[level], s[h])
+        towards = np.linalg.solve(linear, (goal - here)[..., None])[..., 0]
+        inverse = r[h] * [-1.0, -1.0, -1.0, 1.0]
+        turned = _multiply(r[h], _arc(bone, _rotate(inverse, towards)))
+        rotation[level] = turned / np.linalg.norm(turned, axis=-1, keepdims=True)
+        world[h] = _child(frame, t[h], rotation[level], s[h])
         tail[level], head[level], inside[level] = goal, here, stuck
     current = tail if centres is None else transform.transform_points(centres[1], tail)
     previous = current if state is None else state.current
     return SpringState(time, current, previous, tail, head, ends, rotation, inside, substeps)
+
+
+def _arrays(pose: Pose) -> tuple[Float, Float, Float]:
+    return pose.translation, pose.rotation, pose.scale
 
 
 def _one(rig: SpringRig, pose: Pose) -> Pose:
@@ -165,7 +234,7 @@ def start(rig: SpringRig, pose: Pose, time: float = 0.0) -> SpringState:
     pose = _one(rig, pose)
     model = local_to_model(rig.skeleton, pose)
     ends, centres = collider_ends_model(rig, model), _centres(rig, model)
-    return _frame(rig, pose, model, float(time), None, ends, centres)
+    return _frame(rig, _arrays(pose), model, float(time), None, ends, centres)
 
 
 def step(state: SpringState, rig: SpringRig, pose: Pose, time: float) -> SpringState:
@@ -175,7 +244,7 @@ def step(state: SpringState, rig: SpringRig, pose: Pose, time: float) -> SpringS
         raise ValidationError(f"time: expected a time after {state.time}, got {time}")
     model = local_to_model(rig.skeleton, pose)
     ends, centres = collider_ends_model(rig, model), _centres(rig, model)
-    return _frame(rig, pose, model, float(time), state, ends, centres)
+    return _frame(rig, _arrays(pose), model, float(time), state, ends, centres)
 
 
 def _times(times: ArrayLike) -> Float:
@@ -199,10 +268,12 @@ def simulate(rig: SpringRig, pose: Pose, times: ArrayLike) -> SpringResult:
     def at(k: int) -> tuple[Float, tuple[Float, Float] | None]:
         return ends[k], None if centres is None else (centres[0][k], centres[1][k])
 
-    state = _frame(rig, pose[0], model[0], float(t[0]), None, *at(0))
+    local = _arrays(pose)
+    state = _frame(rig, tuple(a[0] for a in local), model[0], float(t[0]), None, *at(0))
     states = [state]
     for k in range(1, t.size):
-        state = _frame(rig, pose[k], model[k], float(t[k]), state, *at(k))
+        frame = (local[0][k], local[1][k], local[2][k])
+        state = _frame(rig, frame, model[k], float(t[k]), state, *at(k))
         states.append(state)
     return SpringResult(
         t,
