@@ -7,6 +7,8 @@
   :func:`ragdoll_from_asset` (:mod:`~armatura.physics.fit`) fits the radii to a skinned mesh.
 - :func:`passive_ragdoll` (:mod:`~armatura.physics.passive`): a clip's pose and velocity let go
   and baked back to a clip; :func:`export_mjcf` writes the MuJoCo model.
+- :func:`active_ragdoll` (:mod:`~armatura.physics.active`): joint servos and body pins that
+  follow a clip, :class:`Hit` impulses that knock a body part and recover.
 - :mod:`~armatura.physics.coords`: poses as generalized coordinates and back.
 
 ``mujoco`` is imported only by :mod:`armatura.physics._mujoco`, inside its functions: importing
@@ -14,6 +16,7 @@ this package does not load it (``pip install armatura[physics]`` installs it).
 """
 
 from armatura.physics._mujoco import Push, export_mjcf
+from armatura.physics.active import ActiveResult, Drive, Hit, active_ragdoll
 from armatura.physics.fit import fitted_radii, ragdoll_from_asset
 from armatura.physics.passive import PassiveResult, lowest_point, passive_ragdoll, settle_time
 from armatura.physics.ragdoll_spec import RagdollSpec
@@ -21,11 +24,15 @@ from armatura.physics.rig import ragdoll_from_skeleton
 from armatura.physics.settings import Prop, Settings
 
 __all__ = [
+    "ActiveResult",
+    "Drive",
+    "Hit",
     "PassiveResult",
     "Prop",
     "Push",
     "RagdollSpec",
     "Settings",
+    "active_ragdoll",
     "export_mjcf",
     "fitted_radii",
     "lowest_point",

@@ -31,7 +31,16 @@ from armatura.physics.ragdoll_spec import RagdollSpec
 from armatura.physics.settings import Prop, Settings
 from armatura.skeleton import Pose, local_to_model
 
-__all__ = ["Push", "Record", "export_mjcf", "mujoco_version", "simulate"]
+__all__ = [
+    "Impulse",
+    "Push",
+    "Record",
+    "Tracking",
+    "export_mjcf",
+    "mujoco_version",
+    "simulate",
+    "simulate_active",
+]
 
 _FLOOR_WXYZ = (np.sqrt(0.5), -np.sqrt(0.5), 0.0, 0.0)  # local +Z (plane normal) -> +Y
 
@@ -266,6 +275,195 @@ def simulate(
             raise ValidationError(
                 f"ragdoll: the simulation diverged at {(n + 1) * dt:.3f} s (MuJoCo: bad "
                 "acceleration); try a smaller timestep or slower start"
+            )
+        if (n + 1) % every == 0:
+            keep((n + 1) // every)
+    return Record(_swap_to_xyzw(qpos, starts), qvel, kinetic, lowest, dt)
+
+
+@dataclass(frozen=True, slots=True)
+class Tracking:
+    """What :func:`simulate_active` tracks, one row per step ``S`` (the target at the end of
+    the step): the joint ``coordinates (S, nq)`` and ``velocities (S, nv)`` the servos drive
+    to, and the pins' body targets: centre-of-mass ``position (S, B, 3)`` and ``velocity
+    (S, B, 3)``, ``rotation (S, B, 3, 3)`` and ``angular`` velocity ``(S, B, 3)`` (model
+    frame); the strengths ``servo (S, B)`` (of the joint between a body and its parent) and
+    ``pin (S, B)`` in [0, 1]. Gains: ``servo_frequency`` / ``pin_frequency`` (rad/s) and the
+    damping ratios; a servo's gains are ``w^2 M`` and ``2 z w M`` with ``M`` the joint space
+    inertia its dof carries (the diagonal of MuJoCo's mass matrix: the bodies below it), a
+    pin's ``w^2 m`` and ``2 z w m`` for the body's mass (and its mean principal moment for the
+    torque)."""
+
+    coordinates: Float
+    velocities: Float
+    position: Float
+    velocity: Float
+    rotation: Float
+    angular: Float
+    servo: Float
+    pin: Float
+    servo_frequency: float
+    servo_damping: float
+    pin_frequency: float
+    pin_damping: float
+
+
+@dataclass(frozen=True, slots=True)
+class Impulse:
+    """An impulse (N s, model frame) on ``body`` at ``point`` (the body's frame) during step
+    ``step`` (a force of ``impulse / dt`` for that one step)."""
+
+    body: int
+    point: tuple[float, float, float]
+    impulse: tuple[float, float, float]
+    step: int
+
+
+def _rotvec_wxyz(q: Float) -> Float:
+    """Rotation vectors of w, x, y, z quaternions ``(..., 4)`` (the short way round)."""
+    q = np.where(q[..., :1] < 0, -q, q)
+    s = np.linalg.norm(q[..., 1:], axis=-1, keepdims=True)
+    angle = 2.0 * np.arctan2(s, q[..., :1])
+    return q[..., 1:] * np.where(s > 1e-12, angle / np.maximum(s, 1e-300), 2.0)
+
+
+def _mul_conj_wxyz(a: Float, b: Float) -> Float:
+    """``conj(a) * b`` for w, x, y, z quaternions ``(..., 4)``."""
+    aw, av = a[..., :1], -a[..., 1:]
+    bw, bv = b[..., :1], b[..., 1:]
+    w = aw * bw - np.sum(av * bv, axis=-1, keepdims=True)
+    return np.concatenate([w, aw * bv + bw * av + np.cross(av, bv)], axis=-1)
+
+
+def simulate_active(
+    spec: RagdollSpec,
+    start: Pose,
+    coordinates: Float,
+    velocities: Float,
+    tracking: Tracking,
+    *,
+    every: int = 1,
+    settings: Settings | None = None,
+    props: Sequence[Prop] = (),
+    pushes: Sequence[Push] = (),
+    impulses: Sequence[Impulse] = (),
+    exclude: Sequence[tuple[int, int]] = (),
+) -> Record:
+    """:func:`simulate` with joint servos and body pins driving the ragdoll toward
+    ``tracking`` (one step per row of it), and ``impulses``. Each step the servo torques go
+    to ``qfrc_applied`` (hinges: the angle error; balls: the rotation vector of the error in
+    the joint's frame, as MuJoCo's ball velocities are) and the pin forces and torques to
+    ``xfrc_applied`` (at each body's centre of mass)."""
+    import mujoco
+
+    settings = settings or Settings()
+    model = _build(spec, start, settings, props, exclude).compile()
+    data = mujoco.MjData(model)
+    nq, nv = coordinate_count(spec)
+    starts = quaternion_starts(spec)
+    data.qpos[:nq] = _swap_to_wxyz(coordinates, starts)
+    data.qvel[:nv] = velocities
+    mujoco.mj_forward(model, data)
+    count = spec.body_count
+    bodies = np.arange(1, count + 1)
+    hinge_q, hinge_v, ball_q, ball_v = [], [], [], []
+    for j in range(model.njnt):
+        if not 1 <= int(model.jnt_bodyid[j]) <= count:
+            continue
+        kind = int(model.jnt_type[j])
+        q, v = int(model.jnt_qposadr[j]), int(model.jnt_dofadr[j])
+        if kind == int(mujoco.mjtJoint.mjJNT_HINGE):
+            hinge_q.append(q)
+            hinge_v.append(v)
+        elif kind == int(mujoco.mjtJoint.mjJNT_BALL):
+            ball_q.append(q)
+            ball_v.append(v)
+    hq, hv = np.array(hinge_q, dtype=np.intp), np.array(hinge_v, dtype=np.intp)
+    bq = np.array(ball_q, dtype=np.intp)[:, None] + np.arange(4)
+    bv = np.array(ball_v, dtype=np.intp)[:, None] + np.arange(3)
+    hinge_body = model.dof_bodyid[hv] - 1
+    ball_body = model.dof_bodyid[bv[:, 0]] - 1 if len(bv) else np.zeros(0, dtype=np.intp)
+    free = 6 if spec.joint_type[0] == "free" else 0
+    diagonal = (model.M_rowadr + model.M_rownnz - 1)[:nv]  # CSR rows end on the diagonal
+    target_q = _swap_to_wxyz(tracking.coordinates, starts)
+    ws, zs = tracking.servo_frequency, tracking.servo_damping
+    wp, zp = tracking.pin_frequency, tracking.pin_damping
+    mass = spec.mass[:, None]
+    root = int(model.body_rootid[1])
+    steps = len(target_q)
+    kicks: dict[int, list[Impulse]] = {}
+    for kick in impulses:
+        kicks.setdefault(kick.step, []).append(kick)
+    frames = steps // every + 1
+    qpos, qvel = np.zeros((frames, nq)), np.zeros((frames, nv))
+    kinetic, lowest = np.zeros(frames), np.zeros(frames)
+
+    def keep(k: int) -> None:
+        qpos[k], qvel[k] = data.qpos[:nq], data.qvel[:nv]
+        kinetic[k] = data.energy[1]
+        lowest[k] = _lowest(model, data, count)
+
+    keep(0)
+    dt = settings.timestep
+    for n in range(steps):
+        torque = np.zeros(nv)
+        damping = np.full(nv, settings.damping)
+        inertia = data.M[diagonal]
+        servo = tracking.servo[n]
+        if hv.size:
+            m = inertia[hv] * servo[hinge_body]
+            error = target_q[n, hq] - data.qpos[hq]
+            damping[hv] += 2.0 * zs * ws * m
+            torque[hv] = ws * ws * m * error + 2.0 * zs * ws * m * tracking.velocities[n, hv]
+        if bv.size:
+            m = inertia[bv] * servo[ball_body, None]
+            error = _rotvec_wxyz(_mul_conj_wxyz(data.qpos[bq], target_q[n, bq]))
+            damping[bv] += 2.0 * zs * ws * m
+            torque[bv] = ws * ws * m * error + 2.0 * zs * ws * m * tracking.velocities[n, bv]
+        damping[:free] = 0.0
+        model.dof_damping[:nv] = damping  # implicit in implicitfast: stiff damping stays stable
+        data.qfrc_applied[:nv] = torque
+        data.qfrc_applied[nv:] = 0.0
+        pin = tracking.pin[n][:, None]
+        if np.any(pin > 0):
+            x, rot = data.xipos[bodies], data.xmat[bodies].reshape(-1, 3, 3)
+            cvel = data.cvel[bodies]
+            spin = cvel[:, :3]
+            v = cvel[:, 3:] + np.cross(spin, x - data.subtree_com[root])
+            force = (
+                mass
+                * pin
+                * (
+                    wp * wp * (tracking.position[n] - x)
+                    + 2.0 * zp * wp * (tracking.velocity[n] - v)
+                )
+            )
+            turn = np.einsum("bij,bkj->bik", tracking.rotation[n], rot)  # target * current^T
+            angle = quat.as_rotvec(quat.from_matrix(turn))
+            spin_error = tracking.angular[n] - spin
+            frame = data.ximat[bodies].reshape(-1, 3, 3)  # principal axes, model frame
+            drive = wp * wp * angle + 2.0 * zp * wp * spin_error
+            local = np.einsum("bji,bj->bi", frame, drive) * spec.inertia
+            moment_pin = pin * np.einsum("bij,bj->bi", frame, local)
+            data.xfrc_applied[bodies] = np.concatenate([force, moment_pin], axis=-1)
+        else:
+            data.xfrc_applied[bodies] = 0.0
+        for push in pushes:
+            if push.start <= n * dt < push.start + push.duration:
+                body = push.body + 1
+                point = data.xpos[body] + data.xmat[body].reshape(3, 3) @ np.asarray(push.point)
+                mujoco.mj_applyFT(model, data, np.asarray(push.force, dtype=np.float64),
+                                  np.zeros(3), point, body, data.qfrc_applied)  # fmt: skip
+        for kick in kicks.get(n, ()):
+            body = kick.body + 1
+            point = data.xpos[body] + data.xmat[body].reshape(3, 3) @ np.asarray(kick.point)
+            mujoco.mj_applyFT(model, data, np.asarray(kick.impulse, dtype=np.float64) / dt,
+                              np.zeros(3), point, body, data.qfrc_applied)  # fmt: skip
+        mujoco.mj_step(model, data)
+        if data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number:
+            raise ValidationError(
+                f"ragdoll: the simulation diverged at {(n + 1) * dt:.3f} s (MuJoCo: bad "
+                "acceleration); try a smaller timestep or weaker servos"
             )
         if (n + 1) % every == 0:
             keep((n + 1) // every)
