@@ -64,10 +64,10 @@ def ccd(
     """
     joints = resolve_chain(skeleton, chain)
     one = single(skeleton, pose, joints, target, limits, tolerance, max_iterations)
-    if one is not None and not _small.unfold_stuck(
-        one[0], one[0].forward(one[0].local)[1], *one[1:]
-    ):
-        return _single(*one, int(max_iterations))
+    if one is not None:
+        fast = _single(*one, int(max_iterations))
+        if fast is not None:
+            return fast
     problem = prepare_chains(
         skeleton, pose, [joints], target, None, limits, tolerance, max_iterations
     )
@@ -163,16 +163,21 @@ def unfold(link: Linkage, local: Float, goal: Float, constraint: Constraint, tol
     return out
 
 
-def _single(chain: _small.Chain, goal: _small.Vec, tol: float, max_iterations: int) -> IKResult:
+def _single(
+    chain: _small.Chain, goal: _small.Vec, tol: float, max_iterations: int
+) -> IKResult | None:
     """:func:`ccd` of one chain, one target, no limits, in Python floats. In a sweep, joint k
     sees its own and its parent's model rotation and its position as they were when the sweep
     began (only the joints below k have moved), so only the effector is carried from joint to
     joint: the shortest arc puts it on the ray from joint k to the goal, at its distance from
     joint k. The local rotations and the forward kinematics after each sweep are those of the
-    batched path."""
+    batched path. None for a straight chain with the target on its line (:func:`unfold`'s
+    case, left to the batched path)."""
     S = _small
     local = list(chain.local)
     rot, pos = chain.forward(local)
+    if S.unfold_stuck(chain, pos, goal, tol):
+        return None
     m = len(local) - 1
     error = S.norm(S.sub(goal, pos[m]))
     iterations = 0
