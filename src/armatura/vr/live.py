@@ -84,7 +84,7 @@ class _LiveClock:
         self.hand = [_Hand(count), _Hand(count)]
         params = setup.params
         self.steps = LiveSteps(count, setup.ankle_offsets, params.floor + setup.ankle_height,
-                               StepParams())  # fmt: skip
+                               StepParams(), setup.sit)  # fmt: skip
         self.t = self.dt = self.prev = np.zeros(count)
         self.fresh = self.restart = np.ones(count, dtype=bool)
         self.valid = np.zeros((count, 3), dtype=bool)

@@ -70,7 +70,7 @@ from armatura.errors import ValidationError
 from armatura.vr.gait_phase import cue_interval
 from armatura.vr.locomotion_steps import Plan, choose_foot, stance_side, swing, trigger
 
-__all__ = ["Footsteps", "StepParams", "plan_footsteps"]
+__all__ = ["Footsteps", "StepParams", "plan_footsteps", "sit_forward"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -203,6 +203,8 @@ def plan_footsteps(
     velocity: ArrayLike | None = None,
     initial_positions: ArrayLike | None = None,
     cues: ArrayLike | None = None,
+    hip_height: float = 0.0,
+    least_reach: float = 0.0,
 ) -> Footsteps:
     """Plan both feet for a pelvis trajectory (see the module docstring for the model).
 
@@ -218,6 +220,10 @@ def plan_footsteps(
     :func:`~armatura.vr.gait_phase.bob_cues` of the pelvis height and speed; default none (the
     distance and angle triggers alone). While walking (a cue within ``cue_window``) the swing
     fills the cue period less ``double_support`` and the feet lead by ``prediction`` x period.
+    ``least_reach`` (m, default 0: off) keeps the desired feet that far from the hip joints
+    (``hip_height`` above the pelvis, negative below): as the hips come down within it of
+    the planted ankles' height (a deep squat, sitting on the floor), the feet move forward
+    along the heading by :func:`sit_forward`, so the legs never fold onto themselves.
 
     Loops over step events, not frames (inherently sequential in time); each event does a
     vectorized search for the next step (the trigger) and fills its swing with numpy.
@@ -231,6 +237,10 @@ def plan_footsteps(
     sin, cos = np.sin(yaw), np.cos(yaw)
     timing = _timing(t, vel, cue, params)
     desired = _desired(pelvis_h, sin, cos, offsets, vel, timing.lead)
+    if least_reach > 0.0:
+        ahead = sit_forward(p[:, 1] + _scalar(hip_height, "hip_height") - ground, least_reach)
+        desired[..., 0] += (sin * ahead)[:, None]
+        desired[..., 1] += (cos * ahead)[:, None]
     count = t.shape[0]
     if initial_positions is None:
         planted_at = desired[0].copy()
@@ -340,6 +350,14 @@ def _desired(
     base[..., 0] = pelvis_h[:, None, 0] + cos[:, None] * ox + sin[:, None] * oz
     base[..., 1] = pelvis_h[:, None, 1] - sin[:, None] * ox + cos[:, None] * oz
     return np.asarray(base + (vel * lead[:, None])[:, None, :], dtype=np.float64)
+
+
+def sit_forward(height: ArrayLike, least_reach: float) -> Float:
+    """How far forward ``(T,)`` the feet stand of hips ``height`` above the planted ankles so
+    that the hip-ankle distance is at least ``least_reach``: ``sqrt(least^2 - h^2)`` for
+    ``0 <= h < least`` (``least`` below the ankles), 0 above."""
+    h = np.clip(np.asarray(height, dtype=np.float64), 0.0, least_reach)
+    return np.asarray(np.sqrt(least_reach * least_reach - h * h), dtype=np.float64)
 
 
 def _footsteps(plan: Plan, t: Float, ground: float) -> Footsteps:

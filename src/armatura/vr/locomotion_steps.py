@@ -165,10 +165,18 @@ class LiveSteps:
     for ``count`` avatars at once (no cues): the same trigger, foot choice and swing, so
     stepping through a trace gives the plan of the whole trace. Holds, per avatar, where each
     foot stands, the swing in progress (lift-off time and duration), the earliest time of the
-    next step and the trailing samples of the pelvis the velocity estimate needs."""
+    next step and the trailing samples of the pelvis the velocity estimate needs. ``sit``:
+    ``plan_footsteps``' ``(hip_height, least_reach)``."""
 
-    def __init__(self, count: int, ankle_offsets: Float, ground: float, params: StepParams) -> None:
-        self.params, self.ground = params, ground
+    def __init__(
+        self,
+        count: int,
+        ankle_offsets: Float,
+        ground: float,
+        params: StepParams,
+        sit: tuple[float, float] = (0.0, 0.0),
+    ) -> None:
+        self.params, self.ground, self.sit = params, ground, sit
         self.ox, self.oz = ankle_offsets[:, 0], ankle_offsets[:, 2]
         self.planted_at = np.zeros((count, 2, 2))
         self.foot_yaw = np.zeros((count, 2))
@@ -221,6 +229,11 @@ class LiveSteps:
         desired[..., 0] = pelvis_h[:, None, 0] + cos * self.ox + sin * self.oz
         desired[..., 1] = pelvis_h[:, None, 1] - sin * self.ox + cos * self.oz
         desired += (vel * lead[:, None])[:, None, :]
+        if self.sit[1] > 0.0:  # plan_footsteps' least_reach (sit_forward)
+            h = np.clip(pelvis[:, 1] + self.sit[0] - self.ground, 0.0, self.sit[1])
+            ahead = np.sqrt(self.sit[1] * self.sit[1] - h * h)
+            desired[..., 0] += sin * ahead[:, None]
+            desired[..., 1] += cos * ahead[:, None]
         if np.any(restart):
             self.planted_at[restart] = desired[restart]
             self.foot_yaw[restart] = yaw[restart, None]

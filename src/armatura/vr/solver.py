@@ -25,9 +25,18 @@ the shape of Final IK's VRIK (http://www.root-motion.com/finalikdox/html/page16.
    overreach past ``reach_onset`` of the arm, within ``max_twist``), as a boxer's lead shoulder
    comes forward with the jab: the shoulders then follow the hands instead of leaving them out
    of reach (Boxing_Toes largest elbow-angle step 56 -> 36 degrees, the capture's 17).
+   **Crouch.** A head lower than its standing height (the rig's straight-legged stance:
+   ankle height, leg, hips to head) by more than ``crouch_onset`` leg lengths (what a walk
+   or a relaxed stance bends the knees by) leans the trunk further forward, ``squat_lean``
+   times the shins' angle in a squat that lowers the head as far (the trunk parallel to the
+   shins balances a squat; half of it fits the CMU and Boxing captures' hips-to-head tilt,
+   8.5-18 degrees against 8-17), and as far as needed (within ``max_lean``) to keep the
+   pelvis at or above ``lowest_pelvis``: the hip joints at the planted ankle's height
+   (sitting on the floor).
 4. **Pelvis.** Hung from the head: the head position minus the bent spine-and-neck chain (the
    calibrated segment lengths), so a lowered head lowers the pelvis (crouch) and a bent spine
-   moves it back. Its rotation is the heading.
+   moves it back; never below ``lowest_pelvis`` above the floor. Its rotation is the
+   heading.
 5. **Clavicles.** ``clavicle_share`` of the swing from the rest shoulder direction toward the
    hand target, only as the hand rises or reaches forward, limited to ``clavicle_limit``.
 6. **Arms.** Two-bone IK (:func:`armatura.ik.two_bone.two_bone`) from the upper arm to the wrist
@@ -41,8 +50,15 @@ the shape of Final IK's VRIK (http://www.root-motion.com/finalikdox/html/page16.
    the arm's reach shrugs the clavicle toward it first (within ``clavicle_limit``); beyond
    that the arm points straight at it.
 7. **Legs.** Ankle targets from :func:`armatura.vr.locomotion.plan_footsteps` on the solved
-   pelvis and heading (or ``feet=``); two-bone IK hip-knee-ankle with the knee pole in front
-   along the foot's forward, the foot turned to it about +Y with the sole as at rest. The
+   pelvis and heading (or ``feet=``): the ankles stand under the hip joints (the rest pose's
+   leg splay is a T- or A-pose artefact, not a stance), at the rest pose's ankle height but
+   at least the anthropometric 0.039 of the stature; as the hips come within ``sit_reach``
+   leg lengths of the ankles' height the feet move forward (a deep squat, sitting on the
+   floor), so the legs never fold onto themselves. Two-bone IK hip-knee-ankle with the knee
+   pole of :func:`~armatura.vr.solver_limbs.knee_pole`: the anatomical hinge about the
+   lateral axis of the foot and the pelvis, continuous for any ankle position (no knee flip
+   as the ankle passes under the hip), turning up as the hips come down to the ankles; the
+   foot turned to its forward about +Y with the sole as at rest. The
    reach is soft (``leg_soft``, a fraction of the leg; default 0.05, 0 = exact): within that of
    full extension the ankle eases short of its target instead of snapping the knee straight
    (0.05 cuts the CMU walk's leg jitter from 2.4x to 1.0x the capture's), but a straight
@@ -77,7 +93,7 @@ from armatura._checks import Float
 from armatura.errors import ValidationError
 from armatura.skeleton import Pose, Skeleton, local_to_model
 from armatura.vr import solver_math as quat
-from armatura.vr.calibrate import Body, scale_avatar
+from armatura.vr.calibrate import DRILLIS_CONTINI, Body, scale_avatar
 from armatura.vr.locomotion import Footsteps
 from armatura.vr.rig import AvatarRig, rig_from_skeleton
 from armatura.vr.simulate import DeviceOffsets
@@ -127,20 +143,25 @@ class SolverParams:
     trunk_lean: float = 0.1
     reach_twist: float = 10.0
     reach_onset: float = 0.95
+    crouch_onset: float = 0.1
+    squat_lean: float = 0.5
+    sit_reach: float = 0.5
+    max_lean: float = math.radians(70.0)
 
     def __post_init__(self) -> None:
         for f in fields(self):
             v = getattr(self, f.name)
             if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
                 raise ValidationError(f"{f.name}: expected a finite number, got {v!r}")
-        for name in ("spine_swing", "spine_twist", "hand_yaw_weight", "clavicle_share"):
+        for name in ("spine_swing", "spine_twist", "hand_yaw_weight", "clavicle_share",
+                     "squat_lean", "sit_reach"):  # fmt: skip
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValidationError(
                     f"{name}: expected a fraction in [0, 1], got {getattr(self, name)}"
                 )
         for name in ("yaw_time_constant", "elbow_time_constant", "max_twist", "clavicle_limit",
                      "elbow_pole_weight", "dropout_blend", "reset_gap", "reach_twist",
-                     "reach_onset"):  # fmt: skip
+                     "reach_onset", "max_lean", "crouch_onset"):  # fmt: skip
             if getattr(self, name) < 0.0:
                 raise ValidationError(f"{name}: expected a number >= 0, got {getattr(self, name)}")
         if not 0.0 <= self.leg_soft < 1.0:
@@ -214,6 +235,10 @@ class Setup(NamedTuple):
     reach: list[float]
     ankle_offsets: Float
     ankle_height: float
+    standing_head: float
+    lowest_pelvis: float
+    leg_length: float
+    sit: tuple[float, float]
     lengths: Float
     chains: dict[int, tuple[Float, Float]]
     joints: tuple[list[int], set[int]]
@@ -243,7 +268,8 @@ def prepare(
     p0 = rest_model[:, :3, 3]
     q0 = quat.from_matrix(rest_model[:, :3, :3])
     lengths = skeleton.bone_lengths()
-    floor = float(p0[:, 1].min())
+    ankle = _ankle_height(rig, p0, lengths)
+    leg = float(np.mean([lengths[x.shin] + lengths[x.foot] for x in rig.limbs]))
     chains = {}
     for x in rig.limbs:
         chains[x.upper_arm] = rest_chain_of(skeleton, p0, q0, [x.upper_arm, x.forearm, x.hand],
@@ -259,12 +285,57 @@ def prepare(
         q0=q0,
         t_loc=skeleton.rest.translation,
         reach=[float(lengths[x.forearm] + lengths[x.hand]) for x in rig.limbs],
-        ankle_offsets=np.stack([p0[x.foot] - p0[rig.pelvis] for x in rig.limbs]),
-        ankle_height=float(np.mean([p0[x.foot][1] for x in rig.limbs]) - floor),
+        ankle_offsets=_stance(rig, p0),
+        ankle_height=ankle,
+        standing_head=_standing_head(rig, p0, lengths, ankle),
+        lowest_pelvis=_lowest_pelvis(rig, p0, ankle),
+        leg_length=leg,
+        sit=(
+            float(np.mean([p0[x.thigh][1] for x in rig.limbs]) - p0[rig.pelvis][1]),
+            params.sit_reach * leg,
+        ),
         lengths=lengths,
         chains=chains,
         joints=(posed_joints(rig, skeleton), placed_joints(rig, skeleton)),
     )
+
+
+def _standing_head(rig: AvatarRig, p0: Float, lengths: Float, ankle: float) -> float:
+    """The head joint's height above the floor when the user stands with straight vertical
+    legs: the ankle height, the legs' thigh and shin, the hip joints' rest depth below the
+    head (the rest pose's leg splay, a T- or A-pose artefact, does not shorten it)."""
+    hip_y = float(np.mean([p0[x.thigh][1] for x in rig.limbs]))
+    leg = float(np.mean([lengths[x.shin] + lengths[x.foot] for x in rig.limbs]))
+    return ankle + leg + float(p0[rig.head][1]) - hip_y
+
+
+def _ankle_height(rig: AvatarRig, p0: Float, lengths: Float) -> float:
+    """The planted ankle's height above the floor: the rest pose's (its lowest joint on the
+    floor), but at least the anthropometric ``0.039`` of the stature (Drillis & Contini, the
+    stature from the standing head joint at ``0.870`` of it): a rest foot pointing down (the
+    CMU skeletons') puts the ankle too low."""
+    floor = float(p0[:, 1].min())
+    rest = float(np.mean([p0[x.foot][1] for x in rig.limbs])) - floor
+    stature = _standing_head(rig, p0, lengths, rest) / DRILLIS_CONTINI["chin"]
+    return max(rest, DRILLIS_CONTINI["ankle"] * stature)
+
+
+def _lowest_pelvis(rig: AvatarRig, p0: Float, ankle: float) -> float:
+    """The lowest the pelvis goes above the floor: the hip joints at the planted ankle's
+    height (sitting on the floor, the hip joints are about as deep in the body as the
+    ankles)."""
+    hip_y = float(np.mean([p0[x.thigh][1] for x in rig.limbs]))
+    return ankle + float(p0[rig.pelvis][1]) - hip_y
+
+
+def _stance(rig: AvatarRig, p0: Float) -> Float:
+    """The feet's standing offsets from the pelvis ``(2, 3)`` in the rest model frame: each
+    ankle under its hip joint (the thigh's rest position, at the ankle's rest height), as a
+    person stands at ease with the feet about hip width apart; the rest pose's leg splay
+    (a T- or A-pose artefact) is not a stance."""
+    out = np.stack([p0[x.thigh] - p0[rig.pelvis] for x in rig.limbs])
+    out[:, 1] = [p0[x.foot][1] - p0[rig.pelvis][1] for x in rig.limbs]
+    return out
 
 
 class Clock(Protocol):
@@ -373,6 +444,32 @@ def _spine(
     return deltas
 
 
+def _crouch_lean(setup: Setup, rel: dict[int, Float], heading: Float, head: Float) -> Float:
+    """The trunk's extra forward flexion ``(N,)`` (radians about the heading's left axis) in a
+    crouch. The knees alone take a head up to ``crouch_onset`` leg lengths below its
+    standing height (:func:`_standing_head`; a walking or relaxed stance bends the knees
+    that much); past it the trunk leans as far as the shins do, as in a balanced squat (the
+    trunk parallel to the shins keeps the body's centre of mass over the feet): a further
+    drop ``d = (leg + trunk) (1 - cos a)`` leans both by ``a``. The trunk flexes further
+    where the pelvis would otherwise go below ``lowest_pelvis`` (the knees on the floor);
+    all within ``max_lean``. The spine joints' bones (spine to neck) turn together, so the
+    closed form of ``y cos(a) - z sin(a) = c`` on their span (``z`` forward, ``y`` up, in
+    the heading frame) gives that angle."""
+    rig, params = setup.rig, setup.params
+    top = rig.neck[0] if rig.neck else rig.head
+    span = quat.rotate(quat.conjugate(heading), rel[top] - rel[rig.spine[0]])
+    y, z = span[:, 1], span[:, 2]
+    radius = np.maximum(np.hypot(y, z), 1e-12)
+    leg = setup.leg_length
+    drop = params.floor + setup.standing_head - head[:, 1] - params.crouch_onset * leg
+    squat = np.arccos(np.clip(1.0 - np.maximum(drop, 0.0) / (leg + radius), -1.0, 1.0))
+    # the pelvis at or above the lowest: the span's height at most what is left above it
+    above = head[:, 1] - (rel[rig.head][:, 1] - rel[top][:, 1]) - rel[rig.spine[0]][:, 1]
+    want = above - (params.floor + setup.lowest_pelvis)
+    floor = np.arccos(np.clip(want / radius, -1.0, 1.0)) - np.abs(np.arctan2(z, y))
+    return np.clip(np.maximum(params.squat_lean * squat, floor), 0.0, params.max_lean)
+
+
 def _posture(
     setup: Setup,
     clock: Clock,
@@ -394,6 +491,12 @@ def _posture(
         for j in rig.spine:
             deltas[j] = quat.multiply(lean, deltas[j])
     rel = _chain_offsets(chain, skeleton, deltas, p0, count)
+    if params.max_lean > 0.0:
+        bend = _crouch_lean(setup, rel, heading, head_position)
+        lean = quat.from_rotvec(quat.rotate(heading, np.array([1.0, 0.0, 0.0])) * bend[:, None])
+        for j in rig.spine:
+            deltas[j] = quat.multiply(lean, deltas[j])
+        rel = _chain_offsets(chain, skeleton, deltas, p0, count)
     plan_pelvis = head_position - rel[rig.head]
     if params.reach_twist > 0:
         both = valid[:, 1] & valid[:, 2]
@@ -430,6 +533,7 @@ def solve_frames(
     deltas, plan_pelvis, rel = _posture(setup, clock, dev_pos, valid, deltas, heading,
                                         head_position)  # fmt: skip
     pelvis = head_position - rel[rig.head]  # 4: hung from the head
+    pelvis[:, 1] = np.maximum(pelvis[:, 1], params.floor + setup.lowest_pelvis)
     chest = pelvis + rel[rig.spine[-1]]
     hands = hand_targets(rig, clock, dev_pos, dev_rot, valid, chest, deltas[rig.spine[-1]],
                          p0, q0)  # 8: tracking loss  # fmt: skip
@@ -472,7 +576,7 @@ class _Trace:
     def feet(self, pelvis: Float, yaw: Float) -> tuple[Float, Float]:
         s = self.setup
         return feet_targets_of(self.times, pelvis, yaw, s.ankle_offsets, s.ankle_height,
-                               self.given, s.params)  # fmt: skip
+                               self.given, s.params, s.sit)  # fmt: skip
 
 
 def rest_pose(setup: Setup, count: int) -> Pose:

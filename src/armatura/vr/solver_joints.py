@@ -176,7 +176,8 @@ def pose_joints(
             s = thigh_of[j]
             limb = rig.limbs[s]
             result = leg(limb, skeleton, prot, ppos, goals.feet, s, p0, q0, params.leg_soft,
-                         None if goals.chains is None else goals.chains[limb.thigh])  # fmt: skip
+                         None if goals.chains is None else goals.chains[limb.thigh],
+                         deltas[rig.pelvis])  # fmt: skip
             solved[limb.thigh], solved[limb.shin] = result.rotations_local.transpose(1, 0, 2)
         if j in solved:
             local[:, j] = solved[j]

@@ -33,6 +33,7 @@ __all__ = [
     "clavicle_swing",
     "feet_targets_of",
     "hand_targets",
+    "knee_pole",
     "leg",
     "pre_bend",
     "reach_twist",
@@ -40,6 +41,7 @@ __all__ = [
 ]
 
 _EYE = np.eye(3)
+_UP = np.array([0.0, 1.0, 0.0])
 _ELBOW = np.array([0.0, 0.0, 1.0])  # anatomical flexion in the rest model frame: forward
 _KNEE = np.array([0.0, 0.0, -1.0])  # and back
 _YZX = np.array([1, 2, 0])
@@ -372,6 +374,26 @@ def pre_bend(
     return out
 
 
+def knee_pole(hip: Float, ankle: Float, forward: Float, heading: Float, leg_length: float) -> Float:
+    """The knee's bend direction ``(N, 3)`` (unit, perpendicular to hip-to-ankle): the
+    anatomical hinge. The knee turns about the leg's lateral axis, that of the mean of the
+    foot's ``forward (N, 3)`` and the pelvis's (``heading (N, 4)``), so it points ``axis x
+    lateral``: forward with the ankle below the hip, up with the foot kicked forward, down
+    with the leg behind, continuously (no flip as the ankle passes under the hip, whatever
+    the hip-ankle distance). As the hip comes down to the ankle's height (a deep squat,
+    sitting on the floor: the axis near horizontal, where the hinge is least defined and the
+    knee could go through the floor) the direction turns up, smoothly: up weighs
+    ``2 (1 - h / (leg_length / 2))^2`` for a hip ``h`` above the ankle, below half the leg."""
+    ahead = forward + quat.rotate(heading, np.array([0.0, 0.0, 1.0]))
+    ahead[:, 1] = 0.0
+    ahead = _unit_or(ahead, forward)
+    lateral = _cross(_UP, ahead)
+    u = _unit_or(ankle - hip, -_UP)
+    low = np.clip(1.0 - (hip[:, 1] - ankle[:, 1]) / (0.5 * leg_length), 0.0, 1.0)
+    bend = _cross(u, lateral) + 1e-3 * ahead + (2.0 * low * low)[:, None] * _UP
+    return _unit_or(_reject_unit(bend, u), _perpendicular(u))
+
+
 def leg(
     limb: Limb,
     skeleton: Skeleton,
@@ -383,8 +405,10 @@ def leg(
     q0: Float,
     soft: float = 0.0,
     rest_chain: tuple[Float, Float] | None = None,
+    heading: Float | None = None,
 ) -> Chain:
-    """Two-bone IK hip-knee-ankle to the planned ankle, the knee pole along the foot forward;
+    """Two-bone IK hip-knee-ankle to the planned ankle, the knee pole :func:`knee_pole` (the
+    pelvis's ``heading (N, 4)``, default the foot's alone);
     ``soft`` eases the reach near full extension (:func:`armatura.ik.two_bone.soft_distance`),
     where the knee's position is most sensitive to the hip-ankle distance."""
     joints = [limb.thigh, limb.shin, limb.foot]
@@ -392,7 +416,10 @@ def leg(
     hip = ppos + quat.rotate(prot, t_loc[0])
     ankle, forward = feet[0][:, side], feet[1][:, side]
     length = float(np.linalg.norm(t_loc[1]))
-    pole = 0.5 * (hip + ankle) + length * forward
+    if heading is None:
+        heading = quat.from_two_vectors(np.array([0.0, 0.0, 1.0]), forward)
+    bend = knee_pole(hip, ankle, forward, heading, length + float(np.linalg.norm(t_loc[2])))
+    pole = 0.5 * (hip + ankle) + length * bend
     return chain_ik(prot, ppos, t_loc, r_loc, ankle, pole, soft=soft)
 
 
@@ -404,10 +431,12 @@ def feet_targets_of(
     ankle_height: float,
     feet: Footsteps | None,
     params: SolverParams,
+    sit: tuple[float, float] = (0.0, 0.0),
 ) -> tuple[Float, Float]:
     """Ankle targets ``(T, 2, 3)`` and horizontal foot forwards ``(T, 2, 3)``: ``feet`` (a
     :class:`~armatura.vr.locomotion.Footsteps`), or planned per avatar (each run of frames
-    between gaps longer than ``params.reset_gap``; the planner takes one avatar a call)."""
+    between gaps longer than ``params.reset_gap``; the planner takes one avatar a call;
+    ``sit``: its ``(hip_height, least_reach)``)."""
     if feet is not None:
         return feet.positions, feet.forward
     count = times.shape[0]
@@ -415,6 +444,7 @@ def feet_targets_of(
     positions, forward = np.empty((count, 2, 3)), np.empty((count, 2, 3))
     for a, b in itertools.pairwise(cuts):  # one call per avatar
         plan = plan_footsteps(times[a:b], pelvis[a:b], yaw[a:b], ankle_offsets=ankle_offsets,
-                              ankle_height=ankle_height, floor=params.floor)  # fmt: skip
+                              ankle_height=ankle_height, floor=params.floor, hip_height=sit[0],
+                              least_reach=sit[1])  # fmt: skip
         positions[a:b], forward[a:b] = plan.positions, plan.forward
     return positions, forward
