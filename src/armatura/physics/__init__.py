@@ -9,6 +9,8 @@
   and baked back to a clip; :func:`export_mjcf` writes the MuJoCo model.
 - :func:`active_ragdoll` (:mod:`~armatura.physics.active`): joint servos and body pins that
   follow a clip, :class:`Hit` impulses that knock a body part and recover.
+- :func:`hit_test` / :func:`segment_test` (:mod:`~armatura.physics.hits`): rays and segments
+  against the capsules of a posed ragdoll, vectorized over rays.
 - :mod:`~armatura.physics.coords`: poses as generalized coordinates and back.
 
 ``mujoco`` is imported only by :mod:`armatura.physics._mujoco`, inside its functions: importing
@@ -18,6 +20,7 @@ this package does not load it (``pip install armatura[physics]`` installs it).
 from armatura.physics._mujoco import Push, export_mjcf
 from armatura.physics.active import ActiveResult, Drive, Hit, active_ragdoll
 from armatura.physics.fit import fitted_radii, ragdoll_from_asset
+from armatura.physics.hits import HitTest, hit_test, segment_test
 from armatura.physics.passive import PassiveResult, lowest_point, passive_ragdoll, settle_time
 from armatura.physics.ragdoll_spec import RagdollSpec
 from armatura.physics.rig import ragdoll_from_skeleton
@@ -27,6 +30,7 @@ __all__ = [
     "ActiveResult",
     "Drive",
     "Hit",
+    "HitTest",
     "PassiveResult",
     "Prop",
     "Push",
@@ -35,9 +39,11 @@ __all__ = [
     "active_ragdoll",
     "export_mjcf",
     "fitted_radii",
+    "hit_test",
     "lowest_point",
     "passive_ragdoll",
     "ragdoll_from_asset",
     "ragdoll_from_skeleton",
+    "segment_test",
     "settle_time",
 ]
