@@ -135,17 +135,17 @@ def push_out(
         tail = tail.copy()
         tail[b] = _off_cap(tail[b], head[b], length[b], centre, reach[b, worst[b]])
     bad = inside(tail, ends, reach, mask)
-    if bad.any():
+    if bad.any():  # trapped tails only: rare, and few; every direction at once
+        b = np.flatnonzero(bad)
+        points = head[b, None] + length[b, None, None] * _DIRECTIONS  # (b, M, 3)
+        gap = _clearance(points, ends[b, None], _margin(reach[b, None]), mask[b, None])
+        free = np.all(gap >= 0.0, axis=-1)  # (b, M)
+        u = (tail[b] - head[b]) / length[b, None]
+        best = np.argmax(np.where(free, u @ _DIRECTIONS.T, -np.inf), axis=-1)
+        found = free.any(axis=-1)
         tail = tail.copy()
-        for i in np.flatnonzero(bad):  # trapped tails only: rare, and few
-            points = head[i] + length[i] * _DIRECTIONS
-            gap = _clearance(points, ends[i], _margin(reach[i]), mask[i])
-            free = np.all(gap >= 0.0, axis=-1)
-            if free.any():
-                u = (tail[i] - head[i]) / length[i]
-                score = np.where(free, _DIRECTIONS @ u, -np.inf)
-                tail[i] = points[int(np.argmax(score))]
-                bad[i] = False
+        tail[b[found]] = points[found, best[found]]
+        bad[b[found]] = False
     return tail, bad
 
 
