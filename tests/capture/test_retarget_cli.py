@@ -135,3 +135,16 @@ def test_walk_onto_boxing_plays_in_blender(blender: Any, tmp_path: Path) -> None
     assert np.abs(theirs - ours).max() < 1e-4
     toes = [names.index("LeftToes"), names.index("RightToes")]
     assert foot_skating(theirs[:, toes], times, ground="lowest") <= source
+
+
+def test_retarget_with_a_roles_file(tmp_path: Path) -> None:
+    """``--map`` names target roles by hand; a name that is no joint is a one-line error."""
+    roles = tmp_path / "roles.toml"
+    roles.write_text('[roles]\nhead = "Head"\nleftHand = "LeftWrist"\n')
+    out = tmp_path / "walk_box.bvh"
+    done = run_cli("retarget", str(WALK), "--to", str(BOXING), "--map", str(roles), "-o", str(out))
+    assert done.returncode == 0, done.stderr
+    roles.write_text('[roles]\nhead = "Kopf"\n')
+    out.unlink()
+    done = run_cli("retarget", str(WALK), "--to", str(BOXING), "--map", str(roles), "-o", str(out))
+    assert done.returncode == 1 and "Kopf" in done.stderr and not out.exists()

@@ -18,10 +18,14 @@ def retarget(
         bool, typer.Option("--anonymous", help="Onto the neutral body of average proportions.")
     ] = False,
     bone_map: Annotated[
-        Path | None, typer.Option("--map", help="TOML [roles] table of the target's joints.")
+        Path | None,
+        typer.Option(
+            "--map", help='A TOML file naming the target\'s joints by role (\\[roles] head = "Kopf").'
+        ),
     ] = None,
     source_map: Annotated[
-        Path | None, typer.Option("--source-map", help="TOML [roles] table of the source's.")
+        Path | None,
+        typer.Option("--source-map", help="A TOML file naming the source's joints by role."),
     ] = None,
     contacts: Annotated[
         bool, typer.Option(help="Keep the source's foot and hand contacts planted (IK).")
