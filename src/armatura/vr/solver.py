@@ -311,11 +311,17 @@ def _standing_head(rig: AvatarRig, p0: Float, lengths: Float, ankle: float) -> f
 
 def _ankle_height(rig: AvatarRig, p0: Float, lengths: Float) -> float:
     """The planted ankle's height above the floor: the rest pose's (its lowest joint on the
-    floor), but at least the anthropometric ``0.039`` of the stature (Drillis & Contini, the
-    stature from the standing head joint at ``0.870`` of it): a rest foot pointing down (the
-    CMU skeletons') puts the ankle too low."""
+    floor) where the rest legs stand vertical (each ankle within 5% of the leg's length of
+    straight under its hip: the rest is a standing pose); else, a T- or A-pose with the legs
+    splayed (whose feet often point down, the CMU skeletons'), at least the anthropometric
+    0.039 of the stature (Drillis & Contini; the stature from the standing head joint at
+    0.870 of it)."""
     floor = float(p0[:, 1].min())
     rest = float(np.mean([p0[x.foot][1] for x in rig.limbs])) - floor
+    splay = max(float(np.hypot(*(p0[x.foot] - p0[x.thigh])[[0, 2]])) for x in rig.limbs)
+    leg = float(np.mean([lengths[x.shin] + lengths[x.foot] for x in rig.limbs]))
+    if splay <= 0.05 * leg:
+        return rest
     stature = _standing_head(rig, p0, lengths, rest) / DRILLIS_CONTINI["chin"]
     return max(rest, DRILLIS_CONTINI["ankle"] * stature)
 
