@@ -153,3 +153,35 @@ def test_humanoid_limits_canonical_and_overrides() -> None:
     np.testing.assert_allclose(oriented[2].axis, [0, -1, 0], atol=1e-12)  # X x Z
     with pytest.raises(ValidationError, match="unknown preset"):
         humanoid_limits(skeleton, names={"root": "tail"})
+
+
+def test_rigify_names_get_their_presets_from_the_bone_map() -> None:
+    """Rigify's metarig names its trunk ``spine`` (the hips), ``spine.001`` ... ``spine.006``
+    (the head): no name pattern knows them; the humanoid bone map's roles give the presets,
+    and the hips (called ``spine``) take none."""
+    from armatura.ik.presets import HUMAN_LIMITS, humanoid_limits
+    from armatura.skeleton import build
+
+    trunk = ["spine", "spine.001", "spine.002", "spine.003", "spine.004", "spine.005", "spine.006"]
+    names, parents = list(trunk), [None, *trunk[:-1]]
+    for s in ("L", "R"):
+        for chain, top in ((("shoulder", "upper_arm", "forearm", "hand"), "spine.003"),
+                           (("thigh", "shin", "foot", "toe"), "spine")):  # fmt: skip
+            up = top
+            for part in chain:
+                names.append(f"{part}.{s}")
+                parents.append(up)
+                up = f"{part}.{s}"
+    skeleton, _ = build(names, parents)
+    got = {
+        skeleton.names[j]: lim for j, lim in humanoid_limits(skeleton, axes_from_rest=False).items()
+    }
+    want = {
+        "spine.001": "spine", "spine.002": "chest", "spine.003": "chest", "spine.004": "neck",
+        "spine.005": "neck", "spine.006": "head", "shoulder.L": "clavicle_l",
+        "upper_arm.L": "shoulder_l", "forearm.L": "elbow_l", "hand.L": "wrist_l",
+        "thigh.R": "hip_r", "shin.R": "knee_r", "foot.R": "ankle_r", "toe.R": "toes_r",
+    }  # fmt: skip
+    for name, key in want.items():
+        assert got[name] == HUMAN_LIMITS[key], name
+    assert "spine" not in got  # the hips

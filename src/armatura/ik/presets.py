@@ -37,8 +37,11 @@ from armatura.errors import ValidationError
 from armatura.ik.limits import JointLimit
 from armatura.math import quat
 from armatura.skeleton import Skeleton, local_to_model
+from armatura.skeleton.bone_map import find_bone_map
 
-__all__ = ["FLEXION_DIRECTION", "HUMAN_LIMITS", "SOURCES", "humanoid_limits", "preset_key"]
+__all__ = [
+    "FLEXION_DIRECTION", "HUMAN_LIMITS", "ROLE_PRESETS", "SOURCES", "humanoid_limits", "preset_key",
+]  # fmt: skip
 
 _Y = (0.0, 1.0, 0.0)
 _X = (1.0, 0.0, 0.0)
@@ -226,12 +229,44 @@ def preset_key(name: str, parent_name: str | None = None) -> str | None:
     return f"{base}_{side}" if side else None
 
 
+#: The :data:`HUMAN_LIMITS` key of each humanoid role of :mod:`armatura.skeleton.bone_map`.
+ROLE_PRESETS: Mapping[str, str] = {
+    "spine": "spine", "chest": "chest", "upperChest": "chest", "neck": "neck", "head": "head",
+    **{f"{side}{part}": f"{key}_{side[0]}" for side in ("left", "right") for part, key in (
+        ("Shoulder", "clavicle"), ("UpperArm", "shoulder"), ("LowerArm", "elbow"),
+        ("Hand", "wrist"), ("UpperLeg", "hip"), ("LowerLeg", "knee"), ("Foot", "ankle"),
+        ("Toes", "toes"))},
+}  # fmt: skip
+
+
+def _role_keys(skeleton: Skeleton) -> dict[int, str | None]:
+    """Preset keys from the humanoid bone map (the neck's whole chain up to the head is
+    ``neck``; the hips none: the pelvis moves freely); empty when the skeleton is not a
+    humanoid the map can read."""
+    try:
+        bone_map = find_bone_map(skeleton)
+    except ValidationError:
+        return {}
+    keys: dict[int, str | None] = {
+        j: ROLE_PRESETS[role] for role, j in bone_map.roles.items() if role in ROLE_PRESETS
+    }
+    keys[bone_map["hips"]] = None
+    neck, head = bone_map.get("neck"), bone_map["head"]
+    if neck is not None and neck in skeleton.ancestors(head):
+        keys.update((j, "neck") for j in skeleton.chain(neck, head)[:-1])
+    return keys
+
+
 def humanoid_limits(
     skeleton: Skeleton, *, names: Mapping[str, str] | None = None, axes_from_rest: bool = True
 ) -> dict[int, JointLimit]:
-    """Preset limits for the joints of ``skeleton`` that :func:`preset_key` recognizes.
+    """Preset limits for the joints of ``skeleton`` that :func:`preset_key` recognizes, and
+    for the joints whose names it does not know but the humanoid bone map
+    (:func:`armatura.skeleton.bone_map.find_bone_map`, by names and topology) gives a role:
+    Rigify's ``spine.003`` (its upper chest) or ``spine.005`` (its neck), say. The joint the
+    map calls ``hips`` takes no preset, whatever its name (Rigify calls it ``spine``).
 
-    ``names`` maps joint names to :data:`HUMAN_LIMITS` keys and wins over the patterns. With
+    ``names`` maps joint names to :data:`HUMAN_LIMITS` keys and wins over both. With
     ``axes_from_rest`` each limit's axes are rebuilt from the rest pose (module doc): the twist
     axis along the rest bone direction, i.e. the mean of the children's rest offsets (the
     joint's own offset for a leaf), ``ref`` along the flexion axis. Returns ``{joint: limit}``.
@@ -242,9 +277,12 @@ def humanoid_limits(
             raise ValidationError(f"names: {joint_name!r} maps to unknown preset {key!r}")
     out: dict[int, JointLimit] = {}
     model = local_to_model(skeleton)
+    roles = _role_keys(skeleton)
     for j, name in enumerate(skeleton.names):
         p = int(skeleton.parents[j])
-        found = overrides.get(name) or preset_key(name, skeleton.names[p] if p >= 0 else None)
+        found = overrides.get(name)
+        if found is None and not (j in roles and roles[j] is None):  # not the hips
+            found = preset_key(name, skeleton.names[p] if p >= 0 else None) or roles.get(j)
         if found is None:
             continue
         lim = HUMAN_LIMITS[found]
