@@ -15,7 +15,7 @@ import pytest
 mujoco = pytest.importorskip("mujoco")
 
 from armatura.anim import sample  # noqa: E402
-from armatura.app.ragdoll import parse_push, run_ragdoll  # noqa: E402
+from armatura.app.ragdoll import parse_hit, parse_push, run_ragdoll  # noqa: E402
 from armatura.app.units import read_bvh_in_meters  # noqa: E402
 from armatura.errors import ValidationError  # noqa: E402
 from armatura.io import bvh, gltf  # noqa: E402
@@ -133,3 +133,46 @@ def test_gltf_in_and_a_rig_it_cannot_read(tmp_path: Path) -> None:
     assert done.returncode == 1
     assert "cannot rig this skeleton as a humanoid" in done.stderr.strip().splitlines()[0]
     assert not (tmp_path / "x.glb").exists()
+
+
+WALK = TEST_DATA / "bvh" / "cmu_131_01_start_walk_stop.bvh"
+
+
+def test_active_follows_the_walk_and_a_hit_knocks_the_arm(tmp_path: Path) -> None:
+    shutil.copy(WALK, tmp_path / "walk.bvh")
+    done = run_cli("ragdoll", "walk.bvh", "--at", "4", "--duration", "1.5", "--active",
+                   "-o", "plain.bvh", cwd=tmp_path)  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert "followed the motion: joints" in done.stdout and "wrote plain.bvh" in done.stdout
+    report = run_ragdoll(tmp_path / "walk.bvh", at=4.0, duration=1.5, active=True,
+                         hits=["LeftElbow:-5,0,0@0.5"], output=tmp_path / "hit.bvh")  # fmt: skip
+    assert report.joint_error is not None and report.root_error is not None
+    assert report.root_error < 0.05
+    source = read_bvh_in_meters(WALK)[0]
+    times = np.arange(0, 1.5, 1 / 60)
+    ends = {}
+    for name in ("plain", "hit"):
+        data = bvh.read(tmp_path / f"{name}.bvh")
+        model = local_to_model(data.skeleton, sample(data.clip, data.skeleton, times))
+        ends[name] = model[:, data.skeleton.index("LeftWrist"), :3, 3]
+        want = local_to_model(source.skeleton, sample(source.clip, source.skeleton, 4.0 + times))
+        assert np.linalg.norm(model[:, 0, :3, 3] - want[:, 0, :3, 3], axis=-1).max() < 0.05
+    off = np.linalg.norm(ends["hit"] - ends["plain"], axis=-1)
+    assert off[times < 0.49].max() < 1e-4 and off[(times > 0.5) & (times < 0.7)].max() > 0.05
+
+
+def test_hit_errors(tmp_path: Path) -> None:
+    shutil.copy(WALK, tmp_path / "walk.bvh")
+    skeleton = read_bvh_in_meters(WALK)[0].skeleton
+    assert parse_hit("LeftElbow:0,0,5@1", skeleton) == ("LeftElbow", (0, 0, 5), 1.0)
+    for args, message in (
+        (["--hit", "LeftElbow:0,0,5@0"], "--hit: needs --active"),
+        (["--active", "--hit", "LeftElbow:0,5@0"], "three impulse components"),
+        (["--active", "--hit", "Tail:0,0,5@0"], "no joint 'Tail'"),
+        (["--active", "--duration", "0.5", "--hit", "LeftElbow:0,0,5@2"], "within the 0.5 s"),
+    ):
+        done = run_cli("ragdoll", "walk.bvh", "--at", "4", *args, "-o", "x.glb", cwd=tmp_path)
+        assert done.returncode == 1
+        lines = done.stderr.strip().splitlines()
+        assert len(lines) == 1 and message in lines[0], done.stderr
+        assert not (tmp_path / "x.glb").exists()

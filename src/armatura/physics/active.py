@@ -65,7 +65,15 @@ from armatura.physics.rig import overlapping_pairs
 from armatura.physics.settings import Prop, Settings
 from armatura.skeleton import Pose, local_to_model
 
-__all__ = ["ActiveResult", "Drive", "Hit", "active_ragdoll", "hit_strengths", "reachable_pose"]
+__all__ = [
+    "ActiveResult",
+    "Drive",
+    "Hit",
+    "active_ragdoll",
+    "hit_strengths",
+    "reachable_pose",
+    "tracking_error",
+]
 
 
 @dataclass(frozen=True, slots=True)
@@ -269,6 +277,10 @@ def active_ragdoll(
             raise ValidationError(
                 f"Hit.body: expected a body index below {spec.body_count}, got {hit.body}"
             )
+        if hit.time > duration:
+            raise ValidationError(
+                f"hit: expected a time within the {duration:g} s simulated, got {hit.time:g} s"
+            )
     settings = settings or Settings()
     dt, every = _timestep(fps, settings.timestep)
     settings = dataclasses.replace(settings, timestep=dt)
@@ -342,3 +354,28 @@ def active_ragdoll(
     return ActiveResult(
         out, tracked, keys, key_strength, rec.kinetic, rec.lowest, dt, lifted, clamped, capped
     )
+
+
+def tracking_error(spec: RagdollSpec, result: ActiveResult) -> tuple[Float, Float]:
+    """How far ``result.clip`` is from ``result.target`` at each key: the mean joint-angle
+    error ``(T,)`` (rad; every hinge's angle, every ball's rotation angle, each joint dof
+    counting once) and the root's distance ``(T,)`` (m)."""
+    skeleton = spec.skeleton
+    got = sample(result.clip, skeleton, result.times)
+    want = sample(result.target, skeleton, result.times)
+    q, p = to_coordinates(spec, got), to_coordinates(spec, want)
+    errors: list[Float] = []
+    at = 0
+    for b, kind in enumerate(spec.joint_type):
+        n = {"free": 7, "fixed": 0, "ball": 4, "hinges": spec.hinges_of(b).size}[kind]
+        if kind == "ball":
+            errors.append(quat.angle_between(q[..., at : at + 4], p[..., at : at + 4])[..., None])
+        elif kind == "hinges":
+            step = q[..., at : at + n] - p[..., at : at + n]
+            errors.append(np.abs((step + np.pi) % (2 * np.pi) - np.pi))
+        at += n
+    angle = np.concatenate(errors, axis=-1).mean(axis=-1) if errors else np.zeros(len(q))
+    root = spec.root_joint
+    where = local_to_model(skeleton, got)[..., root, :3, 3]
+    there = local_to_model(skeleton, want)[..., root, :3, 3]
+    return angle, np.linalg.norm(where - there, axis=-1)
