@@ -14,10 +14,10 @@ from armatura.math import quat
 from armatura.motion.humanoid import humanoid_skeleton
 from armatura.skeleton import local_to_model
 from armatura.vr.live import LiveAvatar
-from armatura.vr.locomotion import plan_footsteps, sit_forward
+from armatura.vr.locomotion import StepParams, plan_footsteps, sit_forward
 from armatura.vr.rig import rig_from_skeleton
 from armatura.vr.solver import SolverParams, solve
-from armatura.vr.solver_limbs import knee_pole
+from armatura.vr.solver_limbs import knee_pole, unfold
 from armatura.vr.trace import Trace
 
 SKELETON = humanoid_skeleton(1.7)
@@ -154,3 +154,30 @@ def test_sitting_moves_the_feet_forward() -> None:
     h = 0.2 - 0.05 - 0.07
     np.testing.assert_allclose(fs.positions[-1, :, 2], np.sqrt(0.4**2 - h**2), atol=1e-9)
     np.testing.assert_allclose(fs.positions[-1, :, 0], [0.1, -0.1], atol=1e-9)
+
+
+def test_a_weight_shift_is_no_step() -> None:
+    """The pelvis sways sideways by the feet's half width and back, twice (a weight shift
+    over each foot): with the default lateral support no foot steps; with the plain distance
+    (``lateral_support=0``) they do."""
+    t = np.arange(360) / 90.0
+    pelvis = np.zeros((t.size, 3))
+    pelvis[:, 0] = 0.1 * np.sin(2 * np.pi * 0.5 * t)
+    offsets = np.array([[0.1, 0.0, 0.0], [-0.1, 0.0, 0.0]])
+    args = {"ankle_offsets": offsets, "ankle_height": 0.07}
+    fs = plan_footsteps(t, pelvis, np.zeros(t.size), **args)  # type: ignore[arg-type]
+    assert fs.planted.all()
+    plain = plan_footsteps(t, pelvis, np.zeros(t.size), params=StepParams(lateral_support=0.0),
+                           **args)  # type: ignore[arg-type]  # fmt: skip
+    assert not plain.planted.all()
+
+
+def test_unfold_keeps_the_ankle_its_least_reach_from_the_hip() -> None:
+    """``unfold``: an ankle nearer the hip than ``least`` moves forward along the foot to
+    exactly ``least`` (closed form ``sqrt(least^2 - y^2)`` straight below); farther ones stay."""
+    hip = np.zeros((2, 3))
+    ankle = np.array([[0.0, -0.1, 0.0], [0.0, -0.5, 0.0]])
+    forward = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 1.0]])
+    out = unfold(hip, ankle, forward, 0.3)
+    np.testing.assert_allclose(out[0], [0.0, -0.1, np.sqrt(0.09 - 0.01)], atol=1e-12)
+    np.testing.assert_allclose(out[1], ankle[1], atol=0.0)

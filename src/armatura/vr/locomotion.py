@@ -89,6 +89,10 @@ class StepParams:
     position is ``cue_threshold`` away (0.05 m), ``cue_double_support`` after the last landing
     (0.03 s); while walking (a cue within the last ``cue_window``, 1.2 s) a step without a cue
     waits ``cue_wait`` (0.25 s) past the usual double support for one.
+    ``lateral_support``: the trigger's distance eases its sideways part by this many times
+    the foot's sideways offset each way (1: the pelvis sways over a foot, or as far away into
+    a wide stance, without a step; 0: the plain distance; see
+    :func:`~armatura.vr.locomotion_steps.step_distance`).
     """
 
     distance_threshold: float = 0.12
@@ -104,6 +108,7 @@ class StepParams:
     cue_double_support: float = 0.03
     cue_wait: float = 0.25
     cue_window: float = 1.2
+    lateral_support: float = 1.0
 
     def __post_init__(self) -> None:
         for name in StepParams.__slots__:
@@ -250,7 +255,8 @@ def plan_footsteps(
     start = 0  # first frame where the next step may begin
     gate = t[0]  # time from which a step may start without a cue
     while start < count:
-        k, over = trigger(t, desired, yaw, cue, timing.walking, plan, start, gate, params)
+        k, over = trigger(t, desired, yaw, cue, timing.walking, plan, start, gate, params,
+                          offsets[:, 0])  # fmt: skip
         if k < 0:
             break
         sway = -1

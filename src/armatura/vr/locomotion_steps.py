@@ -18,7 +18,7 @@ from armatura._checks import Float
 if TYPE_CHECKING:
     from armatura.vr.locomotion import StepParams
 
-__all__ = ["LiveSteps", "Plan", "choose_foot", "stance_side", "swing", "trigger"]
+__all__ = ["LiveSteps", "Plan", "choose_foot", "stance_side", "step_distance", "swing", "trigger"]
 
 #: frames scanned by the first window of the next-step search (doubles until a step is found)
 _SEARCH_WINDOW = 64
@@ -26,6 +26,25 @@ _SEARCH_WINDOW = 64
 
 def _wrap(angle: Float) -> Float:
     return (angle + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def step_distance(
+    desired: Float, planted: Float, sin: Float, cos: Float, ox: Float, support: float
+) -> Float:
+    """How far each foot is from its desired position ``(..., 2)`` for the trigger: the
+    distance, with the sideways part (on the heading's x axis) eased by ``support |ox|``
+    each way: the pelvis sways over a planted foot, or away from it into a wide stance, by
+    that much before the foot has to step (the body's centre of mass stays over the base of
+    support: a weight shift is no step). ``desired, planted (..., 2 feet, 2 = x, z)``;
+    ``sin, cos (..., 1)`` of the heading; ``ox (2,)`` the feet's sideways offsets."""
+    e = planted - desired
+    if support <= 0.0:
+        return np.asarray(np.linalg.norm(e, axis=-1), dtype=np.float64)
+    along = e[..., 0] * sin + e[..., 1] * cos
+    side = (e[..., 0] * cos - e[..., 1] * sin) * np.sign(ox)  # + : wider than desired
+    ease = support * np.abs(ox)
+    side = np.maximum(np.abs(side) - ease, 0.0)
+    return np.asarray(np.hypot(along, side), dtype=np.float64)
 
 
 def stance_side(
@@ -80,19 +99,24 @@ def trigger(
     start: int,
     gate: float,
     params: StepParams,
+    ox: Float | None = None,
 ) -> tuple[int, Float]:
     """The first frame ``>= start`` where a foot must step (-1: none) and each foot's score
     there: past a threshold after the double support (while walking, only once no cue came
     for ``cue_wait``), or at a cue past the smaller cue threshold. A vectorized search in
-    doubling windows."""
+    doubling windows. ``ox (2,)``: the feet's sideways offsets (:func:`step_distance`; default
+    none: the plain distance)."""
     count = t.shape[0]
+    support = params.lateral_support if ox is not None else 0.0
+    ox = np.zeros(2) if ox is None else ox
     d_thr, a_thr = params.distance_threshold, params.angle_threshold
     c_thr = max(params.cue_threshold, 1e-12)
     found, over = -1, np.zeros(2)
     lo, window = start, _SEARCH_WINDOW
     while lo < count and found < 0:
         hi = min(count, lo + window)
-        dist = np.linalg.norm(desired[lo:hi] - plan.planted_at, axis=-1)
+        sin, cos = np.sin(yaw[lo:hi, None]), np.cos(yaw[lo:hi, None])
+        dist = step_distance(desired[lo:hi], plan.planted_at, sin, cos, ox, support)
         turn = np.abs(_wrap(yaw[lo:hi, None] - plan.foot_yaw))
         score = np.maximum(dist / d_thr, turn / a_thr)  # (n, 2)
         near = np.maximum(dist / c_thr, turn / a_thr)
@@ -271,7 +295,8 @@ class LiveSteps:
         idle &= t >= self.gate - 1e-12
         if np.any(idle):  # the trigger of trigger() on this frame
             who = np.flatnonzero(idle)
-            dist = np.linalg.norm(desired[who] - self.planted_at[who], axis=-1)
+            dist = step_distance(desired[who], self.planted_at[who], sin[who], cos[who], self.ox,
+                                 params.lateral_support)  # fmt: skip
             turn = np.abs(_wrap(yaw[who, None] - self.foot_yaw[who]))
             over = np.maximum(dist / params.distance_threshold, turn / params.angle_threshold)
             go = np.any(over > 1.0, axis=1)

@@ -146,6 +146,8 @@ class SolverParams:
     crouch_onset: float = 0.1
     squat_lean: float = 0.5
     sit_reach: float = 0.5
+    knee_time_constant: float = 0.05
+    fold_reach: float = 0.35
     max_lean: float = math.radians(70.0)
 
     def __post_init__(self) -> None:
@@ -154,14 +156,14 @@ class SolverParams:
             if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
                 raise ValidationError(f"{f.name}: expected a finite number, got {v!r}")
         for name in ("spine_swing", "spine_twist", "hand_yaw_weight", "clavicle_share",
-                     "squat_lean", "sit_reach"):  # fmt: skip
+                     "squat_lean", "sit_reach", "fold_reach"):  # fmt: skip
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValidationError(
                     f"{name}: expected a fraction in [0, 1], got {getattr(self, name)}"
                 )
         for name in ("yaw_time_constant", "elbow_time_constant", "max_twist", "clavicle_limit",
                      "elbow_pole_weight", "dropout_blend", "reset_gap", "reach_twist",
-                     "reach_onset", "max_lean", "crouch_onset"):  # fmt: skip
+                     "reach_onset", "max_lean", "crouch_onset", "knee_time_constant"):  # fmt: skip
             if getattr(self, name) < 0.0:
                 raise ValidationError(f"{name}: expected a number >= 0, got {getattr(self, name)}")
         if not 0.0 <= self.leg_soft < 1.0:

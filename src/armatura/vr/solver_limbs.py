@@ -38,6 +38,7 @@ __all__ = [
     "pre_bend",
     "reach_twist",
     "rest_chain_of",
+    "unfold",
 ]
 
 _EYE = np.eye(3)
@@ -376,15 +377,19 @@ def pre_bend(
 
 def knee_pole(hip: Float, ankle: Float, forward: Float, heading: Float, leg_length: float) -> Float:
     """The knee's bend direction ``(N, 3)`` (unit, perpendicular to hip-to-ankle): the
-    anatomical hinge. The knee turns about the leg's lateral axis, that of the mean of the
-    foot's ``forward (N, 3)`` and the pelvis's (``heading (N, 4)``), so it points ``axis x
-    lateral``: forward with the ankle below the hip, up with the foot kicked forward, down
-    with the leg behind, continuously (no flip as the ankle passes under the hip, whatever
-    the hip-ankle distance). As the hip comes down to the ankle's height (a deep squat,
-    sitting on the floor: the axis near horizontal, where the hinge is least defined and the
-    knee could go through the floor) the direction turns up, smoothly: up weighs
+    anatomical hinge. The knee turns about the leg's lateral axis, that of the foot's
+    ``forward (N, 3)`` plus the pelvis's (``heading (N, 4)``) weighted by their agreement
+    (the cosine, none past 90 degrees: a body turned away from a planted foot does not flip
+    the knee), so it points ``axis x lateral``: forward with the ankle below the hip, up
+    with the foot kicked forward, down with the leg behind, continuously (no flip as the
+    ankle passes under the hip, whatever the hip-ankle distance). As the hip comes down to
+    the ankle's height (a deep squat, sitting on the floor: the axis near horizontal, where
+    the hinge is least defined and the knee could go through the floor) the direction turns
+    up, smoothly: up weighs
     ``2 (1 - h / (leg_length / 2))^2`` for a hip ``h`` above the ankle, below half the leg."""
-    ahead = forward + quat.rotate(heading, np.array([0.0, 0.0, 1.0]))
+    pelvis = quat.rotate(heading, np.array([0.0, 0.0, 1.0]))
+    agree = np.maximum((pelvis * forward).sum(axis=-1), 0.0)  # none when opposite
+    ahead = forward + agree[:, None] * pelvis
     ahead[:, 1] = 0.0
     ahead = _unit_or(ahead, forward)
     lateral = _cross(_UP, ahead)
@@ -392,6 +397,22 @@ def knee_pole(hip: Float, ankle: Float, forward: Float, heading: Float, leg_leng
     low = np.clip(1.0 - (hip[:, 1] - ankle[:, 1]) / (0.5 * leg_length), 0.0, 1.0)
     bend = _cross(u, lateral) + 1e-3 * ahead + (2.0 * low * low)[:, None] * _UP
     return _unit_or(_reject_unit(bend, u), _perpendicular(u))
+
+
+def unfold(hip: Float, ankle: Float, forward: Float, least: float) -> Float:
+    """The ankle target ``(N, 3)`` moved along the foot's horizontal ``forward`` until it is
+    ``least`` from the hip (where it is nearer): a leg folded onto itself has its knee turn
+    with every millimetre of the ankle (the hips dropping onto a foot in mid-step while
+    sitting down), and no knee folds past about 140 degrees. The smallest ``s >= 0`` with
+    ``|ankle + s forward - hip| = least``, continuous in its inputs."""
+    e = ankle - hip
+    ahead = forward.copy()
+    ahead[:, 1] = 0.0
+    ahead = _unit_or(ahead, np.array([0.0, 0.0, 1.0]))
+    along = (e * ahead).sum(axis=-1)
+    gap = least * least - (e * e).sum(axis=-1)
+    step = np.where(gap > 0.0, -along + np.sqrt(np.maximum(along * along + gap, 0.0)), 0.0)
+    return ankle + step[:, None] * ahead
 
 
 def leg(
@@ -406,9 +427,14 @@ def leg(
     soft: float = 0.0,
     rest_chain: tuple[Float, Float] | None = None,
     heading: Float | None = None,
+    clock: Clock | None = None,
+    time_constant: float = 0.0,
+    fold: float = 0.0,
 ) -> Chain:
     """Two-bone IK hip-knee-ankle to the planned ankle, the knee pole :func:`knee_pole` (the
-    pelvis's ``heading (N, 4)``, default the foot's alone);
+    pelvis's ``heading (N, 4)``, default the foot's alone; low-passed by ``clock`` with
+    ``time_constant`` where given; ``fold``: the ankle target kept that many leg lengths
+    from the hip, :func:`unfold`);
     ``soft`` eases the reach near full extension (:func:`armatura.ik.two_bone.soft_distance`),
     where the knee's position is most sensitive to the hip-ankle distance."""
     joints = [limb.thigh, limb.shin, limb.foot]
@@ -416,9 +442,14 @@ def leg(
     hip = ppos + quat.rotate(prot, t_loc[0])
     ankle, forward = feet[0][:, side], feet[1][:, side]
     length = float(np.linalg.norm(t_loc[1]))
+    leg_length = length + float(np.linalg.norm(t_loc[2]))
     if heading is None:
         heading = quat.from_two_vectors(np.array([0.0, 0.0, 1.0]), forward)
-    bend = knee_pole(hip, ankle, forward, heading, length + float(np.linalg.norm(t_loc[2])))
+    if fold > 0.0:
+        ankle = unfold(hip, ankle, forward, fold * leg_length)
+    bend = knee_pole(hip, ankle, forward, heading, leg_length)
+    if clock is not None and time_constant > 0.0:
+        bend = clock.lowpass(f"knee{side}", bend, time_constant)
     pole = 0.5 * (hip + ankle) + length * bend
     return chain_ik(prot, ppos, t_loc, r_loc, ankle, pole, soft=soft)
 
