@@ -290,3 +290,17 @@ def test_plant_holds_a_sliding_foot() -> None:
     assert np.ptp(sliding[:, 2]) > 0.15  # unplanted, it slides with the hips
     with pytest.raises(ValidationError, match="contacts: expected roles"):
         plant(bones, pose, times, {"head": mask})
+
+
+def test_pin_goals_follow_a_dragged_joint() -> None:
+    """With ``follow``, a pin moves as the source joint does about its mean over the contact:
+    ``goal = mean(fk - follow) + follow`` inside."""
+    times = np.arange(50) / 50.0
+    fk = np.stack([2 * times, np.zeros(50), np.zeros(50)], -1)
+    drag = np.stack([0.5 * times, np.zeros(50), np.ones(50)], -1)
+    mask = np.ones(50, dtype=bool)
+    goal, w = pin_goals(fk, times, mask, follow=drag)
+    np.testing.assert_allclose(goal, (fk - drag).mean(axis=0) + drag, atol=1e-12)
+    np.testing.assert_allclose(w, 1.0)
+    with pytest.raises(ValidationError, match="follow: expected shape"):
+        pin_goals(fk, times, mask, follow=drag[:3])

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from armatura._checks import check_suffix
+from armatura.anim.clip import Clip
 from armatura.anim.record import record
 from armatura.anim.sample import sample
 from armatura.app.outputs import all_or_none, check_outputs
@@ -33,6 +34,7 @@ from armatura.capture.transfer import transfer
 from armatura.errors import ValidationError
 from armatura.io import bvh, gltf
 from armatura.io.bone_map_file import read_bone_map
+from armatura.io.bvh.from_asset import frame_time
 from armatura.motion.skating import clip_foot_skating, toe_joints
 from armatura.scene.model import Asset
 from armatura.scene.motion_asset import motion_to_asset
@@ -60,14 +62,15 @@ class RetargetResult:
     gait_kept: dict[str, float] | None
 
 
-def _load(path: Path, what: str) -> tuple[Skeleton, object | None, Asset | None, float | None]:
+def _load(path: Path, what: str) -> tuple[Skeleton, Clip | None, Asset | None, float | None]:
     """``(skeleton, clip, glTF asset or None, frame time or None)`` of a motion file."""
     check_suffix(path, _MOTIONS, what)
     if path.suffix.lower() == ".bvh":
         data = read_bvh_in_meters(path)[0]
         return data.skeleton, data.clip, None, data.frame_time
     asset = gltf.read(path)
-    return asset.skeleton, asset.clips[0] if asset.clips else None, asset, None
+    clip = asset.clips[0] if asset.clips else None
+    return asset.skeleton, clip, asset, frame_time(clip) if clip is not None else None
 
 
 def _bones(skeleton: Skeleton, path: Path, mapping: Path | None) -> BoneMap:
@@ -78,10 +81,10 @@ def _bones(skeleton: Skeleton, path: Path, mapping: Path | None) -> BoneMap:
         raise ValidationError(f"{path}: {exc}") from None
 
 
-def _skating(skeleton: Skeleton, clip: object) -> float:
+def _skating(skeleton: Skeleton, clip: Clip) -> float:
     if not toe_joints(skeleton):
         return float("nan")
-    return clip_foot_skating(skeleton, clip, ground="lowest")  # type: ignore[arg-type]
+    return clip_foot_skating(skeleton, clip, ground="lowest")
 
 
 def run_retarget(
@@ -97,15 +100,15 @@ def run_retarget(
 ) -> RetargetResult:
     """Retarget ``source`` onto ``to`` (or the neutral body with ``anonymous``) and write
     ``output`` (.glb, .gltf or .bvh); ``bone_map`` / ``source_map`` name the roles of the
-    target's / source's joints; ``fps`` the sampling rate (default: the source BVH's, else
-    30)."""
+    target's / source's joints; ``fps`` the sampling rate (default: the source BVH's frame rate or
+    the glTF clip's key spacing, else 30)."""
     if (to is None) == (not anonymous):
         raise ValidationError("target: give `to` (a .glb, .gltf or .bvh character) or `anonymous`")
     if anonymous and bone_map is not None:
         raise ValidationError("`bone_map` names the target's roles; the anonymous body has its own")
     out = check_outputs(output=(output, _MOTIONS))["output"]
     src_path = Path(source)
-    src_skeleton, src_clip, _, frame_time = _load(src_path, "source")
+    src_skeleton, src_clip, _, step = _load(src_path, "source")
     if src_clip is None:
         raise ValidationError(f"{src_path}: the file has no animations; expected a motion")
     src_bones = _bones(src_skeleton, src_path, Path(source_map) if source_map else None)
@@ -119,12 +122,13 @@ def run_retarget(
     tgt_bones = _bones(
         tgt_skeleton, tgt_path or Path("neutral"), Path(bone_map) if bone_map else None
     )
-    rate = fps if fps is not None else (1.0 / frame_time if frame_time else 30.0)
+    rate = fps if fps is not None else (1.0 / step if step else 30.0)
     if not (np.isfinite(rate) and rate > 0):
         raise ValidationError(f"fps: expected a positive number, got {rate}")
-    clip = src_clip
-    times = clip.start + np.arange(int(np.floor((clip.end - clip.start) * rate + 1e-9)) + 1) / rate  # type: ignore[attr-defined]
-    pose = sample(clip, src_skeleton, times)  # type: ignore[arg-type]
+    clip: Clip = src_clip
+    count = int(np.floor((clip.end - clip.start) * rate + 1e-6)) + 1
+    times = clip.start + np.arange(count) / rate
+    pose = sample(clip, src_skeleton, times)
     mapping = retarget_map(src_bones, tgt_bones)
     moved = transfer(mapping, pose, times, contacts=contacts)
     result_clip = record("retarget", tgt_skeleton, times, moved.pose)

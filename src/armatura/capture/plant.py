@@ -8,6 +8,13 @@ of where the retargeted motion puts it over the interval. Around each interval t
 in and out over ``blend`` seconds (at most half the gap to the next interval, so two pins
 never overlap): ``goal = fk + w (pin - fk)``, ``w`` 1 inside, falling linearly to 0.
 
+A source foot in contact is not always still: a dragged foot stays low and slow for seconds
+while the body walks on. With ``follow`` (role -> the source joint's track carried into the
+target's space: scaled by the leg-length ratio, turned by the facing), a pin moves as the
+source joint does about its mean over the contact: ``pin(t) = mean(fk - follow) + follow(t)``.
+A planted source foot gives a planted target foot; a dragged one is dragged alike, and stays
+within the target leg's reach.
+
 Per leg: the ankle (``foot`` role) goes to its goal by :func:`armatura.ik.two_bone.two_bone`
 on upper leg, lower leg, foot (the current bend plane kept); where only the toes are pinned
 the ankle goes where it puts the toe on its pin with the foot's orientation as retargeted.
@@ -50,10 +57,17 @@ _LIMBS = tuple(
 
 
 def pin_goals(
-    positions: ArrayLike, times: ArrayLike, mask: ArrayLike, *, blend: float = BLEND
+    positions: ArrayLike,
+    times: ArrayLike,
+    mask: ArrayLike,
+    *,
+    blend: float = BLEND,
+    follow: ArrayLike | None = None,
 ) -> tuple[Float, Float]:
     """The goal ``(T, 3)`` and pin weight ``w (T,)`` of one joint's track ``positions (T,
-    3)`` with contacts ``mask (T,)`` (module docstring)."""
+    3)`` with contacts ``mask (T,)`` (module docstring). ``follow (T, 3)``: the source joint's
+    track in the target's space; a pin then moves as it does about its mean over the contact
+    (a foot the source drags is dragged alike, a planted one stays planted)."""
     p = finite(positions, "positions", (3,))
     t = finite(times, "times")
     m = np.asarray(mask, dtype=bool)
@@ -66,7 +80,10 @@ def pin_goals(
     runs = contact_intervals(m)
     if runs.size == 0:
         return p.copy(), np.zeros(t.size)
-    csum = np.concatenate([np.zeros((1, 3)), np.cumsum(p, axis=0)])
+    along = np.zeros_like(p) if follow is None else finite(follow, "follow", (3,))
+    if along.shape != p.shape:
+        raise ValidationError(f"follow: expected shape {p.shape}, got {along.shape}")
+    csum = np.concatenate([np.zeros((1, 3)), np.cumsum(p - along, axis=0)])
     pins = (csum[runs[:, 1] + 1] - csum[runs[:, 0]]) / (runs[:, 1] - runs[:, 0] + 1)[:, None]
     start, end = t[runs[:, 0]], t[runs[:, 1]]
     gap_before = np.concatenate([[np.inf], start[1:] - end[:-1]])
@@ -82,7 +99,7 @@ def pin_goals(
     inside = d <= 0.0
     w = np.where(inside, 1.0, np.clip(1.0 - d / np.where(ramp > 0, ramp, 1.0), 0.0, 1.0))
     w = np.where(~inside & (ramp <= 0), 0.0, w)
-    return p + w[:, None] * (pins[k] - p), w
+    return p + w[:, None] * (pins[k] + along - p), w
 
 
 def plant(
@@ -92,10 +109,12 @@ def plant(
     contacts: Mapping[str, ArrayLike],
     *,
     blend: float = BLEND,
+    follow: Mapping[str, ArrayLike] | None = None,
 ) -> Pose:
     """``pose (T, J, .)`` on ``bones.skeleton`` with the contacts of ``contacts`` (role ->
     mask ``(T,)``; roles ``leftFoot``, ``leftToes``, ``leftHand`` and the right ones)
-    pinned (module docstring)."""
+    pinned; ``follow``: role -> the source joint's track ``(T, 3)`` in the target's space
+    (module docstring)."""
     if not isinstance(bones, BoneMap):
         raise ValidationError(f"bones: expected a BoneMap, got {type(bones).__name__}")
     skeleton = bones.skeleton
@@ -127,12 +146,16 @@ def plant(
         goal = model[:, j_end]
         w_end = np.zeros(t.size)
         if end_mask is not None:
-            goal, w_end = pin_goals(model[:, j_end], t, end_mask, blend=blend)
+            goal, w_end = pin_goals(
+                model[:, j_end], t, end_mask, blend=blend, follow=(follow or {}).get(end)
+            )
         w_toe = np.zeros(t.size)
         toe_goal = None
         if toe_mask is not None and toe is not None:
             j_toe = bones[toe]
-            toe_goal, w_toe = pin_goals(model[:, j_toe], t, toe_mask, blend=blend)
+            toe_goal, w_toe = pin_goals(
+                model[:, j_toe], t, toe_mask, blend=blend, follow=(follow or {}).get(toe)
+            )
             from_toe = toe_goal - (model[:, j_toe] - model[:, j_end])
             goal = goal + ((1.0 - w_end) * w_toe)[:, None] * (from_toe - goal)
         rows = np.flatnonzero((w_end > 0) | (w_toe > 0))

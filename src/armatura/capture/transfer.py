@@ -21,7 +21,7 @@ from armatura.capture.contacts import CONTACT_HEIGHT, CONTACT_SPEED, MIN_DURATIO
 from armatura.capture.plant import BLEND, plant
 from armatura.capture.retarget import RetargetMap, retarget
 from armatura.errors import ValidationError
-from armatura.math import transform
+from armatura.math import quat, transform
 from armatura.skeleton import Pose, local_to_model
 
 __all__ = ["CONTACT_ROLES", "Transfer", "naive_retarget", "source_contacts", "transfer"]
@@ -94,7 +94,10 @@ def transfer(
     if not contacts or t.size < 2:
         return Transfer(moved, moved, {})
     found = source_contacts(mapping, pose, t, height=height, speed=speed, min_duration=min_duration)
-    planted = plant(mapping.target, moved, t, found, blend=blend)
+    source = local_to_model(mapping.source.skeleton, pose)[..., :3, 3]
+    back = quat.conjugate(mapping.facing)
+    follow = {r: mapping.scale * quat.rotate(back, source[:, mapping.source[r]]) for r in found}
+    planted = plant(mapping.target, moved, t, found, blend=blend, follow=follow)
     return Transfer(planted, moved, found)
 
 
