@@ -1,4 +1,4 @@
-"""The passive ragdoll: simulation steps per second in armatura/MuJoCo and in PyBullet.
+"""The ragdoll: simulation steps per second in armatura/MuJoCo and in PyBullet; hit tests.
 
 Usage (from the repository root)::
 
@@ -17,9 +17,24 @@ gravity along -Y. Rows:
   joint motors switched off. PyBullet is optional (``pip install pybullet``); without it the
   row says so.
 
+- ``armatura active_ragdoll``: the active ragdoll (servos and pins, their torques and forces
+  computed in numpy every step) holding the same pose.
+
 Each row: the best of a few runs of 2 s of simulated time (0.5 s with ``--quick``): steps per
 second and microseconds per step (the live budget: one call per step), and the ratio to the
 bare MuJoCo step.
+
+**Hit tests**: 10,000 rays (1,000 with ``--quick``) from random points 2 to 4 m around the
+figure towards random points of its capsules, against the 21 capsules of the posed humanoid:
+
+- ``armatura hit_test``: the closed form over rays x capsules in numpy (one call);
+- ``per-ray loop``: the same closed form called once per ray (a Python loop);
+- ``mujoco mj_ray``: MuJoCo's own ray cast on armatura's model at the same pose, once per ray
+  (the floor excluded), a check that both find the same hits and distances;
+- ``armatura hit_test`` / ``mujoco mj_multiRay`` from one point (MuJoCo's batched call casts
+  only from a single origin).
+
+Rays per second and microseconds per ray, and the ratio to armatura's call.
 """
 
 from __future__ import annotations
@@ -40,7 +55,13 @@ import numpy as np
 
 from armatura.anim.record import record
 from armatura.motion import humanoid_skeleton
-from armatura.physics import RagdollSpec, export_mjcf, passive_ragdoll, ragdoll_from_skeleton
+from armatura.physics import (
+    RagdollSpec,
+    active_ragdoll,
+    export_mjcf,
+    passive_ragdoll,
+    ragdoll_from_skeleton,
+)
 from armatura.physics.coords import to_coordinates
 from armatura.skeleton import Pose, local_to_model
 
@@ -149,6 +170,85 @@ def _pybullet_steps(spec: RagdollSpec, pose: Pose, steps: int) -> Callable[[], o
     return run
 
 
+def _rays(spec: RagdollSpec, pose: Pose, count: int, rng: np.random.Generator) -> tuple:
+    from armatura.physics.hits import capsules_world
+
+    a, b = capsules_world(spec, pose)
+    pick = rng.integers(0, spec.body_count, count)
+    aim = a[pick] + rng.uniform(0, 1, (count, 1)) * (b - a)[pick] + rng.normal(0, 0.1, (count, 3))
+    centre = local_to_model(spec.skeleton, pose)[0, :3, 3]
+    away = rng.normal(size=(count, 3))
+    away /= np.linalg.norm(away, axis=-1, keepdims=True)
+    origin = centre + away * rng.uniform(2.0, 4.0, (count, 1))
+    return origin, aim - origin
+
+
+def _mujoco_rays(spec: RagdollSpec, pose: Pose) -> tuple:
+    import mujoco
+
+    model = mujoco.MjModel.from_xml_string(export_mjcf(spec, pose))
+    data = mujoco.MjData(model)
+    q = to_coordinates(spec, pose)
+    data.qpos[:3] = q[:3]
+    data.qpos[3:7] = np.roll(q[3:7], 1)
+    mujoco.mj_forward(model, data)
+    return mujoco, model, data
+
+
+def hit_rows(count: int) -> None:
+    """Print the hit-test table (module doc)."""
+    from armatura.physics.hits import capsules_world, hit_test, ray_capsule
+
+    skeleton = humanoid_skeleton()
+    spec = ragdoll_from_skeleton(skeleton)
+    pose = skeleton.rest
+    rng = np.random.default_rng(0)
+    origin, direction = _rays(spec, pose, count, rng)
+    unit = direction / np.linalg.norm(direction, axis=-1, keepdims=True)
+    a, b = capsules_world(spec, pose)
+    ours = hit_test(spec, pose, origin, direction)
+    mj, model, data = _mujoco_rays(spec, pose)
+    geom = np.zeros(1, dtype=np.int32)
+
+    def per_ray() -> None:
+        for k in range(count):
+            ray_capsule(origin[k : k + 1], direction[k : k + 1], a, b, spec.radius)
+
+    def mj_rays() -> np.ndarray:
+        out = np.empty(count)
+        for k in range(count):
+            out[k] = mj.mj_ray(model, data, origin[k], unit[k], None, True, 0, geom)
+        return out
+
+    theirs = mj_rays()
+    found = theirs >= 0
+    agree = np.array_equal(found, ours.hit)
+    gap = np.abs(theirs[found] - ours.distance[found]).max() if found.any() else 0.0
+    point = origin[0]
+    fan = direction + origin - point  # the same targets, from one point
+    fan_unit = (fan / np.linalg.norm(fan, axis=-1, keepdims=True)).ravel()
+    ids, dist = np.zeros(count, dtype=np.int32), np.zeros(count)
+
+    def multi() -> None:
+        mj.mj_multiRay(model, data, point, fan_unit, None, True, 0, ids, dist, None, count, 1e9)
+
+    repeats = 5
+    rows = [
+        ("armatura hit_test", _best_of(lambda: hit_test(spec, pose, origin, direction), repeats)),
+        ("per-ray loop (same closed form)", _best_of(per_ray, 1)),
+        ("mujoco mj_ray, one call per ray", _best_of(mj_rays, 1)),
+        ("armatura hit_test, from one point",
+         _best_of(lambda: hit_test(spec, pose, np.broadcast_to(point, fan.shape), fan), repeats)),
+        ("mujoco mj_multiRay, from one point", _best_of(multi, repeats)),
+    ]  # fmt: skip
+    print(f"\nhit tests: {count} rays, {spec.body_count} capsules; {int(ours.hit.sum())} hit; "
+          f"mj_ray finds the same hits: {agree}, distances within {gap:.1e} m")  # fmt: skip
+    print(f"{'':40s} {'rays/s':>12s} {'us/ray':>9s} {'vs armatura':>12s}")
+    base = rows[0][1]
+    for name, value in rows:
+        print(f"{name:40s} {count / value:12.0f} {value / count * 1e6:9.2f} {value / base:11.2f}x")
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="0.5 s of simulated time per run")
@@ -163,15 +263,19 @@ def main(argv: list[str] | None = None) -> None:
     def job() -> None:
         passive_ragdoll(spec, hold, 0.5, duration=seconds, fps=120.0)
 
+    def active() -> None:
+        active_ragdoll(spec, hold, 0.5, duration=seconds, fps=120.0)
+
     rows: list[tuple[str, float | str]] = [
         ("armatura passive_ragdoll (whole job)", _best_of(job, 3)),
+        ("armatura active_ragdoll (whole job)", _best_of(active, 3)),
         ("mujoco mj_step (armatura's model)", _best_of(_mujoco_steps(spec, pose, steps), 3)),
     ]
     bullet = _pybullet_steps(spec, pose, steps)
     rows.append(
         ("pybullet stepSimulation", bullet if isinstance(bullet, str) else _best_of(bullet, 3))
     )
-    bare = rows[1][1]
+    bare = rows[2][1]
     print(f"ragdoll: {spec.body_count} bodies, {spec.hinge_body.size} hinges, "
           f"{spec.joint_type.count('ball')} balls; {steps} steps of {DT * 1e3:.3f} ms")  # fmt: skip
     print(f"{'':40s} {'steps/s':>10s} {'us/step':>9s} {'vs mj_step':>11s}")
@@ -181,6 +285,7 @@ def main(argv: list[str] | None = None) -> None:
             continue
         ratio = value / bare if isinstance(bare, float) else float("nan")
         print(f"{name:40s} {steps / value:10.0f} {value / steps * 1e6:9.1f} {ratio:10.2f}x")
+    hit_rows(1000 if args.quick else 10000)
 
 
 if __name__ == "__main__":

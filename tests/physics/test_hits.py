@@ -157,3 +157,51 @@ def test_bad_rays() -> None:
         hit_test(spec, skeleton.rest.broadcast_to((2,)), [[0, 0, 0]], [[0, 0, 1]])
     with pytest.raises(ValidationError, match="max_distance"):
         hit_test(spec, skeleton.rest, [[0, 0, 0]], [[0, 0, 1]], max_distance=-1.0)
+
+
+def test_many_rays_in_blocks_and_against_mujoco_mj_ray() -> None:
+    mujoco = pytest.importorskip("mujoco")
+    from armatura.physics import export_mjcf
+    from armatura.physics.coords import from_coordinates, quaternion_starts, to_coordinates
+    from armatura.physics.hits import BLOCK
+
+    data = read_bvh_in_meters(WALK)[0]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        spec = ragdoll_from_skeleton(data.skeleton)
+    taken = sample(data.clip, data.skeleton, np.array([5.0]))[0]
+    pose = from_coordinates(spec, taken, to_coordinates(spec, taken))  # as the joints take it
+    a, b = capsules_world(spec, pose)
+    rng = np.random.default_rng(3)
+    count = 2 * BLOCK + 300
+    centre = local_to_model(data.skeleton, pose)[0, :3, 3]
+    origin = centre + rng.normal(0, 1.0, (count, 3)) * [2.0, 0.5, 2.0] + [0, 0.2, 0]
+    aim = a[rng.integers(0, spec.body_count, count)] + rng.normal(0, 0.1, (count, 3))
+    got = hit_test(spec, pose, origin, aim - origin)
+    pieces = [slice(0, 7), slice(7, BLOCK + 9), slice(BLOCK + 9, count)]
+    table = ray_capsule(origin, aim - origin, a, b, spec.radius)
+    for piece in pieces:  # the same numbers whatever the blocks
+        part = ray_capsule(origin[piece], (aim - origin)[piece], a, b, spec.radius)
+        assert np.array_equal(part, table[piece])
+    # MuJoCo's own ray cast on the ragdoll's model in the same pose (the floor left out)
+    model = mujoco.MjModel.from_xml_string(export_mjcf(spec, pose))
+    state = mujoco.MjData(model)
+    q = to_coordinates(spec, pose)
+    for start in quaternion_starts(spec):  # MuJoCo's quaternions are w, x, y, z
+        q[start : start + 4] = np.roll(q[start : start + 4], 1)
+    state.qpos[: len(q)] = q
+    mujoco.mj_forward(model, state)
+    unit = (aim - origin) / np.linalg.norm(aim - origin, axis=-1, keepdims=True)
+    geom = np.zeros(1, dtype=np.int32)
+    theirs = np.empty(count)
+    inside = np.min(table, axis=1) == 0
+    for k in range(count):
+        theirs[k] = mujoco.mj_ray(model, state, origin[k], unit[k], None, True, 0, geom)
+        if theirs[k] >= 0 and not inside[k]:
+            assert model.geom_bodyid[geom[0]] - 1 == got.body[k]
+    outside = ~inside
+    assert np.array_equal((theirs >= 0)[outside], got.hit[outside])
+    found = outside & (theirs >= 0)
+    assert found.sum() > count // 4
+    # within 0.02 mm: the MJCF text keeps fewer digits than armatura's arrays
+    assert np.abs(theirs[found] - got.distance[found]).max() < 2e-5
