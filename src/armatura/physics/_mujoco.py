@@ -13,6 +13,13 @@ with its capsule (or sphere), explicit mass and inertia, and its joint (free, we
 its angle range, or hinges with theirs; joint ranges in radians: ``compiler.degree = False``);
 the excluded contact pairs; the floor; the props after the ragdoll. The integrator is
 ``implicitfast`` (stiff contacts and light distal bodies stay stable at 240 Hz).
+
+**Active loop** (:func:`simulate_active`): each step, servo torques go to ``qfrc_applied``
+(stiffness explicit; their damping is written into ``dof_damping``, which ``implicitfast``
+integrates implicitly, so a servo stiff on a light joint stays stable), pin forces and torques
+to ``xfrc_applied`` at the bodies' centres of mass, a hit as ``impulse / dt`` for one step
+through ``mj_applyFT``. The servo gains scale with the diagonal of the mass matrix (``data.M``,
+compressed rows ending on the diagonal).
 """
 
 from __future__ import annotations
@@ -327,12 +334,32 @@ def _rotvec_wxyz(q: Float) -> Float:
     return q[..., 1:] * np.where(s > 1e-12, angle / np.maximum(s, 1e-300), 2.0)
 
 
+def _cross(a: Float, b: Float) -> Float:
+    """``a x b`` over ``(..., 3)``, written out (``np.cross`` costs more than the sum here)."""
+    ax, ay, az = a[..., 0], a[..., 1], a[..., 2]
+    bx, by, bz = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx], axis=-1)
+
+
+def _matrix_rotvec(m: Float) -> Float:
+    """Rotation vectors of rotation matrices ``(..., 3, 3)``: the axis from the skew part, the
+    angle from the trace (a turn of nearly pi keeps its angle along a less certain axis)."""
+    skew = 0.5 * np.stack(
+        [m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1]],
+        axis=-1,
+    )
+    sine = np.linalg.norm(skew, axis=-1, keepdims=True)
+    cosine = 0.5 * (np.trace(m, axis1=-2, axis2=-1)[..., None] - 1.0)
+    angle = np.arctan2(sine, cosine)
+    return skew * np.where(sine > 1e-9, angle / np.maximum(sine, 1e-300), 1.0)
+
+
 def _mul_conj_wxyz(a: Float, b: Float) -> Float:
     """``conj(a) * b`` for w, x, y, z quaternions ``(..., 4)``."""
     aw, av = a[..., :1], -a[..., 1:]
     bw, bv = b[..., :1], b[..., 1:]
     w = aw * bw - np.sum(av * bv, axis=-1, keepdims=True)
-    return np.concatenate([w, aw * bv + bw * av + np.cross(av, bv)], axis=-1)
+    return np.concatenate([w, aw * bv + bw * av + _cross(av, bv)], axis=-1)
 
 
 def simulate_active(
@@ -429,7 +456,7 @@ def simulate_active(
             x, rot = data.xipos[bodies], data.xmat[bodies].reshape(-1, 3, 3)
             cvel = data.cvel[bodies]
             spin = cvel[:, :3]
-            v = cvel[:, 3:] + np.cross(spin, x - data.subtree_com[root])
+            v = cvel[:, 3:] + _cross(spin, x - data.subtree_com[root])
             force = (
                 mass
                 * pin
@@ -439,7 +466,7 @@ def simulate_active(
                 )
             )
             turn = np.einsum("bij,bkj->bik", tracking.rotation[n], rot)  # target * current^T
-            angle = quat.as_rotvec(quat.from_matrix(turn))
+            angle = _matrix_rotvec(turn)
             spin_error = tracking.angular[n] - spin
             frame = data.ximat[bodies].reshape(-1, 3, 3)  # principal axes, model frame
             drive = wp * wp * angle + 2.0 * zp * wp * spin_error
