@@ -121,6 +121,7 @@ from armatura.vr.trace import Trace
 __all__ = ["AvatarPose", "Clock", "Setup", "SolverParams", "prepare", "solve", "solve_frames"]
 
 _Y = np.array([0.0, 1.0, 0.0])
+_RAMP = 0.05  # m: the crouch lean's smooth onset (see _crouch_lean)
 
 
 @dataclass(frozen=True, slots=True)
@@ -470,7 +471,10 @@ def _crouch_lean(setup: Setup, rel: dict[int, Float], heading: Float, head: Floa
     radius = np.maximum(np.hypot(y, z), 1e-12)
     leg = setup.leg_length
     drop = params.floor + setup.standing_head - head[:, 1] - params.crouch_onset * leg
-    squat = np.arccos(np.clip(1.0 - np.maximum(drop, 0.0) / (leg + radius), -1.0, 1.0))
+    # past the onset the drop enters as a Huber ramp (quadratic over its first _RAMP m): the
+    # angle's sqrt-like start would otherwise turn the headset's millimetre noise into degrees
+    drop = np.where(drop < _RAMP, np.maximum(drop, 0.0) ** 2 / (2.0 * _RAMP), drop - 0.5 * _RAMP)
+    squat = np.arccos(np.clip(1.0 - drop / (leg + radius), -1.0, 1.0))
     # the pelvis at or above the lowest: the span's height at most what is left above it
     above = head[:, 1] - (rel[rig.head][:, 1] - rel[top][:, 1]) - rel[rig.spine[0]][:, 1]
     want = above - (params.floor + setup.lowest_pelvis)
