@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from armatura.anim import sample
+from armatura.app.units import CMU_TO_METERS
 from armatura.io import bvh
 from armatura.io.gltf.reader import read as read_gltf
 from armatura.motion.skating import foot_skating
@@ -109,6 +110,17 @@ def test_walk_onto_blenders_rigify_human_plays_in_blender(
     assert np.ptp(theirs[:, 0, [0, 2]], axis=0).max() > 1.0  # it walks
     seen = foot_skating(theirs[:, -2:], times, ground="lowest")
     assert seen <= source
+    # and back, file to file, onto the CMU skeleton: both ways planted, through float32 glTF
+    back = folder / "back.bvh"
+    done = run_cli("retarget", out.name, "--to", str(WALK), "-o", back.name, cwd=folder)
+    assert done.returncode == 0, done.stderr
+    original, returned = bvh.read(WALK, scale=CMU_TO_METERS), bvh.read(back)
+    steps = np.arange(original.frame_count) * original.frame_time
+    assert returned.frame_count == original.frame_count
+    a = model_positions(original.skeleton, sample(original.clip, original.skeleton, steps))
+    b = model_positions(returned.skeleton, sample(returned.clip, returned.skeleton, steps))
+    height = np.ptp(model_positions(original.skeleton)[:, 1])
+    assert np.mean(np.sum((a - b) ** 2, axis=-1)) / height**2 < 1e-3
 
 
 def test_walk_onto_boxing_plays_in_blender(blender: Any, tmp_path: Path) -> None:
