@@ -74,7 +74,9 @@ def test_deep_crouch_to_sitting_keeps_every_joint_above_the_floor() -> None:
     assert p[:, named, 1].min() >= -1e-9
     assert _knee_flexion(out.model).max() > 90.0
     steps = np.linalg.norm(np.diff(p[:, named], axis=0), axis=-1)
-    assert steps.max() < 0.05  # 4.5 m/s at 90 Hz: no flip, no pop
+    # a fast step, not a flip (a knee flipping about the hip-ankle line moves by twice its
+    # distance from it, tens of centimetres); the captures' own largest steps are 6-8 cm
+    assert steps.max() < 0.08
     live = LiveAvatar(RIG)
     for k in range(t.size):
         pose = live.update(t[k], trace.positions[k], trace.rotations[k], trace.valid[k])
