@@ -2,8 +2,8 @@
 
 :func:`active_ragdoll` starts the ragdoll in the clip's pose and velocity at ``at`` (as
 :func:`~armatura.physics.passive_ragdoll` does: velocities capped, joints moved into their
-ranges, the figure lifted out of the floor) and drives it toward the clip for ``duration``
-seconds with two kinds of muscle, in the manner of PuppetMaster:
+ranges) and drives it toward the clip for ``duration`` seconds with two kinds of muscle, in
+the manner of PuppetMaster:
 
 - **servos**: a PD torque on every joint dof toward the clip's joint angle (a ball joint's
   rotation error as a rotation vector), with gains ``w^2 M`` and ``2 z w M``, where ``M`` is
@@ -19,7 +19,12 @@ seconds with two kinds of muscle, in the manner of PuppetMaster:
 The clip's targets are what the ragdoll can reach: each body's orientation relative to its
 parent body as the clip has it (joints between two bodies that carry none, such as CMU's
 ``lowerback``, keep their start rotation in the ragdoll: their motion is folded into the body
-below), joint angles moved into their ranges, the root where the clip puts it.
+below), joint angles moved into their ranges, the root where the clip puts it, and the whole
+motion raised by the median depth its lowest capsule reaches into the floor (a figure whose
+capsules make its feet thicker than the clip's would otherwise be pinned into the floor and
+bend at the ankles; a hand that brushes the floor for a moment is left to the contacts); a
+start pose still in the floor is lifted out of it, as the passive ragdoll's is (``lifted``
+says by how much in all).
 
 A :class:`Hit` is an impulse (N s) at a point of a body at a time ("an arrow in the left
 forearm"): it is applied in one step, and the struck body's servo and pin strengths drop to
@@ -139,7 +144,7 @@ class ActiveResult:
     """``clip`` (keyed at ``times``, from 0), the ``target`` clip it tracked (the source from
     ``at``, as the ragdoll can reach it, same keys), each body's muscle ``strength (T, B)``
     (1: full, less after a hit), the ``kinetic`` energy (J) and ``lowest`` capsule point (m)
-    at each key, the ``timestep`` (s), how far the start was ``lifted`` (m), and how many
+    at each key, the ``timestep`` (s), how far the motion was ``lifted`` (m), and how many
     joints were ``clamped`` and velocities ``capped`` at the start."""
 
     clip: Clip
@@ -294,6 +299,12 @@ def active_ragdoll(
         spec, start, sample(clip, skeleton, np.clip(times, clip.start, clip.end))
     )
     q_all, _ = clamp_coordinates(spec, to_coordinates(spec, wanted))
+    lifted = 0.0
+    if spec.joint_type[0] == "free":  # raise the motion by how deep it usually is in the floor
+        low = float(np.median(lowest_point(spec, from_coordinates(spec, start, q_all))))
+        if low < 0.0:
+            lifted = -low
+            q_all[:, 1] += lifted
     target = from_coordinates(spec, start, q_all)
     keep_below = ~np.isin(np.arange(len(skeleton)), spec.body_joint)  # fingers: the clip's
     target = Pose(
@@ -308,12 +319,11 @@ def active_ragdoll(
     velocities, capped = cap_velocities(spec, v_all[0])
     velocities = stop_at_limits(spec, coordinates, velocities)
     _, clamped = clamp_coordinates(spec, to_coordinates(spec, wanted[1]))
-    lifted = 0.0
-    if spec.joint_type[0] == "free":
+    if spec.joint_type[0] == "free":  # and the start out of the floor
         low = float(lowest_point(spec, from_coordinates(spec, start, coordinates)))
         if low < 0.0:
-            lifted = -low
-            coordinates[1] += lifted
+            lifted -= low
+            coordinates[1] -= low
     placed = from_coordinates(spec, start, coordinates)
     touching = sorted(
         overlapping_pairs(local_to_model(skeleton, placed)[spec.body_joint], spec.capsule,
