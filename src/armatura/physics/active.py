@@ -20,7 +20,8 @@ The clip's targets are what the ragdoll can reach: each body's orientation relat
 parent body as the clip has it (joints between two bodies that carry none, such as CMU's
 ``lowerback``, keep their start rotation in the ragdoll: their motion is folded into the body
 below), joint angles moved into their ranges, the root where the clip puts it, and the whole
-motion raised by the median depth its lowest capsule reaches into the floor (a figure whose
+motion raised by the median depth its lowest capsule reaches into the floor over the whole
+clip (a figure whose
 capsules make its feet thicker than the clip's would otherwise be pinned into the floor and
 bend at the ankles; a hand that brushes the floor for a moment is left to the contacts); a
 start pose still in the floor is lifted out of it, as the passive ragdoll's is (``lifted``
@@ -235,6 +236,17 @@ def reachable_pose(spec: RagdollSpec, start: Pose, poses: Pose) -> Pose:
     return Pose(translation, rotation, scale)
 
 
+def _floor_lift(spec: RagdollSpec, clip: Clip, start: Pose) -> float:
+    """How far to raise ``clip`` (m): the median depth of its lowest capsule under the floor
+    over the whole clip (at 30 frames a second, as the ragdoll built on ``start`` takes it)."""
+    if spec.joint_type[0] != "free":
+        return 0.0
+    count = max(2, round((clip.end - clip.start) * 30.0) + 1)
+    poses = sample(clip, spec.skeleton, np.linspace(clip.start, clip.end, count))
+    q, _ = clamp_coordinates(spec, to_coordinates(spec, reachable_pose(spec, start, poses)))
+    return max(0.0, -float(np.median(lowest_point(spec, from_coordinates(spec, start, q)))))
+
+
 def _body_targets(spec: RagdollSpec, pose: Pose) -> tuple[Float, Float]:
     """Centres of mass ``(..., B, 3)`` and rotations ``(..., B, 3, 3)`` of the bodies."""
     frames = local_to_model(spec.skeleton, pose)[..., spec.body_joint, :, :]
@@ -299,12 +311,8 @@ def active_ragdoll(
         spec, start, sample(clip, skeleton, np.clip(times, clip.start, clip.end))
     )
     q_all, _ = clamp_coordinates(spec, to_coordinates(spec, wanted))
-    lifted = 0.0
-    if spec.joint_type[0] == "free":  # raise the motion by how deep it usually is in the floor
-        low = float(np.median(lowest_point(spec, from_coordinates(spec, start, q_all))))
-        if low < 0.0:
-            lifted = -low
-            q_all[:, 1] += lifted
+    lifted = _floor_lift(spec, clip, start)
+    q_all[:, 1] += lifted
     target = from_coordinates(spec, start, q_all)
     keep_below = ~np.isin(np.arange(len(skeleton)), spec.body_joint)  # fingers: the clip's
     target = Pose(
