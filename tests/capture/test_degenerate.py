@@ -114,3 +114,22 @@ def test_round_trip_law(seed: int, size: float, angle: float) -> None:
     assert mapping.scale == pytest.approx(size)
     back = retarget(mapping.inverse(), retarget(mapping, pose))
     np.testing.assert_allclose(_positions(s, back), _positions(s, pose), atol=1e-9)
+
+
+def test_plant_without_toes() -> None:
+    """A figure with no toe joints plants its ankles alone."""
+    s = humanoid_skeleton()
+    keep = [j for j, n in enumerate(s.names) if "Toes" not in n]
+    new = {old: k for k, old in enumerate(keep)}
+    bare = Skeleton(
+        tuple(s.names[j] for j in keep),
+        np.array([new.get(int(s.parents[j]), -1) for j in keep]),
+        Pose(s.rest.translation[keep], s.rest.rotation[keep], s.rest.scale[keep]),
+    )
+    bones = find_bone_map(bare)
+    assert "leftToes" not in bones.roles
+    times = np.arange(20) / 20.0
+    pose = bare.rest.broadcast_to((20,))
+    moved = transfer(retarget_map(find_bone_map(s), bones), s.rest.broadcast_to((20,)), times)
+    assert moved.pose.shape == pose.shape == (20,)
+    assert set(moved.contacts) == {"leftFoot", "rightFoot"}

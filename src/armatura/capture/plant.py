@@ -166,10 +166,12 @@ def plant(
         rotation[rows, chain[0]] = solved.rotations_local[:, 0]
         rotation[rows, chain[1]] = solved.rotations_local[:, 1]
         keep = rot_model[rows, j_end]  # the end joint keeps its model rotation
+        have = None
         if toe_goal is not None and toe is not None:
+            have = model[rows][:, bones[toe]] - model[rows][:, j_end]
+        if toe_goal is not None and have is not None and np.linalg.norm(have, axis=-1).min() > 0:
             after = Pose(pose.translation[rows], rotation[rows], pose.scale[rows])
             placed = local_to_model(skeleton, after)[..., :3, 3]
-            have = model[rows][:, bones[toe]] - model[rows][:, j_end]
             want = toe_goal[rows] - placed[:, j_end]
             want = np.where(np.linalg.norm(want, axis=-1)[:, None] > 0, want, have)
             swing = quat.slerp(
