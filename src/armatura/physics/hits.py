@@ -174,7 +174,7 @@ def hit_test(
     distance = t[rows, body]
     hit = np.isfinite(distance) & (distance <= limit)
     d = d / np.linalg.norm(d, axis=-1, keepdims=True)
-    point = o + distance[:, None] * d
+    point = o + np.where(np.isfinite(distance), distance, 0.0)[:, None] * d
     u = (b - a)[body]
     uu = np.maximum(_dot(u, u), 1e-300)
     s = np.clip(_dot(point - a[body], u) / uu, 0.0, 1.0)
