@@ -77,7 +77,7 @@ def solve(
         Path | None,
         typer.Option(
             "--map",
-            help='A TOML file naming the avatar\'s joints by role ([roles] head = "Head_M").',
+            help='A TOML file naming the avatar\'s joints by role (\\[roles] head = "Head_M").',
         ),
     ] = None,
 ) -> None:
