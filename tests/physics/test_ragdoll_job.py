@@ -162,17 +162,20 @@ def test_active_follows_the_walk_and_a_hit_knocks_the_arm(tmp_path: Path) -> Non
 
 
 def test_hit_errors(tmp_path: Path) -> None:
-    shutil.copy(WALK, tmp_path / "walk.bvh")
+    walk = shutil.copy(WALK, tmp_path / "walk.bvh")
     skeleton = read_bvh_in_meters(WALK)[0].skeleton
     assert parse_hit("LeftElbow:0,0,5@1", skeleton) == ("LeftElbow", (0, 0, 5), 1.0)
-    for args, message in (
-        (["--hit", "LeftElbow:0,0,5@0"], "--hit: needs --active"),
-        (["--active", "--hit", "LeftElbow:0,5@0"], "three impulse components"),
-        (["--active", "--hit", "Tail:0,0,5@0"], "no joint 'Tail'"),
-        (["--active", "--duration", "0.5", "--hit", "LeftElbow:0,0,5@2"], "within the 0.5 s"),
+    done = run_cli("ragdoll", "walk.bvh", "--at", "4", "--hit", "LeftElbow:0,0,5@0", "-o",
+                   "x.glb", cwd=tmp_path)  # fmt: skip
+    assert done.returncode == 1
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and "--hit: needs --active" in lines[0], done.stderr
+    for hits, duration, message in (
+        (["LeftElbow:0,5@0"], 1.0, "three impulse components"),
+        (["Tail:0,0,5@0"], 1.0, "no joint 'Tail'"),
+        (["LeftElbow:0,0,5@2"], 0.5, "within the 0.5 s"),
     ):
-        done = run_cli("ragdoll", "walk.bvh", "--at", "4", *args, "-o", "x.glb", cwd=tmp_path)
-        assert done.returncode == 1
-        lines = done.stderr.strip().splitlines()
-        assert len(lines) == 1 and message in lines[0], done.stderr
-        assert not (tmp_path / "x.glb").exists()
+        with pytest.raises(ValidationError, match=message):
+            run_ragdoll(walk, at=4.0, duration=duration, active=True, hits=hits,
+                        output=tmp_path / "x.glb")  # fmt: skip
+    assert not (tmp_path / "x.glb").exists()
