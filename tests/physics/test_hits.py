@@ -205,3 +205,23 @@ def test_many_rays_in_blocks_and_against_mujoco_mj_ray() -> None:
     assert found.sum() > count // 4
     # within 0.02 mm: the MJCF text keeps fewer digits than armatura's arrays
     assert np.abs(theirs[found] - got.distance[found]).max() < 2e-5
+
+
+def test_hit_test_keeps_the_rays_batch_shape() -> None:
+    skeleton = read_bvh_in_meters(WALK)[0].skeleton
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        spec = ragdoll_from_skeleton(skeleton)
+    rng = np.random.default_rng(5)
+    centre = local_to_model(skeleton, skeleton.rest)[0, :3, 3]
+    direction = centre + rng.normal(0, 0.3, (2, 5, 3)) - [0.0, 0.0, 3.0]
+    origin = np.array([0.0, 0.0, 3.0])  # one origin for all ten rays
+    got = hit_test(spec, skeleton.rest, origin, direction)
+    flat = hit_test(spec, skeleton.rest, np.tile(origin, (10, 1)), direction.reshape(10, 3))
+    assert got.hit.shape == (2, 5) and got.point.shape == (2, 5, 3)
+    assert np.array_equal(got.body.ravel(), flat.body)
+    assert np.array_equal(got.distance.ravel(), flat.distance)
+    one = hit_test(spec, skeleton.rest, origin, direction[0, 0])
+    assert one.hit.shape == () and one.distance == flat.distance[0]
+    with pytest.raises(ValidationError, match="expected shapes that broadcast"):
+        hit_test(spec, skeleton.rest, np.zeros((3, 3)), np.ones((2, 3)))

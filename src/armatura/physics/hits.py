@@ -152,19 +152,37 @@ def hit_test(
     *,
     max_distance: ArrayLike = np.inf,
 ) -> HitTest:
-    """The nearest body each ray ``(R, 3)`` hits within ``max_distance`` (m, a number or
-    ``(R,)``) on the ragdoll in ``pose`` (one pose ``(J, .)``; module doc)."""
+    """The nearest body each ray ``(..., 3)`` hits within ``max_distance`` (m, broadcast
+    over the rays) on the ragdoll in ``pose`` (one pose ``(J, .)``; module doc); the
+    fields of the result have the rays' batch shape."""
     if pose.shape != ():
         raise ValidationError(f"pose: expected one pose (J, .), got batch shape {pose.shape}")
-    o = finite(origin, "origin", (3,)).reshape(-1, 3)
-    d = finite(direction, "direction", (3,)).reshape(-1, 3)
-    if o.shape != d.shape:
+    o_in = finite(origin, "origin", (3,))
+    d_in = finite(direction, "direction", (3,))
+    limit_in = np.asarray(max_distance, dtype=np.float64)
+    try:
+        batch = np.broadcast_shapes(o_in.shape[:-1], d_in.shape[:-1], limit_in.shape)
+    except ValueError:
         raise ValidationError(
-            f"origin, direction: expected the same shape, got {o.shape}, {d.shape}"
-        )
-    limit = np.broadcast_to(np.asarray(max_distance, dtype=np.float64), (len(o),))
-    if np.any(np.isnan(limit)) or np.any(limit < 0):
+            "origin, direction, max_distance: expected shapes that broadcast, got "
+            f"{o_in.shape}, {d_in.shape}, {limit_in.shape}"
+        ) from None
+    if np.any(np.isnan(limit_in)) or np.any(limit_in < 0):
         raise ValidationError("max_distance: expected distances >= 0")
+    o = np.broadcast_to(o_in, (*batch, 3)).reshape(-1, 3)
+    d = np.broadcast_to(d_in, (*batch, 3)).reshape(-1, 3)
+    limit = np.broadcast_to(limit_in, batch).reshape(-1)
+    flat = _nearest(spec, pose, o, d, limit)
+    return HitTest(
+        *(np.reshape(getattr(flat, f), (*batch, *np.shape(getattr(flat, f))[1:])) for f in _FIELDS)
+    )
+
+
+_FIELDS = ("hit", "body", "joint", "distance", "point", "normal", "local")
+
+
+def _nearest(spec: RagdollSpec, pose: Pose, o: Float, d: Float, limit: Float) -> HitTest:
+    """:func:`hit_test` for flat rays ``(R, 3)`` and limits ``(R,)``."""
     frames = local_to_model(spec.skeleton, pose)[spec.body_joint]
     ends = np.einsum("bij,bkj->bki", frames[:, :3, :3], spec.capsule) + frames[:, None, :3, 3]
     a, b = ends[:, 0], ends[:, 1]
