@@ -211,13 +211,14 @@ def _nearest(spec: RagdollSpec, pose: Pose, o: Float, d: Float, limit: Float) ->
 
 
 def segment_test(spec: RagdollSpec, pose: Pose, start: ArrayLike, end: ArrayLike) -> HitTest:
-    """The nearest body each segment ``start -> end`` ``(R, 3)`` touches (a ray from ``start``
-    no longer than the segment); a zero-length segment hits only where it starts inside."""
-    p = finite(start, "start", (3,)).reshape(-1, 3)
-    q = finite(end, "end", (3,)).reshape(-1, 3)
+    """The nearest body each segment ``start -> end`` ``(..., 3)`` touches (a ray from
+    ``start`` no longer than the segment); a zero-length segment hits only where it starts
+    inside."""
+    p = finite(start, "start", (3,))
+    q = finite(end, "end", (3,))
     if p.shape != q.shape:
         raise ValidationError(f"start, end: expected the same shape, got {p.shape}, {q.shape}")
     span = q - p
     length = np.linalg.norm(span, axis=-1)
-    direction = np.where((length > 1e-12)[:, None], span, np.array([0.0, 1.0, 0.0]))
+    direction = np.where((length > 1e-12)[..., None], span, np.array([0.0, 1.0, 0.0]))
     return hit_test(spec, pose, p, direction, max_distance=length)
