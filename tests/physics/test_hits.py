@@ -39,6 +39,13 @@ def test_ray_capsule_on_the_cap_off_axis() -> None:
     assert t == pytest.approx(3.0 - 1.4, abs=1e-12)
 
 
+def test_ray_capsule_zero_length_is_a_sphere() -> None:
+    # a sphere of radius 0.5 at (0, 1, 0): from (0.3, 1, -5) along +Z it meets z = -0.4
+    centre = np.array([[0.0, 1.0, 0.0]])
+    t = ray_capsule([[0.3, 1.0, -5.0], [0.6, 1.0, -5.0]], [[0, 0, 1]] * 2, centre, centre, R)
+    assert t[0, 0] == pytest.approx(5.0 - 0.4, abs=1e-12) and np.isinf(t[1, 0])
+
+
 def test_ray_capsule_misses() -> None:
     origins = [[0, 0, -5], [0.6, 5, 0], [0, 1.6, -5], [0, 0, -5], [0, 2, -5]]
     directions = [[0, 0, -1], [0, -1, 0], [0, 0, 1], [1, 0, 0], [0, 0.1, 1]]
