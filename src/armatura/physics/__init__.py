@@ -12,6 +12,10 @@
 - :func:`hit_test` / :func:`segment_test` (:mod:`~armatura.physics.hits`): rays and segments
   against the capsules of a posed ragdoll, vectorized over rays.
 - :mod:`~armatura.physics.coords`: poses as generalized coordinates and back.
+- Spring bones (:mod:`~armatura.physics.springs`, :mod:`~armatura.physics.springs_step`,
+  :mod:`~armatura.physics.springs_collide`): :func:`spring_rig` of :class:`SpringChain` and
+  :class:`Collider`, :func:`bake_springs` over a clip (``springs_step.simulate`` on model
+  matrices, live ``springs_step.start`` / ``step``); no tail ends inside a collider.
 
 ``mujoco`` is imported only by :mod:`armatura.physics._mujoco`, inside its functions: importing
 this package does not load it (``pip install armatura[physics]`` installs it).
@@ -25,9 +29,12 @@ from armatura.physics.passive import PassiveResult, lowest_point, passive_ragdol
 from armatura.physics.ragdoll_spec import RagdollSpec
 from armatura.physics.rig import ragdoll_from_skeleton
 from armatura.physics.settings import Prop, Settings
+from armatura.physics.springs import Collider, SpringChain, SpringRig, spring_rig
+from armatura.physics.springs_step import SpringResult, SpringState, bake_springs
 
 __all__ = [
     "ActiveResult",
+    "Collider",
     "Drive",
     "Hit",
     "HitTest",
@@ -36,7 +43,12 @@ __all__ = [
     "Push",
     "RagdollSpec",
     "Settings",
+    "SpringChain",
+    "SpringResult",
+    "SpringRig",
+    "SpringState",
     "active_ragdoll",
+    "bake_springs",
     "export_mjcf",
     "fitted_radii",
     "hit_test",
@@ -46,4 +58,5 @@ __all__ = [
     "ragdoll_from_skeleton",
     "segment_test",
     "settle_time",
+    "spring_rig",
 ]
