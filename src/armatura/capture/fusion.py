@@ -51,7 +51,9 @@ from armatura.capture.imu import GRAVITY, ImuReadings, _vector3, magnetic_field
 from armatura.errors import ValidationError
 from armatura.math import quat
 
-__all__ = ["Fusion", "FusionSettings", "fuse", "initial_orientation", "latency_error", "predict"]
+__all__ = [
+    "Fusion", "FusionSettings", "fuse", "initial_orientation", "latency_error", "madgwick", "predict",
+]  # fmt: skip
 
 _UP = np.array([0.0, 1.0, 0.0])
 
@@ -63,7 +65,7 @@ class FusionSettings:
 
     tilt_gain: float = 0.3
     yaw_gain: float = 0.3
-    bias_gain: float = 0.01
+    bias_gain: float = 0.1
     accel_gate: float = 0.2
     magnet_gate: float = 0.1
     inclination_gate: float = float(np.radians(5.0))
@@ -238,3 +240,29 @@ def latency_error(
     w = np.clip((when - t[k]) / (t[k + 1] - t[k]), 0.0, 1.0)
     target = quat.slerp(tru[..., k, :], tru[..., k + 1, :], w)
     return quat.angle_between(est[..., keep, :], target)
+
+
+#: ahrs's earth frame (x north, y west, z up) in armatura's world (north -Z, west -X, up +Y).
+_NWU_TO_WORLD = np.array([-0.5, 0.5, 0.5, 0.5])
+
+
+def madgwick(readings: ImuReadings, *, gain: float | None = None) -> Float:
+    """Orientations ``(..., T, 4)`` from Madgwick's filter (Madgwick, Harrison and Vaidyanathan
+    2011) as the ``ahrs`` package implements it (``ahrs.filters.Madgwick``, MARG form), on
+    the same ``readings``, turned from ahrs's north-west-up earth frame into armatura's world.
+    ``gain`` is its beta (default: ahrs's, 0.041). Needs ``ahrs`` (the ``test`` extra); each
+    headset runs ahrs's own per-sample Python loop at the mean sample rate."""
+    if not isinstance(readings, ImuReadings):
+        raise ValidationError(f"readings: expected ImuReadings, got {type(readings).__name__}")
+    from ahrs.filters import Madgwick
+
+    options = {} if gain is None else {"gain": positive(gain, "gain")}
+    batch = readings.gyro.shape[:-2]
+    gyro = readings.gyro.reshape(-1, readings.times.size, 3)
+    accel = readings.accel.reshape(gyro.shape)
+    magnet = readings.magnet.reshape(gyro.shape)
+    out = np.empty((gyro.shape[0], readings.times.size, 4))
+    for n in range(gyro.shape[0]):  # one headset at a time: ahrs takes (T, 3) arrays
+        run = Madgwick(gyr=gyro[n], acc=accel[n], mag=magnet[n], frequency=readings.rate, **options)
+        out[n] = quat.multiply(_NWU_TO_WORLD, np.asarray(run.Q)[:, [1, 2, 3, 0]])
+    return quat.normalize(out.reshape((*batch, readings.times.size, 4)))

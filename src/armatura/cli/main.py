@@ -22,6 +22,7 @@ from armatura.cli import (
     demo,
     gait,
     ik,
+    imu,
     info,
     lipsync,
     machine,
@@ -71,6 +72,9 @@ for _name, _function, _help in _COMMANDS:
 app.add_typer(ik.app, name="ik", help="Solve IK on a motion file; compare the IK solvers.")
 app.add_typer(
     vr.app, name="vr", help="The VR avatar: full body from a headset and two controllers."
+)
+app.add_typer(
+    imu.app, name="imu", help="Head-tracker IMU: simulate readings, fuse them into a trace."
 )
 
 
