@@ -54,7 +54,10 @@ the shape of Final IK's VRIK (http://www.root-motion.com/finalikdox/html/page16.
    leg splay is a T- or A-pose artefact, not a stance), at the rest pose's ankle height but
    at least the anthropometric 0.039 of the stature; as the hips come within ``sit_reach``
    leg lengths of the ankles' height the feet move forward (a deep squat, sitting on the
-   floor), so the legs never fold onto themselves. Two-bone IK hip-knee-ankle with the knee
+   floor), and the ankle target stays ``fold_reach`` leg lengths from the hip
+   (:func:`~armatura.vr.solver_limbs.unfold`), so the legs never fold onto themselves; a
+   weight shift over a foot is no step (``StepParams.lateral_support``). Two-bone IK
+   hip-knee-ankle with the knee
    pole of :func:`~armatura.vr.solver_limbs.knee_pole`: the anatomical hinge about the
    lateral axis of the foot and the pelvis, continuous for any ankle position (no knee flip
    as the ankle passes under the hip), turning up as the hips come down to the ankles; the
@@ -147,7 +150,6 @@ class SolverParams:
     crouch_onset: float = 0.1
     squat_lean: float = 0.5
     sit_reach: float = 0.5
-    knee_time_constant: float = 0.05
     fold_reach: float = 0.35
     max_lean: float = math.radians(70.0)
 
@@ -164,7 +166,7 @@ class SolverParams:
                 )
         for name in ("yaw_time_constant", "elbow_time_constant", "max_twist", "clavicle_limit",
                      "elbow_pole_weight", "dropout_blend", "reset_gap", "reach_twist",
-                     "reach_onset", "max_lean", "crouch_onset", "knee_time_constant"):  # fmt: skip
+                     "reach_onset", "max_lean", "crouch_onset"):  # fmt: skip
             if getattr(self, name) < 0.0:
                 raise ValidationError(f"{name}: expected a number >= 0, got {getattr(self, name)}")
         if not 0.0 <= self.leg_soft < 1.0:
@@ -466,8 +468,12 @@ def _crouch_lean(setup: Setup, rel: dict[int, Float], heading: Float, head: Floa
     the heading frame) gives that angle."""
     rig, params = setup.rig, setup.params
     top = rig.neck[0] if rig.neck else rig.head
-    span = quat.rotate(quat.conjugate(heading), rel[top] - rel[rig.spine[0]])
-    y, z = span[:, 1], span[:, 2]
+    span = rel[top] - rel[rig.spine[0]]
+    # the heading turns about +Y: its forward is (2 w y, 0, 1 - 2 y^2)
+    qy, qw = heading[:, 1], heading[:, 3]
+    ahead = 2.0 * qw * qy * span[:, 0] + (1.0 - 2.0 * qy * qy) * span[:, 2]
+    c, s = math.cos(params.trunk_lean), math.sin(params.trunk_lean)  # the posture lean first
+    y, z = span[:, 1] * c - ahead * s, span[:, 1] * s + ahead * c
     radius = np.maximum(np.hypot(y, z), 1e-12)
     leg = setup.leg_length
     drop = params.floor + setup.standing_head - head[:, 1] - params.crouch_onset * leg
@@ -480,6 +486,24 @@ def _crouch_lean(setup: Setup, rel: dict[int, Float], heading: Float, head: Floa
     want = above - (params.floor + setup.lowest_pelvis)
     floor = np.arccos(np.clip(want / radius, -1.0, 1.0)) - np.abs(np.arctan2(z, y))
     return np.clip(np.maximum(params.squat_lean * squat, floor), 0.0, params.max_lean)
+
+
+def _lean_offsets(rig: AvatarRig, rel: dict[int, Float], lean: Float) -> dict[int, Float]:
+    """The torso chain's positions relative to the pelvis ``rel`` with every spine joint's
+    world rotation turned by ``lean (N, 4)`` first: the bones the spine joints own (up to the
+    first neck joint) turn about the first spine joint, the neck's follow unturned (the same
+    as :func:`_chain_offsets` of the leaned deltas, without its forward kinematics)."""
+    spine0 = rig.spine[0]
+    turned = [*rig.spine[1:], rig.neck[0] if rig.neck else rig.head]
+    arms = np.stack([rel[j] - rel[spine0] for j in turned], axis=1)
+    moved = quat.rotate(lean[:, None], arms) + rel[spine0][:, None]
+    out = dict(rel)
+    for k, j in enumerate(turned):
+        out[j] = moved[:, k]
+    top = turned[-1]
+    for j in [*rig.neck[1:], rig.head] if rig.neck else []:
+        out[j] = out[top] + (rel[j] - rel[top])
+    return out
 
 
 def _posture(
@@ -498,17 +522,16 @@ def _posture(
     count = heading.shape[0]
     chain = [rig.pelvis, *rig.spine, *rig.neck, rig.head]
     chest, n_spine = rig.spine[-1], len(rig.spine)
-    if params.trunk_lean != 0.0:
-        lean = quat.from_rotvec(quat.rotate(heading, np.array([params.trunk_lean, 0.0, 0.0])))
-        for j in rig.spine:
-            deltas[j] = quat.multiply(lean, deltas[j])
     rel = _chain_offsets(chain, skeleton, deltas, p0, count)
+    bend: Float | float = params.trunk_lean
     if params.max_lean > 0.0:
-        bend = _crouch_lean(setup, rel, heading, head_position)
-        lean = quat.from_rotvec(quat.rotate(heading, np.array([1.0, 0.0, 0.0])) * bend[:, None])
+        bend = params.trunk_lean + _crouch_lean(setup, rel, heading, head_position)
+    if np.any(bend != 0.0):  # one turn about the heading's left axis, all spine joints
+        axis = quat.rotate(heading, np.array([1.0, 0.0, 0.0]))
+        lean = quat.from_rotvec(axis * np.reshape(bend, (-1, 1)))
         for j in rig.spine:
             deltas[j] = quat.multiply(lean, deltas[j])
-        rel = _chain_offsets(chain, skeleton, deltas, p0, count)
+        rel = _lean_offsets(rig, rel, lean)
     plan_pelvis = head_position - rel[rig.head]
     if params.reach_twist > 0:
         both = valid[:, 1] & valid[:, 2]

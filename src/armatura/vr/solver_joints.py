@@ -177,8 +177,7 @@ def pose_joints(
             limb = rig.limbs[s]
             result = leg(limb, skeleton, prot, ppos, goals.feet, s, p0, q0, params.leg_soft,
                          None if goals.chains is None else goals.chains[limb.thigh],
-                         deltas[rig.pelvis], clock, params.knee_time_constant,
-                         params.fold_reach)  # fmt: skip
+                         deltas[rig.pelvis], params.fold_reach)  # fmt: skip
             solved[limb.thigh], solved[limb.shin] = result.rotations_local.transpose(1, 0, 2)
         if j in solved:
             local[:, j] = solved[j]

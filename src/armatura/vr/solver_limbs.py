@@ -43,6 +43,8 @@ __all__ = [
 
 _EYE = np.eye(3)
 _UP = np.array([0.0, 1.0, 0.0])
+_ZYX = np.array([2, 1, 0])
+_FLIP = np.array([1.0, 0.0, -1.0])
 _ELBOW = np.array([0.0, 0.0, 1.0])  # anatomical flexion in the rest model frame: forward
 _KNEE = np.array([0.0, 0.0, -1.0])  # and back
 _YZX = np.array([1, 2, 0])
@@ -387,16 +389,25 @@ def knee_pole(hip: Float, ankle: Float, forward: Float, heading: Float, leg_leng
     the hinge is least defined and the knee could go through the floor) the direction turns
     up, smoothly: up weighs
     ``2 (1 - h / (leg_length / 2))^2`` for a hip ``h`` above the ankle, below half the leg."""
-    pelvis = quat.rotate(heading, np.array([0.0, 0.0, 1.0]))
-    agree = np.maximum((pelvis * forward).sum(axis=-1), 0.0)  # none when opposite
-    ahead = forward + agree[:, None] * pelvis
-    ahead[:, 1] = 0.0
-    ahead = _unit_or(ahead, forward)
-    lateral = _cross(_UP, ahead)
-    u = _unit_or(ankle - hip, -_UP)
-    low = np.clip(1.0 - (hip[:, 1] - ankle[:, 1]) / (0.5 * leg_length), 0.0, 1.0)
-    bend = _cross(u, lateral) + 1e-3 * ahead + (2.0 * low * low)[:, None] * _UP
-    return _unit_or(_reject_unit(bend, u), _perpendicular(u))
+    # the heading is a turn about +Y: its forward is (2 w y, 0, 1 - 2 y^2)
+    qy, qw = heading[:, 1], heading[:, 3]
+    pelvis = np.stack([2.0 * qw * qy, np.zeros_like(qy), 1.0 - 2.0 * qy * qy], -1)
+    agree = np.maximum(np.einsum("ij,ij->i", pelvis, forward), 0.0)  # none when opposite
+    ahead = forward + agree[:, None] * pelvis  # horizontal, length >= 1 (forward is unit)
+    ahead = ahead / np.sqrt(np.einsum("ij,ij->i", ahead, ahead))[:, None]
+    lateral = ahead[:, _ZYX] * _FLIP  # up x ahead
+    to_ankle = ankle - hip
+    u = to_ankle / np.maximum(np.sqrt(np.einsum("ij,ij->i", to_ankle, to_ankle)), 1e-12)[:, None]
+    low = np.clip(1.0 - (hip[:, 1] - ankle[:, 1]) * (2.0 / leg_length), 0.0, 1.0)
+    bend = _cross(u, lateral) + 1e-3 * ahead
+    bend[:, 1] += 2.0 * low * low
+    bend -= np.einsum("ij,ij->i", bend, u)[:, None] * u
+    width = np.sqrt(np.einsum("ij,ij->i", bend, bend))
+    small = width <= 1e-9
+    if np.any(small):  # the ankle on the hip, or the bend along the axis: any perpendicular
+        bend = np.where(small[:, None], _perpendicular(_unit_or(u, -_UP)), bend)
+        width = np.where(small, 1.0, width)
+    return np.asarray(bend / width[:, None])
 
 
 def unfold(hip: Float, ankle: Float, forward: Float, least: float) -> Float:
@@ -406,11 +417,13 @@ def unfold(hip: Float, ankle: Float, forward: Float, least: float) -> Float:
     sitting down), and no knee folds past about 140 degrees. The smallest ``s >= 0`` with
     ``|ankle + s forward - hip| = least``, continuous in its inputs."""
     e = ankle - hip
+    gap = least * least - (e * e).sum(axis=-1)
+    if not np.any(gap > 0.0):
+        return ankle
     ahead = forward.copy()
     ahead[:, 1] = 0.0
     ahead = _unit_or(ahead, np.array([0.0, 0.0, 1.0]))
     along = (e * ahead).sum(axis=-1)
-    gap = least * least - (e * e).sum(axis=-1)
     step = np.where(gap > 0.0, -along + np.sqrt(np.maximum(along * along + gap, 0.0)), 0.0)
     return ankle + step[:, None] * ahead
 
@@ -427,14 +440,11 @@ def leg(
     soft: float = 0.0,
     rest_chain: tuple[Float, Float] | None = None,
     heading: Float | None = None,
-    clock: Clock | None = None,
-    time_constant: float = 0.0,
     fold: float = 0.0,
 ) -> Chain:
     """Two-bone IK hip-knee-ankle to the planned ankle, the knee pole :func:`knee_pole` (the
-    pelvis's ``heading (N, 4)``, default the foot's alone; low-passed by ``clock`` with
-    ``time_constant`` where given; ``fold``: the ankle target kept that many leg lengths
-    from the hip, :func:`unfold`);
+    pelvis's ``heading (N, 4)``, a turn about +Y, default the foot's alone; ``fold``: the
+    ankle target kept that many leg lengths from the hip, :func:`unfold`);
     ``soft`` eases the reach near full extension (:func:`armatura.ik.two_bone.soft_distance`),
     where the knee's position is most sensitive to the hip-ankle distance."""
     joints = [limb.thigh, limb.shin, limb.foot]
@@ -444,12 +454,10 @@ def leg(
     length = float(np.linalg.norm(t_loc[1]))
     leg_length = length + float(np.linalg.norm(t_loc[2]))
     if heading is None:
-        heading = quat.from_two_vectors(np.array([0.0, 0.0, 1.0]), forward)
+        heading = quat.from_axis_angle(_UP, np.arctan2(forward[:, 0], forward[:, 2]))
     if fold > 0.0:
         ankle = unfold(hip, ankle, forward, fold * leg_length)
     bend = knee_pole(hip, ankle, forward, heading, leg_length)
-    if clock is not None and time_constant > 0.0:
-        bend = clock.lowpass(f"knee{side}", bend, time_constant)
     pole = 0.5 * (hip + ankle) + length * bend
     return chain_ik(prot, ppos, t_loc, r_loc, ankle, pole, soft=soft)
 
