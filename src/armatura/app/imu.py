@@ -49,7 +49,7 @@ def capture_head(path: str | os.PathLike[str]) -> tuple[str, Float, Float, Float
         raise ValidationError(f"{p}: expected a .bvh motion capture file, got {p.suffix!r}")
     data, _ = read_bvh_in_meters(p)
     head = find_bone_map(data.skeleton)["head"]
-    times = np.arange(data.frame_count) * data.frame_time
+    times = np.arange(data.frame_count, dtype=np.float64) * float(data.frame_time)
     model = local_to_model(data.skeleton, sample(data.clip, data.skeleton, times))[:, head]
     return data.skeleton.names[head], times, quat.from_matrix(model[:, :3, :3]), model[:, :3, 3]
 
