@@ -392,3 +392,19 @@ def test_avatar_pose_model_is_fk_of_its_pose(walk: Walk, walk_pose) -> None:  # 
     assert out.pose.shape == (len(trace.times),)
     np.testing.assert_allclose(out.model, local_to_model(s, out.pose), atol=1e-12)
     np.testing.assert_allclose(out.pose.translation[:, 0], out.model[:, 0, :3, 3], atol=1e-12)
+
+
+def test_clavicle_reach_is_continuous_with_the_target_in_line() -> None:
+    """A target out of reach almost in line with the shoulder (the arm straight out to the
+    side, beyond it): no turn of the clavicle brings it closer, and the shrug must not swing a
+    full ``limit`` about an ill-defined axis. Targets a hair either side of the line give
+    shoulders within a millimetre (Boxing_Toes' right shoulder once jumped 13.6 cm a frame)."""
+    from armatura.vr.solver_limbs import clavicle_reach
+
+    rest = np.array([0.15, 0.0, 0.0])
+    eps = np.array([1e-5, -1e-5, 1e-4, -1e-4])
+    target = np.stack([np.full(4, 0.9), eps, np.zeros(4)], -1)  # 0.75 m past the shoulder
+    shrug = np.tile(quat.identity(), (4, 1))
+    out = clavicle_reach(shrug, rest, target, 0.6, np.radians(20.0))
+    shoulders = quat.rotate(out, rest)
+    assert np.abs(shoulders - rest).max() < 1e-3

@@ -204,8 +204,12 @@ def clavicle_reach(
         axis = quat.cross(shoulder, target)
         sin = np.linalg.norm(axis, axis=-1) / np.maximum(
             length * np.linalg.norm(target, axis=-1), 1e-12)  # fmt: skip
-        # d|t - s| / d(angle) = -|s| sin(angle between s and t)
+        # d|t - s| / d(angle) = -|s| sin(angle between s and t); never past that angle
+        # (turning beyond pointing at the target moves the shoulder away again): with the
+        # target in line with the shoulder no turn helps, and none is made
+        between = np.arctan2(np.linalg.norm(axis, axis=-1), np.sum(shoulder * target, axis=-1))
         step = np.clip(np.maximum(gap, 0.0) / np.maximum(length * sin, 1e-3), 0.0, limit)
+        step = np.minimum(step, between)
         norm = np.linalg.norm(axis, axis=-1, keepdims=True)
         # shoulder and target in line: no turn about their cross product closes the gap
         step = np.where(norm[:, 0] > 1e-12, step, 0.0)
