@@ -1,0 +1,339 @@
+"""Faces from tracked landmarks: blendshape weights in [0, 1] per frame (see docs/capture.md).
+
+The face model is linear: landmark ``l`` of a face with weights ``w (K,)`` sits at
+``n_l + sum_k w_k d_kl`` in the face's model frame (``n (L, 3)`` the neutral positions of the
+landmark vertices, ``d (K, L, 3)`` the targets' deltas there), and a tracker sees it through a
+rigid head pose, ``y_tl = R_t (n_l + D_l w_t) + t_t + noise``. :func:`solve_face` inverts that:
+
+1. **Head pose** (:func:`~armatura.capture.face_align.rigid_align`): Kabsch on the landmarks,
+   weighted towards those the targets move least (:func:`~armatura.capture.face_align.
+   stable_weights`), then refined by alternating with step 2 (``pose_iterations`` times, each
+   aligning the fitted face ``n + D w`` to the observations): block coordinate descent on the
+   joint problem, so head motion does not become weights.
+2. **Weights** (:func:`bounded_least_squares`): ``min |A w_t - b_t|^2`` with ``0 <= w <= 1``,
+   ``A (3L, K)`` the deltas, ``b_t`` the observations brought into the model frame less the
+   neutral face, plus ``damping * s^2 |w_t|^2`` (``s^2`` the mean ``|d_k|^2``: a ridge that
+   picks one answer where targets are dependent, e.g. ``jawLeft = -jawRight``) and, with
+   ``smoothing = tau`` seconds, ``sum_t sum_k G_kk (tau / dt_t)^2 (w_t+1,k - w_t,k)^2``
+   (``G = A^T A``). The smoothing is solved jointly over the whole sequence, so it has no lag
+   (a symmetric, zero-phase smoother, the Whittaker smoother's penalty); for one target alone
+   it passes slow motion and halves the power at about ``1 / (2 pi tau)`` Hz.
+
+The bounded problems are solved by the primal-dual active-set method (Hintermueller, Ito and
+Kunisch 2003), vectorized over frames: each iteration fixes the weights its multipliers push
+against a bound and solves the rest exactly, one batched ``(T, K, K)`` solve (or, with
+smoothing, one banded Cholesky solve of the ``T K`` unknowns, bandwidth ``K``); it stops when no
+set changes (a few iterations), and finishes any frame that has not by projected gradient
+(FISTA). The tests hold it to ``scipy.optimize.lsq_linear`` frame by frame.
+
+:func:`landmarks_from_weights` is the forward model (with noise): the tests and examples make
+landmark tracks from known weights with it. 2-D landmarks through a camera are not handled.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.linalg import solveh_banded
+
+from armatura._checks import Float, as_float, finite
+from armatura.capture.face_align import rigid_align, stable_weights
+from armatura.errors import ValidationError
+from armatura.math import quat
+
+__all__ = ["FaceSolve", "bounded_least_squares", "landmarks_from_weights", "solve_face"]
+
+MAX_ACTIVE_SET_ITERATIONS = 60
+POLISH_ITERATIONS = 3000
+
+
+@dataclass(frozen=True, slots=True)
+class FaceSolve:
+    """Per frame: ``weights (T, K)`` in [0, 1], the head pose ``rotation (T, 4)`` and
+    ``translation (T, 3)`` (``y = R (n + D w) + t``), the RMS landmark residual ``residual (T,)``
+    in meters; ``converged`` when the active-set method settled every frame; ``observed (K,)``
+    false for a target that moves none of the landmarks (its weight is 0: nothing shows it)."""
+
+    weights: Float
+    rotation: Float
+    translation: Float
+    residual: Float
+    converged: bool
+    observed: NDArray[np.bool_]
+
+
+def _laplacian(w: Float, coupling: Float) -> Float:
+    """``L w`` along axis 0 for the chain with edge weights ``coupling (T-1, K)``."""
+    out = np.zeros_like(w)
+    step = coupling * (w[1:] - w[:-1])
+    out[:-1] -= step
+    out[1:] += step
+    return out
+
+
+def _fista(
+    apply: Callable[[Float], Float], rhs: Float, start: Float, lipschitz: float, iterations: int
+) -> Float:
+    """Projected accelerated gradient on ``1/2 w H w - rhs w`` over the box [0, 1]."""
+    w = start.copy()
+    z, s = w.copy(), 1.0
+    for _ in range(iterations):
+        nxt = np.clip(z - (apply(z) - rhs) / lipschitz, 0.0, 1.0)
+        s_next = 0.5 * (1.0 + np.sqrt(1.0 + 4.0 * s * s))
+        z = nxt + ((s - 1.0) / s_next) * (nxt - w)
+        w, s = nxt, s_next
+    return w
+
+
+def _frames_solve(gram: Float, rhs: Float) -> tuple[Float, bool]:
+    """Box-constrained ``min 1/2 w G w - c w`` for every row of ``rhs (T, K)``, one ``G``."""
+    t, k = rhs.shape
+    diag = np.diag(gram).copy()
+    w = np.clip(np.linalg.solve(gram, rhs.T).T, 0.0, 1.0) if k else rhs.copy()
+    lam = rhs - w @ gram
+    lower = w + lam / diag < 0.0
+    upper = w + lam / diag > 1.0
+    todo = np.arange(t)
+    for _ in range(MAX_ACTIVE_SET_ITERATIONS):
+        if todo.size == 0:
+            break
+        lo, up = lower[todo], upper[todo]
+        free = ~(lo | up)
+        fixed = up.astype(np.float64)  # the bound values of the active weights (0 or 1)
+        system = gram[None] * (free[:, :, None] & free[:, None, :])
+        system[:, np.arange(k), np.arange(k)] += ~free
+        right = np.where(free, rhs[todo] - fixed @ gram, fixed)
+        sol = np.linalg.solve(system, right[..., None])[..., 0]
+        lam_new = np.where(free, 0.0, rhs[todo] - sol @ gram)
+        w[todo] = sol
+        new_lo = sol + lam_new / diag < 0.0
+        new_up = sol + lam_new / diag > 1.0
+        same = np.all((new_lo == lo) & (new_up == up), axis=1)
+        lower[todo], upper[todo] = new_lo, new_up
+        todo = todo[~same]
+    if todo.size:  # cycling (rare): finish those frames by projected gradient
+        lipschitz = float(np.linalg.eigvalsh(gram)[-1])
+        w[todo] = _fista(lambda z: z @ gram, rhs[todo], w[todo], lipschitz, POLISH_ITERATIONS)
+    return np.clip(w, 0.0, 1.0), todo.size == 0
+
+
+def _band(gram: Float, coupling: Float) -> Float:
+    """Upper band form ``(2K, T K)`` of ``H = (I + L) (x) G`` (``L`` the time Laplacian with
+    edge weights ``coupling (T-1,)``): ``ab[u - d, j] = H[j - d, j]``, ``u = 2K - 1``."""
+    k = gram.shape[0]
+    t = coupling.shape[0] + 1
+    u = 2 * k - 1
+    degree = np.zeros(t)
+    degree[:-1] += coupling
+    degree[1:] += coupling
+    j = np.arange(t * k)
+    frame, b = j // k, j % k
+    ab = np.zeros((u + 1, t * k))
+    for d in range(u + 1):  # loop over band offsets (2K), vectorized over the T K unknowns
+        within = b >= d
+        across = ~within & (d <= b + k) & (frame >= 1)
+        row = np.zeros(t * k)
+        row[within] = gram[b[within] - d, b[within]] * (1.0 + degree[frame[within]])
+        row[across] = -coupling[frame[across] - 1] * gram[k + b[across] - d, b[across]]
+        ab[u - d] = row
+    return ab
+
+
+def _sequence_solve(gram: Float, rhs: Float, coupling: Float) -> tuple[Float, bool]:
+    """Box-constrained ``min 1/2 w H w - c w`` over the whole sequence (see :func:`_band`)."""
+    t, k = rhs.shape
+    step = coupling[:, None]
+
+    def apply(w: Float) -> Float:
+        moved = w @ gram
+        return moved + _laplacian(moved, step)
+
+    ab = _band(gram, coupling)
+    u = ab.shape[0] - 1
+    diag = ab[u].reshape(t, k)
+    w = np.clip(solveh_banded(ab, rhs.reshape(-1)).reshape(t, k), 0.0, 1.0)
+    lam = rhs - apply(w)
+    lower, upper = w + lam / diag < 0.0, w + lam / diag > 1.0
+    converged = False
+    for _ in range(MAX_ACTIVE_SET_ITERATIONS):
+        free = (~(lower | upper)).reshape(-1)
+        fixed = upper.astype(np.float64)
+        masked = ab.copy()
+        for d in range(u + 1):  # keep H[i, j] only where both i and j are free
+            masked[u - d, d:] *= free[d:] & free[: free.size - d]
+        masked[u] += ~free
+        right = np.where(free, (rhs - apply(fixed)).reshape(-1), fixed.reshape(-1))
+        w = solveh_banded(masked, right).reshape(t, k)
+        lam = np.where(free.reshape(t, k), 0.0, rhs - apply(w))
+        new_lo, new_up = w + lam / diag < 0.0, w + lam / diag > 1.0
+        if np.array_equal(new_lo, lower) and np.array_equal(new_up, upper):
+            converged = True
+            break
+        lower, upper = new_lo, new_up
+    if not converged:
+        lipschitz = float(np.linalg.eigvalsh(gram)[-1] * (1.0 + 4.0 * coupling.max(initial=0.0)))
+        w = _fista(apply, rhs, np.clip(w, 0.0, 1.0), lipschitz, POLISH_ITERATIONS)
+    return np.clip(w, 0.0, 1.0), converged
+
+
+def bounded_least_squares(
+    matrix: ArrayLike,
+    observations: ArrayLike,
+    *,
+    damping: float = 0.0,
+    smoothing: ArrayLike | float = 0.0,
+) -> tuple[Float, bool]:
+    """``(w (T, K), converged)``: ``min |A w_t - b_t|^2 + damping |w_t|^2`` with ``0 <= w <= 1``.
+
+    ``matrix (N, K)`` is ``A``, ``observations (T, N)`` the ``b_t``. ``smoothing`` (a number,
+    or ``(T - 1,)`` per step) adds ``sum_t s_t |A (w_t+1 - w_t)|^2`` and solves all frames
+    jointly; with 0 each frame is its own problem (batched).
+    """
+    a = finite(matrix, "matrix")
+    if a.ndim != 2:
+        raise ValidationError(f"matrix: expected shape (N, K), got {a.shape}")
+    b = finite(observations, "observations")
+    if b.ndim != 2 or b.shape[1] != a.shape[0]:
+        raise ValidationError(f"observations: expected shape (T, {a.shape[0]}), got {b.shape}")
+    if not (np.isfinite(damping) and damping >= 0.0):
+        raise ValidationError(f"damping: expected a number >= 0, got {damping!r}")
+    s = finite(smoothing, "smoothing")
+    if s.ndim > 1 or (s.ndim == 1 and s.shape != (max(b.shape[0] - 1, 0),)) or np.any(s < 0):
+        raise ValidationError(
+            f"smoothing: expected a number >= 0 or ({max(b.shape[0] - 1, 0)},), got {s.shape}"
+        )
+    gram = a.T @ a + damping * np.eye(a.shape[1])
+    if a.shape[1] and np.any(np.diag(gram) <= 0.0):
+        k = int(np.flatnonzero(np.diag(gram) <= 0.0)[0])
+        raise ValidationError(f"matrix: column {k} is zero (a target that moves nothing)")
+    if a.shape[1]:
+        eig = np.linalg.eigvalsh(gram)
+        if eig[0] <= 1e-12 * eig[-1]:
+            raise ValidationError(
+                "matrix: its columns (targets) are linearly dependent; pass damping > 0"
+            )
+    rhs = b @ a
+    if b.shape[0] < 2 or not np.any(s > 0):
+        return _frames_solve(gram, rhs)
+    return _sequence_solve(gram, rhs, np.broadcast_to(s, (b.shape[0] - 1,)).astype(np.float64))
+
+
+def landmarks_from_weights(
+    neutral: ArrayLike,
+    deltas: ArrayLike,
+    weights: ArrayLike,
+    *,
+    rotation: ArrayLike | None = None,
+    translation: ArrayLike | None = None,
+    noise: float = 0.0,
+    rng: np.random.Generator | None = None,
+) -> Float:
+    """Landmarks ``(T, L, 3)``: ``R_t (n + sum_k w_tk d_k) + t_t`` plus Gaussian ``noise`` (m,
+    per axis). ``neutral (L, 3)``, ``deltas (K, L, 3)``, ``weights (T, K)``; ``rotation (T, 4)``
+    or ``(4,)`` and ``translation (T, 3)`` or ``(3,)`` default to none."""
+    n, d = _model(neutral, deltas)
+    w = finite(weights, "weights")
+    if w.ndim != 2 or w.shape[1] != d.shape[0]:
+        raise ValidationError(f"weights: expected shape (T, {d.shape[0]}), got {w.shape}")
+    points = n + np.einsum("tk,kli->tli", w, d)
+    if rotation is not None:
+        q = np.broadcast_to(finite(rotation, "rotation", (4,)), (w.shape[0], 4))
+        points = quat.rotate(q[:, None, :], points)
+    if translation is not None:
+        points = (
+            points
+            + np.broadcast_to(finite(translation, "translation", (3,)), (w.shape[0], 3))[:, None, :]
+        )
+    if noise:
+        if not (np.isfinite(noise) and noise > 0.0) or rng is None:
+            raise ValidationError(f"noise: expected a length >= 0 with an rng, got {noise!r}")
+        points = points + rng.normal(0.0, noise, points.shape)
+    return points
+
+
+def _model(neutral: ArrayLike, deltas: ArrayLike) -> tuple[Float, Float]:
+    n = finite(neutral, "neutral", (3,))
+    if n.ndim != 2:
+        raise ValidationError(f"neutral: expected shape (L, 3), got {n.shape}")
+    d = finite(deltas, "deltas", (3,))
+    if d.ndim != 3 or d.shape[1:] != n.shape:
+        raise ValidationError(f"deltas: expected shape (K, {n.shape[0]}, 3), got {d.shape}")
+    return n, d
+
+
+def solve_face(
+    landmarks: ArrayLike,
+    neutral: ArrayLike,
+    deltas: ArrayLike,
+    *,
+    times: ArrayLike | None = None,
+    smoothing: float = 0.0,
+    damping: float = 1e-3,
+    pose: bool = True,
+    pose_iterations: int = 4,
+) -> FaceSolve:
+    """Weights, head pose and residual of ``landmarks (T, L, 3)`` (see the module docstring).
+
+    ``neutral (L, 3)`` and ``deltas (K, L, 3)`` are the face at the landmark vertices, in the
+    order of the landmarks. ``smoothing`` is the time constant ``tau`` in seconds (``times
+    (T,)`` in seconds required then); ``damping`` is relative to the mean ``|d_k|^2``.
+    ``pose=False`` takes the landmarks as already in the face's model frame.
+    """
+    y = finite(landmarks, "landmarks", (3,))
+    n, d = _model(neutral, deltas)
+    if y.ndim != 3 or y.shape[1:] != n.shape or y.shape[0] == 0:
+        raise ValidationError(f"landmarks: expected shape (T, {n.shape[0]}, 3), got {y.shape}")
+    frames, count, k = y.shape[0], n.shape[0], d.shape[0]
+    if pose and count < 3:
+        raise ValidationError(f"landmarks: expected 3 or more to find the head pose, got {count}")
+    if not (np.isfinite(smoothing) and smoothing >= 0.0):
+        raise ValidationError(f"smoothing: expected a time >= 0 s, got {smoothing!r}")
+    if not (np.isfinite(damping) and damping >= 0.0):
+        raise ValidationError(f"damping: expected a number >= 0, got {damping!r}")
+    if (
+        isinstance(pose_iterations, bool)
+        or not isinstance(pose_iterations, int)
+        or (pose_iterations < 0)
+    ):
+        raise ValidationError(f"pose_iterations: expected an integer >= 0, got {pose_iterations!r}")
+    steps: Float | float = 0.0
+    if smoothing > 0.0 and frames > 1:
+        if times is None:
+            raise ValidationError("times: expected the frame times (s) when smoothing > 0")
+        tt = as_float(times, "times").reshape(-1)
+        if tt.shape != (frames,) or not np.all(np.isfinite(tt)) or np.any(np.diff(tt) <= 0):
+            raise ValidationError(
+                f"times: expected ({frames},) increasing seconds, got shape {tt.shape}"
+            )
+        steps = (smoothing / np.diff(tt)) ** 2
+    a_all = d.reshape(k, -1).T  # (3L, K)
+    observed = np.any(a_all != 0.0, axis=0)
+    a = a_all[:, observed]
+    scale2 = float(np.mean(np.sum(a * a, axis=0))) if a.size else 0.0
+    ridge = damping * scale2
+
+    rotation = np.tile(quat.identity(), (frames, 1))
+    translation = np.zeros((frames, 3))
+    fitted = n
+    weights = np.zeros((frames, k))
+    shown = np.zeros((frames, a.shape[1]))
+    converged = True
+    rounds = 1 + (pose_iterations if pose else 0)
+    for r in range(rounds):
+        if pose:
+            first = r == 0
+            source = n if first else fitted
+            rotation, translation = rigid_align(
+                source, y, stable_weights(d) if first and k else None
+            )
+        local = quat.rotate(quat.conjugate(rotation)[:, None, :], y - translation[:, None, :])
+        b = (local - n).reshape(frames, -1)
+        shown, converged = bounded_least_squares(a, b, damping=ridge, smoothing=steps)
+        fitted = n + (shown @ a.T).reshape(frames, count, 3)
+    weights[:, observed] = shown
+    model = quat.rotate(rotation[:, None, :], fitted) + translation[:, None, :]
+    residual = np.sqrt(np.mean(np.sum((model - y) ** 2, axis=-1), axis=-1))
+    return FaceSolve(weights, rotation, translation, residual, converged, observed)
