@@ -52,7 +52,10 @@ def read_imu(path: str | os.PathLike[str]) -> ImuReadings:
     lines = text.split("\n")
     header = [f.strip() for f in lines[0].rstrip("\r").split(",")]
     if header != list(_COLUMNS):
-        k = next((i for i, (a, b) in enumerate(zip(header, _COLUMNS, strict=False)) if a != b), 0)
+        k = next(
+            (i for i, (a, b) in enumerate(zip(header, _COLUMNS, strict=False)) if a != b),
+            min(len(header), len(_COLUMNS)),
+        )
         col = sum(len(f) + 1 for f in lines[0].split(",")[:k]) + 1
         raise ParseError(
             name,
@@ -76,8 +79,9 @@ def read_imu(path: str | os.PathLike[str]) -> ImuReadings:
         values = []
         for (field, col), column in zip(fields, _COLUMNS, strict=True):
             if not NUMBER.fullmatch(field) or not math.isfinite(float(field)):
+                got = show(field) if field else "nothing"
                 raise ParseError(
-                    name, f"{column}: expected a finite number, got {show(field) or 'nothing'}",
+                    name, f"{column}: expected a finite number, got {got}",
                     line=number, col=col,
                 )  # fmt: skip
             value = float(field)
