@@ -102,12 +102,20 @@ def test_crouch_leans_the_trunk_and_keeps_the_head() -> None:
 
 def test_knee_flexes_while_walking() -> None:
     """Walking forward at 1.2 m/s with a 3 cm head bob: the knees bend (the planted ankle
-    above its rest height), on average more than 5 degrees."""
+    above its rest height), on average more than 5 degrees, and never flip."""
     t = np.arange(360) / 90.0
     forward = 1.2 * np.maximum(t - 0.5, 0.0)
     bob = 0.03 + 0.015 * np.cos(2 * np.pi * 1.8 * t)
     out = solve(RIG, _trace(bob, forward))
     assert _knee_flexion(out.model)[90:].mean() > 5.0
+    # each ankle passes under its hip every step: the knee stays in front of the hip-ankle
+    # line (walking along +Z) wherever the leg is bent, never flipping behind it
+    p = out.model[..., :3, 3]
+    for limb in RIG.limbs:
+        w, a = p[:, limb.shin] - p[:, limb.thigh], p[:, limb.foot] - p[:, limb.thigh]
+        off = w - (np.sum(w * a, -1) / np.sum(a * a, -1))[:, None] * a
+        bent = np.linalg.norm(off, axis=-1) > 1e-3
+        assert bent[90:].mean() > 0.9 and np.all(off[bent, 2] > 0.0)
 
 
 def test_knee_hinge_is_continuous_as_the_ankle_passes_under_the_hip() -> None:
