@@ -40,7 +40,7 @@ def test_hand_written_file(tmp_path: Path) -> None:
     ("text", "where", "message"),
     [
         ("", "", "empty file, expected IMU readings"),
-        ("time,gx,gy,gz,ax,ay,az,mx,my\n", ":1:30", "expected the header time,gx"),
+        ("time,gx,gy,gz,ax,ay,az,mx,my\n", ":1:29", "expected the header time,gx"),
         (f"time,gx,gy,gz,ax,ay,az,mx,my,mq\n{ROW}\n", ":1:30", "expected the header"),
         (f"{HEADER}\n{ROW},7\n0.1,{ROW[2:]}\n", ":2:30", "expected 10 comma-separated fields"),
         (f"{HEADER}\n0,0,0\n", ":2:6", "expected 10 comma-separated fields"),

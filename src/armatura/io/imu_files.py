@@ -57,6 +57,7 @@ def read_imu(path: str | os.PathLike[str]) -> ImuReadings:
             min(len(header), len(_COLUMNS)),
         )
         col = sum(len(f) + 1 for f in lines[0].split(",")[:k]) + 1
+        col = min(col, len(lines[0].rstrip("\r")) + 1)  # a missing column: past the end
         raise ParseError(
             name,
             f"expected the header {_HEADER}, got {show(lines[0].strip(), 80)}",
