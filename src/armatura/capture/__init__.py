@@ -1,17 +1,22 @@
-"""Motion capture onto characters: retargeting across skeletons, contacts kept planted, and
-the anonymous body (see ``docs/capture.md``)."""
+"""Motion capture onto characters: retargeting across skeletons, contacts kept planted, the
+anonymous body, and head-tracker IMU fusion (see ``docs/capture.md``)."""
 
 from armatura.capture.anonymous import NEUTRAL_HEIGHT, PROPORTIONS, neutral_body
 from armatura.capture.contacts import contact_intervals, find_contacts
+from armatura.capture.fusion import Fusion, FusionSettings, fuse, latency_error, madgwick, predict
 from armatura.capture.gait_features import GaitFeatures, foot_strikes, gait_features, kept
+from armatura.capture.imu import GRAVITY, ImuReadings, magnetic_field
+from armatura.capture.imu_sim import ImuErrors, head_motion, simulate_imu
 from armatura.capture.metrics import character_height, normalized_mse, round_trip_error
 from armatura.capture.plant import pin_goals, plant
 from armatura.capture.retarget import CHAINS, RetargetMap, leg_length, retarget, retarget_map
 from armatura.capture.transfer import Transfer, naive_retarget, source_contacts, transfer
 
 __all__ = [
-    "CHAINS", "NEUTRAL_HEIGHT", "PROPORTIONS", "GaitFeatures", "RetargetMap", "Transfer",
-    "character_height", "contact_intervals", "find_contacts", "foot_strikes", "gait_features",
-    "kept", "leg_length", "naive_retarget", "neutral_body", "normalized_mse", "pin_goals",
-    "plant", "retarget", "retarget_map", "round_trip_error", "source_contacts", "transfer",
+    "CHAINS", "GRAVITY", "NEUTRAL_HEIGHT", "PROPORTIONS", "Fusion", "FusionSettings",
+    "GaitFeatures", "ImuErrors", "ImuReadings", "RetargetMap", "Transfer", "character_height",
+    "contact_intervals", "find_contacts", "foot_strikes", "fuse", "gait_features", "head_motion",
+    "kept", "latency_error", "leg_length", "madgwick", "magnetic_field", "naive_retarget",
+    "neutral_body", "normalized_mse", "pin_goals", "plant", "predict", "retarget", "retarget_map",
+    "round_trip_error", "simulate_imu", "source_contacts", "transfer",
 ]  # fmt: skip
