@@ -1,0 +1,232 @@
+"""Tracked face landmarks on disk: CSV rows ``frame,id,x,y,z`` (see docs/capture.md).
+
+The file is a header line that is exactly ``frame,id,x,y,z`` (spaces around the names
+allowed), then one row per landmark per frame:
+
+- ``frame``: a non-negative integer; the time of the frame is ``frame / fps`` (the reader does
+  not guess a rate: the job takes ``fps``, 30 by default). Frames may skip numbers but come in
+  increasing order, every row of one frame together.
+- ``id``: a non-negative integer below :data:`MAX_ID`: the index of the face mesh's vertex the
+  landmark tracks (its vertices in the order of the mesh's primitives, concatenated).
+  Landmarks made from a mesh carry it; a tracker's own numbering needs a map to the mesh.
+- ``x, y, z``: the position in meters, within ``armatura.limits.MAX_COORDINATE`` of the origin
+  on every axis (any frame: the solve finds the head pose).
+
+Every frame must carry the same set of ids, each once. Blank lines and spaces around fields
+are allowed; quoting is not. Errors are :class:`~armatura.errors.ParseError` with
+``file:line:col``: undecodable bytes, NUL, an empty file, a wrong header, a wrong field count,
+a frame or id that is not a non-negative integer (or past its bound), a coordinate that is not
+a finite number (or too far), a frame out of order, a duplicate id in a frame, a frame lacking
+an id of the first frame or holding one it lacks, more than ``armatura.limits.MAX_FRAMES``
+frames. :func:`write_landmarks` writes numbers in ``repr`` precision, atomically; a write-read
+round trip is exact.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from armatura._checks import Float, finite
+from armatura.errors import ParseError, ValidationError
+from armatura.io.bvh.tokens import NUMBER, show
+from armatura.io.files import decode_text, read_bytes, write_bytes
+from armatura.limits import MAX_COORDINATE, MAX_FRAMES
+
+__all__ = ["MAX_ID", "Landmarks", "read_landmarks", "write_landmarks"]
+
+_COLUMNS = ("frame", "id", "x", "y", "z")
+_HEADER = ",".join(_COLUMNS)
+_INTEGER = re.compile(r"\d{1,12}")
+#: the largest landmark id (a vertex index) a file may name, plus one
+MAX_ID = 10_000_000
+MAX_FRAME_NUMBER = 10**12
+
+
+@dataclass(frozen=True, slots=True)
+class Landmarks:
+    """``positions (T, L, 3)`` (meters) of landmarks ``ids (L,)`` (int32, increasing) at frame
+    numbers ``frames (T,)`` (int64, increasing); validated on construction."""
+
+    frames: NDArray[np.int64]
+    ids: NDArray[np.int32]
+    positions: Float
+
+    def __post_init__(self) -> None:
+        frames = np.asarray(self.frames)
+        ids = np.asarray(self.ids)
+        if frames.ndim != 1 or not np.issubdtype(frames.dtype, np.integer) or frames.size == 0:
+            raise ValidationError(f"frames: expected a 1-D integer array (T,), got {frames.shape}")
+        if np.any(frames < 0) or np.any(np.diff(frames) <= 0):
+            raise ValidationError("frames: expected increasing non-negative frame numbers")
+        if ids.ndim != 1 or not np.issubdtype(ids.dtype, np.integer) or ids.size == 0:
+            raise ValidationError(f"ids: expected a 1-D integer array (L,), got {ids.shape}")
+        if np.any(ids < 0) or np.any(ids >= MAX_ID) or np.any(np.diff(ids) <= 0):
+            raise ValidationError(f"ids: expected increasing ids in [0, {MAX_ID})")
+        pos = finite(self.positions, "positions", (3,))
+        if pos.shape != (frames.size, ids.size, 3):
+            raise ValidationError(
+                f"positions: expected shape ({frames.size}, {ids.size}, 3), got {pos.shape}"
+            )
+        object.__setattr__(self, "frames", frames.astype(np.int64))
+        object.__setattr__(self, "ids", ids.astype(np.int32))
+        object.__setattr__(self, "positions", pos)
+
+    def times(self, fps: float) -> Float:
+        """Seconds of each frame, ``frames / fps``."""
+        if not (isinstance(fps, int | float) and math.isfinite(fps) and fps > 0):
+            raise ValidationError(f"fps: expected a positive frame rate, got {fps!r}")
+        return self.frames / float(fps)
+
+
+def _split(line: str) -> list[tuple[str, int]]:
+    """The comma-separated fields of ``line``, stripped, with their 1-based columns."""
+    out = []
+    start = 0
+    for part in line.split(","):
+        lead = len(part) - len(part.lstrip())
+        out.append((part.strip(), start + lead + 1))
+        start += len(part) + 1
+    return out
+
+
+def _shown(text: str) -> str:
+    return show(text) if text else "nothing"
+
+
+def _integer(text: str, name: str, bound: int, where: tuple[str, int, int]) -> int:
+    if not _INTEGER.fullmatch(text) or int(text) >= bound:
+        raise ParseError(
+            where[0],
+            f"{name}: expected an integer in 0..{bound - 1:,}, got {_shown(text)}",
+            line=where[1],
+            col=where[2],
+        )
+    return int(text)
+
+
+def read_landmarks(path: str | os.PathLike[str]) -> Landmarks:
+    """The landmarks of a ``.csv`` file (see the module docstring)."""
+    name = os.fspath(path)
+    text = decode_text(read_bytes(path, "a landmark file"), name, f"landmarks (CSV {_HEADER})")
+    lines = text.split("\n")
+    header = [f.strip() for f in lines[0].rstrip("\r").split(",")]
+    if header != list(_COLUMNS):
+        raise ParseError(
+            name, f"expected the header {_HEADER}, got {show(lines[0].strip(), 80)}", line=1, col=1
+        )
+    frames: list[int] = []
+    rows: list[list[float]] = []  # per frame: id, x, y, z flattened
+    first: set[int] | None = None
+    seen: dict[int, int] = {}  # id -> line, in the current frame
+    frame_line = 0
+
+    def close(line: int) -> None:
+        nonlocal first
+        ids = set(seen)
+        if first is None:
+            first = ids
+        elif ids != first:
+            lacks, extra = sorted(first - ids), sorted(ids - first)
+            what = f"lacks id {lacks[0]}" if lacks else f"has id {extra[0]}, which"
+            message = (
+                f"frame {frames[-1]} {what} of the first frame ({frames[0]})"
+                if lacks
+                else f"frame {frames[-1]} {what} the first frame ({frames[0]}) lacks"
+            )
+            raise ParseError(name, message + " (every frame needs the same ids)", line=line, col=1)
+
+    for number, raw in enumerate(lines[1:], start=2):
+        line = raw.rstrip("\r")
+        if not line.strip():
+            continue
+        fields = _split(line)
+        if len(fields) != 5:
+            col = fields[5][1] if len(fields) > 5 else len(line) + 1
+            raise ParseError(
+                name,
+                f"expected 5 comma-separated fields ({_HEADER}), got {len(fields)}",
+                line=number,
+                col=col,
+            )
+        frame = _integer(fields[0][0], "frame", MAX_FRAME_NUMBER, (name, number, fields[0][1]))
+        landmark = _integer(fields[1][0], "id", MAX_ID, (name, number, fields[1][1]))
+        values = []
+        for (field, col), axis in zip(fields[2:], _COLUMNS[2:], strict=True):
+            if not (NUMBER.fullmatch(field) and math.isfinite(float(field))):
+                raise ParseError(
+                    name,
+                    f"{axis}: expected a finite number of meters, got {_shown(field)}",
+                    line=number,
+                    col=col,
+                )
+            if abs(float(field)) > MAX_COORDINATE:
+                raise ParseError(
+                    name,
+                    f"{axis}: expected a coordinate within {MAX_COORDINATE:,.0f} m "
+                    f"(armatura.limits.MAX_COORDINATE), got {float(field):g}",
+                    line=number,
+                    col=col,
+                )
+            values.append(float(field))
+        if not frames or frame != frames[-1]:
+            if frames and frame < frames[-1]:
+                raise ParseError(
+                    name,
+                    f"frame {frame} comes after frame {frames[-1]} (frames must increase, "
+                    "the rows of a frame together)",
+                    line=number,
+                    col=fields[0][1],
+                )
+            if frames:
+                close(frame_line)
+            if len(frames) >= MAX_FRAMES:
+                raise ParseError(
+                    name,
+                    f"more than {MAX_FRAMES:,} frames (armatura.limits.MAX_FRAMES)",
+                    line=number,
+                    col=1,
+                )
+            frames.append(frame)
+            rows.append([])
+            seen = {}
+            frame_line = number
+        if landmark in seen:
+            raise ParseError(
+                name,
+                f"id {landmark} twice in frame {frame} (first on line {seen[landmark]})",
+                line=number,
+                col=fields[1][1],
+            )
+        seen[landmark] = number
+        rows[-1].extend((landmark, *values))
+    if not frames:
+        raise ParseError(name, "no landmarks after the header", line=len(lines), col=1)
+    close(frame_line)
+    table = np.array(rows, dtype=np.float64).reshape(len(frames), -1, 4)
+    order = np.argsort(table[..., 0], axis=1, kind="stable")
+    table = np.take_along_axis(table, order[..., None], axis=1)
+    return Landmarks(
+        np.array(frames, dtype=np.int64), table[0, :, 0].astype(np.int32), table[..., 1:]
+    )
+
+
+def write_landmarks(path: str | os.PathLike[str], landmarks: Landmarks) -> Path:
+    """Write ``landmarks`` as CSV (``.csv``) atomically; returns the path."""
+    if not isinstance(landmarks, Landmarks):
+        raise ValidationError(f"landmarks: expected Landmarks, got {type(landmarks).__name__}")
+    if Path(os.fspath(path)).suffix.lower() != ".csv":
+        raise ValidationError(f"path: expected a .csv file name, got {os.fspath(path)!r}")
+    ids = landmarks.ids.tolist()
+    lines = [_HEADER]
+    for frame, points in zip(landmarks.frames.tolist(), landmarks.positions.tolist(), strict=True):
+        lines.extend(
+            f"{frame},{i},{x!r},{y!r},{z!r}" for i, (x, y, z) in zip(ids, points, strict=True)
+        )
+    return write_bytes(path, ("\n".join(lines) + "\n").encode("utf-8"))
