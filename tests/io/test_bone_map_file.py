@@ -79,6 +79,8 @@ def test_vr_solve_map_names_the_roles_it_cannot_find(tmp_path: Path) -> None:
     avatar = renamed_avatar(tmp_path)
     trace = tmp_path / "t.csv"
     assert run_cli("vr", "trace", str(WALK), "-o", str(trace)).returncode == 0
+    lines = trace.read_text().splitlines(keepends=True)
+    trace.write_text("".join(lines[: 1 + 3 * 120]))  # the first second is enough here
     out = tmp_path / "o.bvh"
     done = run_cli("vr", "solve", str(trace), "--avatar", str(avatar), "-o", str(out))
     assert done.returncode == 1 and not out.exists()
