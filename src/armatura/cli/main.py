@@ -20,6 +20,7 @@ from armatura.cli import (
     crowd,
     curves,
     demo,
+    face,
     gait,
     ik,
     imu,
@@ -73,6 +74,7 @@ app.add_typer(ik.app, name="ik", help="Solve IK on a motion file; compare the IK
 app.add_typer(
     vr.app, name="vr", help="The VR avatar: full body from a headset and two controllers."
 )
+app.add_typer(face.app, name="face", help="Faces from tracked landmarks: blendshape weights.")
 app.add_typer(
     imu.app, name="imu", help="Head-tracker IMU: simulate readings, fuse them into a trace."
 )
