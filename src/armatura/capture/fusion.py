@@ -52,7 +52,8 @@ from armatura.errors import ValidationError
 from armatura.math import quat
 
 __all__ = [
-    "Fusion", "FusionSettings", "fuse", "initial_orientation", "latency_error", "madgwick", "predict",
+    "Fusion", "FusionSettings", "fuse", "initial_orientation", "latency_error", "madgwick",
+    "predict",
 ]  # fmt: skip
 
 _UP = np.array([0.0, 1.0, 0.0])
@@ -246,12 +247,16 @@ def latency_error(
 _NWU_TO_WORLD = np.array([-0.5, 0.5, 0.5, 0.5])
 
 
-def madgwick(readings: ImuReadings, *, gain: float | None = None) -> Float:
+def madgwick(
+    readings: ImuReadings, *, gain: float | None = None, initial: ArrayLike | None = None
+) -> Float:
     """Orientations ``(..., T, 4)`` from Madgwick's filter (Madgwick, Harrison and Vaidyanathan
     2011) as the ``ahrs`` package implements it (``ahrs.filters.Madgwick``, MARG form), on
     the same ``readings``, turned from ahrs's north-west-up earth frame into armatura's world.
-    ``gain`` is its beta (default: ahrs's, 0.041). Needs ``ahrs`` (the ``test`` extra); each
-    headset runs ahrs's own per-sample Python loop at the mean sample rate."""
+    ``gain`` is its beta (default: ahrs's, 0.041); ``initial (..., 4)`` its first orientation
+    (default: ahrs's own, from the first accelerometer and magnetometer sample). Needs
+    ``ahrs`` (the ``test`` extra); each headset runs ahrs's own per-sample Python loop at the
+    mean sample rate."""
     if not isinstance(readings, ImuReadings):
         raise ValidationError(f"readings: expected ImuReadings, got {type(readings).__name__}")
     from ahrs.filters import Madgwick
@@ -261,8 +266,16 @@ def madgwick(readings: ImuReadings, *, gain: float | None = None) -> Float:
     gyro = readings.gyro.reshape(-1, readings.times.size, 3)
     accel = readings.accel.reshape(gyro.shape)
     magnet = readings.magnet.reshape(gyro.shape)
+    starts = None
+    if initial is not None:
+        start = quat.normalize(as_float(initial, "initial", (4,)))
+        start = quat.multiply(quat.conjugate(_NWU_TO_WORLD), np.broadcast_to(start, (*batch, 4)))
+        starts = start.reshape(-1, 4)[:, [3, 0, 1, 2]]  # ahrs is w-first
     out = np.empty((gyro.shape[0], readings.times.size, 4))
     for n in range(gyro.shape[0]):  # one headset at a time: ahrs takes (T, 3) arrays
-        run = Madgwick(gyr=gyro[n], acc=accel[n], mag=magnet[n], frequency=readings.rate, **options)
+        more = {} if starts is None else {"q0": starts[n]}
+        run = Madgwick(
+            gyr=gyro[n], acc=accel[n], mag=magnet[n], frequency=readings.rate, **options, **more
+        )
         out[n] = quat.multiply(_NWU_TO_WORLD, np.asarray(run.Q)[:, [1, 2, 3, 0]])
     return quat.normalize(out.reshape((*batch, readings.times.size, 4)))
