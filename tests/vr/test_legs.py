@@ -191,3 +191,18 @@ def test_unfold_keeps_the_ankle_its_least_reach_from_the_hip() -> None:
     out = unfold(hip, ankle, forward, 0.3)
     np.testing.assert_allclose(out[0], [0.0, -0.1, np.sqrt(0.09 - 0.01)], atol=1e-12)
     np.testing.assert_allclose(out[1], ankle[1], atol=0.0)
+
+
+def test_leg_params_rejected() -> None:
+    """The legs' parameters: fractions in [0, 1], the onset and the lean limit >= 0, and
+    ``StepParams.lateral_support`` >= 0; each a one-line error naming it."""
+    import pytest
+
+    from armatura.errors import ValidationError
+
+    for name, value in (("squat_lean", 1.5), ("sit_reach", -0.1), ("fold_reach", 2.0),
+                        ("crouch_onset", -0.1), ("max_lean", -1.0)):  # fmt: skip
+        with pytest.raises(ValidationError, match=name):
+            SolverParams(**{name: value})  # type: ignore[arg-type]
+    with pytest.raises(ValidationError, match="lateral_support"):
+        StepParams(lateral_support=-1.0)
