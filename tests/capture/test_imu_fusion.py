@@ -162,3 +162,15 @@ def test_fuse_rejects_bad_input() -> None:
         ImuReadings(times[::-1], readings.gyro, readings.accel, readings.magnet)
     with pytest.raises(ValidationError, match="accel: expected finite numbers"):
         ImuReadings(times, readings.gyro, readings.accel * np.nan, readings.magnet)
+
+
+def test_fast_loop_matches_the_quaternion_array_loop() -> None:
+    times, truth = looking_around(4.0)
+    readings = simulate_imu(times, np.stack([truth, truth[::-1]]), rng=np.random.default_rng(7))
+    for case in (readings, ImuReadings(times, readings.gyro[0], readings.accel[0],
+                                       readings.magnet[0])):  # fmt: skip
+        fast, plain = fuse(case), fuse(case, reference=True)
+        np.testing.assert_allclose(fast.rotations, plain.rotations, atol=1e-12)
+        np.testing.assert_allclose(fast.bias, plain.bias, atol=1e-12)
+        np.testing.assert_array_equal(fast.yaw, plain.yaw)
+        assert fast.yaw[..., 1:].mean() > 0.5  # the disturbance is after 30 s

@@ -41,7 +41,9 @@ matches where the head is then. :func:`latency_error` measures the angle between
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -150,17 +152,19 @@ def fuse(
     settings: FusionSettings | None = None,
     initial: ArrayLike | None = None,
     initial_bias: ArrayLike | None = None,
+    reference: bool = False,
 ) -> Fusion:
     """Fuse ``readings`` (``(..., T, 3)``, any number of headsets) into orientations (see the
     module docstring). ``initial (..., 4)`` and ``initial_bias (..., 3)`` start the filter
-    (default: TRIAD of the first sample, zero bias)."""
+    (default: TRIAD of the first sample, zero bias). ``reference=True`` runs the plain
+    quaternion-array loop the fast one (scalar components, Python floats for one headset) is
+    tested against; both give the same result to rounding."""
     if not isinstance(readings, ImuReadings):
         raise ValidationError(f"readings: expected ImuReadings, got {type(readings).__name__}")
     s = FusionSettings() if settings is None else settings
     if not isinstance(s, FusionSettings):
         raise ValidationError(f"settings: expected FusionSettings, got {type(s).__name__}")
     batch = readings.gyro.shape[:-2]
-    count = readings.times.size
     g = float(np.linalg.norm(GRAVITY))
     tilt_ok = np.abs(np.linalg.norm(readings.accel, axis=-1) - g) <= s.accel_gate * g
     if initial is None:
@@ -171,19 +175,46 @@ def fuse(
     if initial_bias is not None:
         b = b + as_float(initial_bias, "initial_bias", (3,))
     strength = float(np.linalg.norm(s.field))
+    m_norm = np.linalg.norm(readings.magnet, axis=-1)
+    strength_ok = np.abs(m_norm - strength) <= s.magnet_gate * strength
+    gains = np.where(readings.times[1:] - readings.times[0] < s.settle, s.boost, 1.0)
+    gains = gains * np.diff(readings.times)
+    loop = _steps_reference if reference else _steps
+    rotations, biases, yaw_used = loop(readings, q, b, tilt_ok, strength_ok, gains, s)
+    rates = readings.gyro - np.moveaxis(biases, 0, -2)
+    return Fusion(
+        readings.times, np.moveaxis(rotations, 0, -2), rates, np.moveaxis(biases, 0, -2),
+        tilt_ok, np.moveaxis(yaw_used, 0, -1),
+    )  # fmt: skip
+
+
+def _field(s: FusionSettings) -> tuple[float, float, float]:
+    """The field's inclination (rad) and its horizontal direction (north) ``x, z``."""
     incline = float(np.arctan2(-s.field[1], np.hypot(s.field[0], s.field[2])))
-    north = s.field * np.array([1.0, 0.0, 1.0])
-    north = north / np.linalg.norm(north)
+    horizontal = float(np.hypot(s.field[0], s.field[2]))
+    return incline, float(s.field[0]) / horizontal, float(s.field[2]) / horizontal
+
+
+Steps = tuple[Float, Float, np.ndarray]
+
+
+def _steps_reference(
+    readings: ImuReadings, q: Float, b: Float, tilt_ok: np.ndarray, strength_ok: np.ndarray,
+    gains: Float, s: FusionSettings,
+) -> Steps:  # fmt: skip
+    """The filter as quaternion arrays ``(..., 4)``: time-first results."""
+    incline, nx, nz = _field(s)
+    north = np.array([nx, 0.0, nz])
     gyro = np.moveaxis(readings.gyro, -2, 0)
     accel = np.moveaxis(readings.accel, -2, 0)
     magnet = np.moveaxis(readings.magnet, -2, 0)
     tilt_ok = np.moveaxis(tilt_ok, -1, 0)
-    m_norm = np.linalg.norm(magnet, axis=-1)
-    strength_ok = np.abs(m_norm - strength) <= s.magnet_gate * strength
+    strength_ok = np.moveaxis(strength_ok, -1, 0)
     dts = np.diff(readings.times)
-    rotations = np.empty((count, *batch, 4))
-    biases = np.empty((count, *batch, 3))
-    yaw_used = np.zeros((count, *batch), dtype=bool)
+    count = readings.times.size
+    rotations = np.empty((count, *q.shape))
+    biases = np.empty((count, *b.shape))
+    yaw_used = np.zeros((count, *q.shape[:-1]), dtype=bool)
     rotations[0], biases[0] = q, b
     for k in range(count - 1):
         dt = dts[k]
@@ -198,18 +229,99 @@ def fuse(
         ok = strength_ok[k + 1] & (np.abs(dip - incline) <= s.inclination_gate)
         yaw = np.where(ok, _yaw_error(m, north), 0.0)
         yaw_used[k + 1] = ok
-        gain = dt * (s.boost if readings.times[k + 1] - readings.times[0] < s.settle else 1.0)
-        correction = e * (s.tilt_gain * gain)
-        correction[..., 1] += yaw * (s.yaw_gain * gain)
+        correction = e * (s.tilt_gain * gains[k])
+        correction[..., 1] += yaw * (s.yaw_gain * gains[k])
         q = quat.normalize(quat.multiply(quat.from_rotvec(correction), q))
         e[..., 1] += yaw
         b = b - (s.bias_gain * dt) * quat.rotate(quat.conjugate(q), e)
         rotations[k + 1], biases[k + 1] = q, b
-    rates = readings.gyro - np.moveaxis(biases, 0, -2)
-    return Fusion(
-        readings.times, np.moveaxis(rotations, 0, -2), rates, np.moveaxis(biases, 0, -2),
-        np.moveaxis(tilt_ok, 0, -1), np.moveaxis(yaw_used, 0, -1),
+    return rotations, biases, yaw_used
+
+
+def _rotate(x: Any, y: Any, z: Any, w: Any, vx: Any, vy: Any, vz: Any) -> tuple[Any, Any, Any]:
+    """``v`` turned by the unit quaternion ``(x, y, z, w)``, in components."""
+    tx = 2.0 * (y * vz - z * vy)
+    ty = 2.0 * (z * vx - x * vz)
+    tz = 2.0 * (x * vy - y * vx)
+    return (vx + w * tx + (y * tz - z * ty), vy + w * ty + (z * tx - x * tz),
+            vz + w * tz + (x * ty - y * tx))  # fmt: skip
+
+
+def _steps(
+    readings: ImuReadings, q: Float, b: Float, tilt_ok: np.ndarray, strength_ok: np.ndarray,
+    gains: Float, s: FusionSettings,
+) -> Steps:  # fmt: skip
+    """The filter in scalar components (Python floats for one headset, ``(...)`` arrays for
+    many): the same arithmetic as :func:`_steps_reference`, without the array overhead."""
+    incline, nx, nz = _field(s)
+    one = q.ndim == 1
+    sqrt, sin_, cos_, atan2, hypot = (
+        (math.sqrt, math.sin, math.cos, math.atan2, math.hypot) if one
+        else (np.sqrt, np.sin, np.cos, np.arctan2, np.hypot)
     )  # fmt: skip
+
+    def columns(values: np.ndarray) -> list[Any]:
+        moved = np.moveaxis(values, -2, 0)  # (T, ..., 3)
+        return [moved[..., i].tolist() if one else moved[..., i] for i in range(3)]
+
+    gx, gy, gz = columns(readings.gyro)
+    ax, ay, az = columns(readings.accel)
+    mx_, my_, mz_ = columns(readings.magnet)
+    tilt = np.moveaxis(tilt_ok, -1, 0).astype(np.float64)
+    strong = np.moveaxis(strength_ok, -1, 0)
+    tilts = tilt.tolist() if one else tilt
+    strongs = strong.tolist() if one else strong
+    dts = np.diff(readings.times).tolist()
+    step_gains = gains.tolist()
+    qx, qy, qz, qw = (float(v) for v in q) if one else (q[..., i] for i in range(4))
+    bx, by, bz = (float(v) for v in b) if one else (b[..., i] for i in range(3))
+    gate, kt, ky, kb = s.inclination_gate, s.tilt_gain, s.yaw_gain, s.bias_gain
+    start = False if one else np.zeros(q.shape[:-1], dtype=bool)
+    rows: list[tuple[Any, ...]] = [(qx, qy, qz, qw, bx, by, bz, start)]
+    for k in range(len(dts)):
+        dt, j = dts[k], k + 1
+        # 1. gyro: q <- q * exp(r), r = (gyro - bias) dt
+        rx, ry, rz = (gx[k] - bx) * dt, (gy[k] - by) * dt, (gz[k] - bz) * dt
+        angle = sqrt(rx * rx + ry * ry + rz * rz)
+        half = 0.5 * angle
+        zero = angle == 0.0
+        sinc = sin_(half) / (angle + zero) + zero * 0.5  # sin(a/2)/a, 1/2 at 0
+        px, py, pz, pw = rx * sinc, ry * sinc, rz * sinc, cos_(half)
+        qx, qy, qz, qw = (qw * px + qx * pw + qy * pz - qz * py,
+                          qw * py - qx * pz + qy * pw + qz * px,
+                          qw * pz + qx * py - qy * px + qz * pw,
+                          qw * pw - qx * px - qy * py - qz * pz)  # fmt: skip
+        # 2. tilt: the rotation taking u = q accel to up, about u x up = (-uz, 0, ux)
+        ux, uy, uz = _rotate(qx, qy, qz, qw, ax[j], ay[j], az[j])
+        sin = hypot(ux, uz)
+        c = tilts[j] * atan2(sin, uy) / (sin + 1e-300)
+        ex, ez = -uz * c, ux * c
+        # 3. yaw: the turn about +Y taking the field's horizontal part to north
+        wx, wy, wz = _rotate(qx, qy, qz, qw, mx_[j], my_[j], mz_[j])
+        dip = atan2(-wy, hypot(wx, wz))
+        ok = strongs[j] & (abs(dip - incline) <= gate)
+        yaw = ok * atan2(wz * nx - wx * nz, wx * nx + wz * nz)
+        # q <- exp(c) q, c = (ex kt, yaw ky, ez kt) * gain
+        g = step_gains[k]
+        cx, cy, cz = ex * (kt * g), yaw * (ky * g), ez * (kt * g)
+        angle = sqrt(cx * cx + cy * cy + cz * cz)
+        half = 0.5 * angle
+        zero = angle == 0.0
+        sinc = sin_(half) / (angle + zero) + zero * 0.5
+        px, py, pz, pw = cx * sinc, cy * sinc, cz * sinc, cos_(half)
+        qx, qy, qz, qw = (pw * qx + px * qw + py * qz - pz * qy,
+                          pw * qy - px * qz + py * qw + pz * qx,
+                          pw * qz + px * qy - py * qx + pz * qw,
+                          pw * qw - px * qx - py * qy - pz * qz)  # fmt: skip
+        norm = sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+        qx, qy, qz, qw = qx / norm, qy / norm, qz / norm, qw / norm
+        # 4. bias: the error in the body frame, integrated
+        fx, fy, fz = _rotate(-qx, -qy, -qz, qw, ex, yaw, ez)
+        bx, by, bz = bx - kb * dt * fx, by - kb * dt * fy, bz - kb * dt * fz
+        rows.append((qx, qy, qz, qw, bx, by, bz, ok))
+    table = np.array(rows, dtype=np.float64)  # (T, 8, ...)
+    table = np.moveaxis(table, 1, -1)  # (T, ..., 8)
+    return table[..., :4], table[..., 4:7], table[..., 7] > 0.5
 
 
 def predict(rotations: ArrayLike, rates: ArrayLike, latency: float) -> Float:
