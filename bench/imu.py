@@ -51,8 +51,10 @@ def throughput() -> None:
     print(f"{times.size} samples at {RATE:g} Hz per headset")
     print(f"ahrs Madgwick, 1 headset: {peer:,.0f} samples/s ({1e6 / peer:.1f} us per sample)")
     for count in (1, 10, 100, 1000):
-        many = simulate_imu(times, np.broadcast_to(q, (count, *q.shape)),
-                            np.broadcast_to(accel, (count, *accel.shape)), rng=rng)  # fmt: skip
+        many = one if count == 1 else simulate_imu(
+            times, np.broadcast_to(q, (count, *q.shape)),
+            np.broadcast_to(accel, (count, *accel.shape)), rng=rng,
+        )  # fmt: skip
         ours = _timed(lambda many=many: fuse(many))
         rate = count * times.size / ours
         step = 1e6 * ours / times.size

@@ -110,6 +110,11 @@ def test_madgwick_frame_is_armaturas() -> None:
     readings = simulate_imu(times, truth, errors=ImuErrors.none())
     got = madgwick(readings)
     assert np.degrees(latency_error(times, got, truth)).max() < 0.5
+    wrong = np.array([0.0, 0.0, 0.0, 1.0])
+    started = madgwick(readings, initial=wrong)  # its own update from our start
+    assert np.degrees(latency_error(times, started, truth))[0] == pytest.approx(
+        np.degrees(latency_error(times[:1], wrong[None], truth[:1]))[0], abs=1e-9
+    )
 
 
 def test_against_madgwick_on_the_same_readings() -> None:

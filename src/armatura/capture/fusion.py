@@ -385,9 +385,16 @@ def madgwick(
         starts = start.reshape(-1, 4)[:, [3, 0, 1, 2]]  # ahrs is w-first
     out = np.empty((gyro.shape[0], readings.times.size, 4))
     for n in range(gyro.shape[0]):  # one headset at a time: ahrs takes (T, 3) arrays
-        more = {} if starts is None else {"q0": starts[n]}
-        run = Madgwick(
-            gyr=gyro[n], acc=accel[n], mag=magnet[n], frequency=readings.rate, **options, **more
-        )
-        out[n] = quat.multiply(_NWU_TO_WORLD, np.asarray(run.Q)[:, [1, 2, 3, 0]])
+        if starts is None:
+            run = Madgwick(
+                gyr=gyro[n], acc=accel[n], mag=magnet[n], frequency=readings.rate, **options
+            )
+            found = np.asarray(run.Q)
+        else:  # ahrs 0.4.0 ignores q0 with a magnetometer: run its own update from ours
+            run = Madgwick(frequency=readings.rate, **options)
+            found = np.empty((readings.times.size, 4))
+            found[0] = starts[n]
+            for k in range(1, readings.times.size):
+                found[k] = run.updateMARG(found[k - 1], gyro[n, k], accel[n, k], magnet[n, k])
+        out[n] = quat.multiply(_NWU_TO_WORLD, found[:, [1, 2, 3, 0]])
     return quat.normalize(out.reshape((*batch, readings.times.size, 4)))
