@@ -253,8 +253,9 @@ class LiveSteps:
         desired[..., 0] = pelvis_h[:, None, 0] + cos * self.ox + sin * self.oz
         desired[..., 1] = pelvis_h[:, None, 1] - sin * self.ox + cos * self.oz
         desired += (vel * lead[:, None])[:, None, :]
-        if self.sit[1] > 0.0:  # plan_footsteps' least_reach (sit_forward)
-            h = np.clip(pelvis[:, 1] + self.sit[0] - self.ground, 0.0, self.sit[1])
+        h = pelvis[:, 1] + self.sit[0] - self.ground
+        if self.sit[1] > 0.0 and np.any(h < self.sit[1]):  # plan_footsteps' least_reach
+            h = np.clip(h, 0.0, self.sit[1])  # (sit_forward; 0 for hips that high)
             ahead = np.sqrt(self.sit[1] * self.sit[1] - h * h)
             desired[..., 0] += sin * ahead[:, None]
             desired[..., 1] += cos * ahead[:, None]

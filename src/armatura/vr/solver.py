@@ -243,6 +243,7 @@ class Setup(NamedTuple):
     standing_head: float
     lowest_pelvis: float
     leg_length: float
+    torso_length: float
     sit: tuple[float, float]
     lengths: Float
     chains: dict[int, tuple[Float, Float]]
@@ -295,6 +296,7 @@ def prepare(
         standing_head=_standing_head(rig, p0, lengths, ankle),
         lowest_pelvis=_lowest_pelvis(rig, p0, ankle),
         leg_length=leg,
+        torso_length=float(sum(lengths[j] for j in [*rig.spine, *rig.neck, rig.head])),
         sit=(
             float(np.mean([p0[x.thigh][1] for x in rig.limbs]) - p0[rig.pelvis][1]),
             params.sit_reach * leg,
@@ -467,6 +469,12 @@ def _crouch_lean(setup: Setup, rel: dict[int, Float], heading: Float, head: Floa
     closed form of ``y cos(a) - z sin(a) = c`` on their span (``z`` forward, ``y`` up, in
     the heading frame) gives that angle."""
     rig, params = setup.rig, setup.params
+    leg = setup.leg_length
+    drop = params.floor + setup.standing_head - head[:, 1] - params.crouch_onset * leg
+    if not np.any(drop > 0.0) and not np.any(
+        head[:, 1] - setup.torso_length < params.floor + setup.lowest_pelvis
+    ):  # standing tall, and no torso reaches down to the lowest pelvis: no lean (exactly)
+        return np.zeros(head.shape[0])
     top = rig.neck[0] if rig.neck else rig.head
     span = rel[top] - rel[rig.spine[0]]
     # the heading turns about +Y: its forward is (2 w y, 0, 1 - 2 y^2)
@@ -475,8 +483,6 @@ def _crouch_lean(setup: Setup, rel: dict[int, Float], heading: Float, head: Floa
     c, s = math.cos(params.trunk_lean), math.sin(params.trunk_lean)  # the posture lean first
     y, z = span[:, 1] * c - ahead * s, span[:, 1] * s + ahead * c
     radius = np.maximum(np.hypot(y, z), 1e-12)
-    leg = setup.leg_length
-    drop = params.floor + setup.standing_head - head[:, 1] - params.crouch_onset * leg
     # past the onset the drop enters as a Huber ramp (quadratic over its first _RAMP m): the
     # angle's sqrt-like start would otherwise turn the headset's millimetre noise into degrees
     drop = np.where(drop < _RAMP, np.maximum(drop, 0.0) ** 2 / (2.0 * _RAMP), drop - 0.5 * _RAMP)
