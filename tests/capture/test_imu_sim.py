@@ -112,8 +112,9 @@ def test_madgwick_frame_is_armaturas() -> None:
     assert np.degrees(latency_error(times, got, truth)).max() < 0.5
     wrong = np.array([0.0, 0.0, 0.0, 1.0])
     started = madgwick(readings, initial=wrong)  # its own update from our start
+    first = Rotation.from_quat(truth[0]).magnitude()  # the angle from identity to the truth
     assert np.degrees(latency_error(times, started, truth))[0] == pytest.approx(
-        np.degrees(latency_error(times[:1], wrong[None], truth[:1]))[0], abs=1e-9
+        np.degrees(first), abs=1e-9
     )
 
 
