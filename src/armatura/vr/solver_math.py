@@ -13,10 +13,10 @@ from __future__ import annotations
 import numpy as np
 
 from armatura._checks import Float
+from armatura.math import quat as _quat
 from armatura.math.quat import (
     as_rotvec,
     canonical,
-    from_matrix,
     from_rotvec,
     from_two_vectors,
     identity,
@@ -51,6 +51,33 @@ _CROSS_B = np.array([2, 0, 1, 1, 2, 0])
 def multiply(a: Float, b: Float) -> Float:
     """``a * b`` over broadcast batches ``(..., 4)`` (:func:`armatura.math.quat.multiply`)."""
     return np.asarray((a[..., _LEFT] * b[..., _RIGHT] * _SIGN).sum(axis=-1))
+
+
+def from_matrix(m: Float) -> Float:
+    """:func:`armatura.math.quat.from_matrix` (Shepperd's method, ``w >= 0``; the same terms,
+    so the same bits) for a batch ``(N, 3, 3)``; where every matrix takes the same case (its
+    largest of the diagonal and the trace, as a frame of one avatar always does) that case
+    alone, without the boolean gathers of the general one."""
+    m00, m11, m22 = m[:, 0, 0], m[:, 1, 1], m[:, 2, 2]
+    trace = m00 + m11 + m22
+    case = np.argmax(np.stack([m00, m11, m22, trace], axis=-1), axis=-1)
+    c = int(case[0])
+    if not np.all(case == c):
+        return _quat.from_matrix(m)
+    if c == 3:
+        r = np.sqrt(1.0 + m00 + m11 + m22) * 2.0
+        q = np.stack([(m[:, 2, 1] - m[:, 1, 2]) / r, (m[:, 0, 2] - m[:, 2, 0]) / r,
+                      (m[:, 1, 0] - m[:, 0, 1]) / r, 0.25 * r], axis=-1)  # fmt: skip
+    else:
+        i, j, k = c, (c + 1) % 3, (c + 2) % 3
+        r = np.sqrt(1.0 + m[:, i, i] - m[:, j, j] - m[:, k, k]) * 2.0
+        q = np.empty((m.shape[0], 4))
+        q[:, i] = 0.25 * r
+        q[:, j] = (m[:, j, i] + m[:, i, j]) / r
+        q[:, k] = (m[:, k, i] + m[:, i, k]) / r
+        q[:, 3] = (m[:, k, j] - m[:, j, k]) / r
+    q = q / np.sqrt(np.einsum("...i,...i->...", q, q))[..., None]
+    return canonical(q)
 
 
 def conjugate(q: Float) -> Float:
