@@ -23,9 +23,10 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from armatura.app.imu import capture_head
-from armatura.capture.fusion import fuse, latency_error, madgwick, predict
+from armatura.capture.fusion import fuse, latency_error, predict
 from armatura.capture.imu import ImuReadings
 from armatura.capture.imu_sim import head_motion, simulate_imu
+from armatura.capture.madgwick import madgwick
 
 DATA = Path(__file__).resolve().parents[1] / "tests" / "data" / "bvh"
 RATE = 500.0

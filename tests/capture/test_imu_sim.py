@@ -11,9 +11,10 @@ from scipy.spatial.transform import Rotation
 from test_imu_fusion import looking_around
 
 from armatura.app.imu import capture_head
-from armatura.capture.fusion import fuse, latency_error, madgwick, predict
+from armatura.capture.fusion import fuse, latency_error, predict
 from armatura.capture.imu import GRAVITY, ImuReadings, magnetic_field
 from armatura.capture.imu_sim import ImuErrors, head_motion, simulate_imu
+from armatura.capture.madgwick import madgwick
 from armatura.errors import ValidationError
 from assets import TEST_DATA
 

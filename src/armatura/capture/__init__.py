@@ -3,10 +3,11 @@ anonymous body, and head-tracker IMU fusion (see ``docs/capture.md``)."""
 
 from armatura.capture.anonymous import NEUTRAL_HEIGHT, PROPORTIONS, neutral_body
 from armatura.capture.contacts import contact_intervals, find_contacts
-from armatura.capture.fusion import Fusion, FusionSettings, fuse, latency_error, madgwick, predict
+from armatura.capture.fusion import Fusion, FusionSettings, fuse, latency_error, predict
 from armatura.capture.gait_features import GaitFeatures, foot_strikes, gait_features, kept
 from armatura.capture.imu import GRAVITY, ImuReadings, magnetic_field
 from armatura.capture.imu_sim import ImuErrors, head_motion, simulate_imu
+from armatura.capture.madgwick import madgwick
 from armatura.capture.metrics import character_height, normalized_mse, round_trip_error
 from armatura.capture.plant import pin_goals, plant
 from armatura.capture.retarget import CHAINS, RetargetMap, leg_length, retarget, retarget_map

@@ -54,8 +54,7 @@ from armatura.errors import ValidationError
 from armatura.math import quat
 
 __all__ = [
-    "Fusion", "FusionSettings", "fuse", "initial_orientation", "latency_error", "madgwick",
-    "predict",
+    "Fusion", "FusionSettings", "fuse", "initial_orientation", "latency_error", "predict",
 ]  # fmt: skip
 
 _UP = np.array([0.0, 1.0, 0.0])
@@ -353,48 +352,3 @@ def latency_error(
     w = np.clip((when - t[k]) / (t[k + 1] - t[k]), 0.0, 1.0)
     target = quat.slerp(tru[..., k, :], tru[..., k + 1, :], w)
     return quat.angle_between(est[..., keep, :], target)
-
-
-#: ahrs's earth frame (x north, y west, z up) in armatura's world (north -Z, west -X, up +Y).
-_NWU_TO_WORLD = np.array([-0.5, 0.5, 0.5, 0.5])
-
-
-def madgwick(
-    readings: ImuReadings, *, gain: float | None = None, initial: ArrayLike | None = None
-) -> Float:
-    """Orientations ``(..., T, 4)`` from Madgwick's filter (Madgwick, Harrison and Vaidyanathan
-    2011) as the ``ahrs`` package implements it (``ahrs.filters.Madgwick``, MARG form), on
-    the same ``readings``, turned from ahrs's north-west-up earth frame into armatura's world.
-    ``gain`` is its beta (default: ahrs's, 0.041); ``initial (..., 4)`` its first orientation
-    (default: ahrs's own, from the first accelerometer and magnetometer sample). Needs
-    ``ahrs`` (the ``test`` extra); each headset runs ahrs's own per-sample Python loop at the
-    mean sample rate."""
-    if not isinstance(readings, ImuReadings):
-        raise ValidationError(f"readings: expected ImuReadings, got {type(readings).__name__}")
-    from ahrs.filters import Madgwick
-
-    options = {} if gain is None else {"gain": positive(gain, "gain")}
-    batch = readings.gyro.shape[:-2]
-    gyro = readings.gyro.reshape(-1, readings.times.size, 3)
-    accel = readings.accel.reshape(gyro.shape)
-    magnet = readings.magnet.reshape(gyro.shape)
-    starts = None
-    if initial is not None:
-        start = quat.normalize(as_float(initial, "initial", (4,)))
-        start = quat.multiply(quat.conjugate(_NWU_TO_WORLD), np.broadcast_to(start, (*batch, 4)))
-        starts = start.reshape(-1, 4)[:, [3, 0, 1, 2]]  # ahrs is w-first
-    out = np.empty((gyro.shape[0], readings.times.size, 4))
-    for n in range(gyro.shape[0]):  # one headset at a time: ahrs takes (T, 3) arrays
-        if starts is None:
-            run = Madgwick(
-                gyr=gyro[n], acc=accel[n], mag=magnet[n], frequency=readings.rate, **options
-            )
-            found = np.asarray(run.Q)
-        else:  # ahrs 0.4.0 ignores q0 with a magnetometer: run its own update from ours
-            run = Madgwick(frequency=readings.rate, **options)
-            found = np.empty((readings.times.size, 4))
-            found[0] = starts[n]
-            for k in range(1, readings.times.size):
-                found[k] = run.updateMARG(found[k - 1], gyro[n, k], accel[n, k], magnet[n, k])
-        out[n] = quat.multiply(_NWU_TO_WORLD, found[:, [1, 2, 3, 0]])
-    return quat.normalize(out.reshape((*batch, readings.times.size, 4)))
