@@ -57,7 +57,8 @@ def test_help_lists_every_command() -> None:
     code, _, out = loaded("--help")
     assert code in (0, None)
     for name in ("info", "sample", "reduce", "demo", "blend", "gait", "machine", "curves",
-                 "convert", "lipsync", "crowd", "ik", "vr"):  # fmt: skip
+                 "convert", "lipsync", "crowd", "ik", "vr", "ragdoll", "springs", "retarget",
+                 "imu", "face"):  # fmt: skip
         assert name in out
 
 
