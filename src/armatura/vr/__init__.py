@@ -4,6 +4,7 @@ Conventions (meters, seconds, radians, +Y up, +Z forward, quaternions x, y, z, w
 docs/conventions.md.
 """
 
+from armatura.vr.baseline import carried_first_pose
 from armatura.vr.calibrate import (
     Body,
     calibrate_from_height,
@@ -15,7 +16,7 @@ from armatura.vr.evaluate import Evaluation, evaluate
 from armatura.vr.filters import one_euro, one_euro_quat
 from armatura.vr.live import LiveAvatar
 from armatura.vr.locomotion import Footsteps, StepParams, plan_footsteps
-from armatura.vr.rig import AvatarRig, rig_from_skeleton
+from armatura.vr.rig import AvatarRig, Limb, rig_from_bone_map, rig_from_skeleton
 from armatura.vr.simulate import DeviceOffsets, trace_from_motion
 from armatura.vr.smoothing import Smoothing, smooth_trace
 from armatura.vr.solver import AvatarPose, SolverParams, solve
@@ -29,6 +30,7 @@ __all__ = [
     "DeviceOffsets",
     "Evaluation",
     "Footsteps",
+    "Limb",
     "LiveAvatar",
     "Smoothing",
     "SolverParams",
@@ -36,12 +38,14 @@ __all__ = [
     "Trace",
     "calibrate_from_height",
     "calibrate_from_pose",
+    "carried_first_pose",
     "evaluate",
     "measure",
     "one_euro",
     "one_euro_quat",
     "plan_footsteps",
     "resample",
+    "rig_from_bone_map",
     "rig_from_skeleton",
     "scale_avatar",
     "smooth_trace",
