@@ -25,6 +25,7 @@ __all__ = [
     "Row",
     "Timed",
     "best_of",
+    "best_seconds",
     "compare",
     "max_abs",
     "quat_max_abs",
@@ -58,6 +59,19 @@ class Timed:
     seconds: float
     runs: int
     result: Any
+
+
+def best_seconds(call: Callable[[], object], repeats: int, *, warm_up: bool = True) -> float:
+    """The best wall-clock seconds of ``repeats`` calls of ``call`` (after one untimed call
+    when ``warm_up``): the plain form the stand-alone benchmarks use."""
+    if warm_up:
+        call()
+    best = math.inf
+    for _ in range(max(1, repeats)):
+        start = time.perf_counter()
+        call()
+        best = min(best, time.perf_counter() - start)
+    return best
 
 
 def best_of(fn: Callable[[], Any], config: Config, *, repeats: int | None = None) -> Timed:

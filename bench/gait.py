@@ -25,8 +25,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import sys
-import time
-from collections.abc import Callable
 from functools import partial
 from pathlib import Path
 
@@ -36,6 +34,7 @@ if __name__ == "__main__":  # run as a script: find armatura's sources if it is 
     except ImportError:
         sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "src"))
 
+from _timing import best_seconds
 from armatura.app.bundled import bundled_motion
 from armatura.app.units import read_bvh_in_meters
 from armatura.motion import (
@@ -48,18 +47,11 @@ from armatura.motion import (
 
 __all__ = ["main"]
 
+cold = partial(best_seconds, warm_up=False)  # the first call is timed too
+
 SPEEDS = (0.8, 1.1, 1.4, 1.7, 2.0, 3.5)
 EMOTIONS = ("sad", "happy", "angry", "afraid")
 BEFORE = 10.5  # cm/s: `armatura gait --speed 1.4` before the foot roll (commit cbc2faa)
-
-
-def _best_of(call: Callable[[], object], repeats: int) -> float:
-    best = float("inf")
-    for _ in range(repeats):
-        start = time.perf_counter()
-        call()
-        best = min(best, time.perf_counter() - start)
-    return best
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -78,7 +70,7 @@ def main(argv: list[str] | None = None) -> None:
         params = GaitParams(speed=speed)
         clip = generate_gait(skeleton, params, duration=4.0)
         skate = 100.0 * clip_foot_skating(skeleton, clip)
-        took = _best_of(partial(generate_gait, skeleton, params, duration=seconds), repeats)
+        took = cold(partial(generate_gait, skeleton, params, duration=seconds), repeats)
         label = f"gait {speed:g} m/s" + (" (run)" if params.running else "")
         print(f"{label:<28}{skate:>10.2f}{skate / cmu:>8.2f}x{1000 * took / seconds:>19.1f}")
     for emotion in EMOTIONS:

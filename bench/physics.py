@@ -41,8 +41,8 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 from collections.abc import Callable
+from functools import partial
 from pathlib import Path
 
 if __name__ == "__main__":  # run as a script: find armatura's sources if it is not installed
@@ -53,6 +53,7 @@ if __name__ == "__main__":  # run as a script: find armatura's sources if it is 
 
 import numpy as np
 
+from _timing import best_seconds
 from armatura.anim.record import record
 from armatura.motion import humanoid_skeleton
 from armatura.physics import (
@@ -67,17 +68,10 @@ from armatura.skeleton import Pose, local_to_model
 
 __all__ = ["main"]
 
+cold = partial(best_seconds, warm_up=False)  # the first call is timed too
+
 DT = 1.0 / 480.0
 LIFT = 0.3
-
-
-def _best_of(call: Callable[[], object], repeats: int) -> float:
-    best = float("inf")
-    for _ in range(repeats):
-        start = time.perf_counter()
-        call()
-        best = min(best, time.perf_counter() - start)
-    return best
 
 
 def _lifted(pose: Pose) -> Pose:
@@ -234,12 +228,12 @@ def hit_rows(count: int) -> None:
 
     repeats = 5
     rows = [
-        ("armatura hit_test", _best_of(lambda: hit_test(spec, pose, origin, direction), repeats)),
-        ("per-ray loop (same closed form)", _best_of(per_ray, 1)),
-        ("mujoco mj_ray, one call per ray", _best_of(mj_rays, 1)),
+        ("armatura hit_test", cold(lambda: hit_test(spec, pose, origin, direction), repeats)),
+        ("per-ray loop (same closed form)", cold(per_ray, 1)),
+        ("mujoco mj_ray, one call per ray", cold(mj_rays, 1)),
         ("armatura hit_test, from one point",
-         _best_of(lambda: hit_test(spec, pose, np.broadcast_to(point, fan.shape), fan), repeats)),
-        ("mujoco mj_multiRay, from one point", _best_of(multi, repeats)),
+         cold(lambda: hit_test(spec, pose, np.broadcast_to(point, fan.shape), fan), repeats)),
+        ("mujoco mj_multiRay, from one point", cold(multi, repeats)),
     ]  # fmt: skip
     print(f"\nhit tests: {count} rays, {spec.body_count} capsules; {int(ours.hit.sum())} hit; "
           f"mj_ray finds the same hits: {agree}, distances within {gap:.1e} m")  # fmt: skip
@@ -267,14 +261,12 @@ def main(argv: list[str] | None = None) -> None:
         active_ragdoll(spec, hold, 0.5, duration=seconds, fps=120.0)
 
     rows: list[tuple[str, float | str]] = [
-        ("armatura passive_ragdoll (whole job)", _best_of(job, 3)),
-        ("armatura active_ragdoll (whole job)", _best_of(active, 3)),
-        ("mujoco mj_step (armatura's model)", _best_of(_mujoco_steps(spec, pose, steps), 3)),
+        ("armatura passive_ragdoll (whole job)", cold(job, 3)),
+        ("armatura active_ragdoll (whole job)", cold(active, 3)),
+        ("mujoco mj_step (armatura's model)", cold(_mujoco_steps(spec, pose, steps), 3)),
     ]
     bullet = _pybullet_steps(spec, pose, steps)
-    rows.append(
-        ("pybullet stepSimulation", bullet if isinstance(bullet, str) else _best_of(bullet, 3))
-    )
+    rows.append(("pybullet stepSimulation", bullet if isinstance(bullet, str) else cold(bullet, 3)))
     bare = rows[2][1]
     print(f"ragdoll: {spec.body_count} bodies, {spec.hinge_body.size} hinges, "
           f"{spec.joint_type.count('ball')} balls; {steps} steps of {DT * 1e3:.3f} ms")  # fmt: skip

@@ -34,7 +34,6 @@ from __future__ import annotations
 import argparse
 import itertools
 import sys
-import time
 import warnings
 from collections.abc import Callable
 from pathlib import Path
@@ -47,6 +46,7 @@ if __name__ == "__main__":  # run as a script: find armatura's sources if it is 
 
 import numpy as np
 
+from _timing import best_seconds
 from armatura.anim import sample
 from armatura.anim.record import record
 from armatura.app.units import read_bvh_in_meters
@@ -65,16 +65,6 @@ from armatura.skeleton import Pose, Skeleton, local_to_model
 from armatura.skeleton.bone_map import find_bone_map
 
 DATA = Path(__file__).resolve().parent.parent / "tests" / "data" / "bvh"
-
-
-def _best(call: Callable[[], object], repeats: int) -> float:
-    call()
-    best = float("inf")
-    for _ in range(repeats):
-        start = time.perf_counter()
-        call()
-        best = min(best, time.perf_counter() - start)
-    return best
 
 
 def _mse(skeleton: Skeleton, a: Pose, b: Pose, joints: list[int] | None) -> float:
@@ -143,7 +133,7 @@ def main(argv: list[str] | None = None) -> None:
             else:
                 returned = transfer(back, moved, times, contacts=False).pose
             skating = clip_foot_skating(target, record("t", target, times, moved), ground="lowest")
-            seconds = _best(run, repeats)
+            seconds = best_seconds(run, repeats)
             print(
                 f"{name:<14} {method:<10} {_direction_error(forward, pose, moved):>8.2f} "
                 f"{_mse(skeleton, pose, returned, roles):>12.3g} "
