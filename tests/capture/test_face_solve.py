@@ -93,21 +93,22 @@ def test_damping_is_a_ridge() -> None:
 
 
 def test_smoothing_is_the_joint_problem() -> None:
-    """``sum_t |A w_t - b_t|^2 + s_t |A (w_t+1 - w_t)|^2`` as one stacked lsq_linear."""
+    """``sum_t |A w_t - b_t|^2 + |tau^2 A w''(t)|^2`` (second divided differences at uneven
+    times) as one stacked lsq_linear."""
     rng = np.random.default_rng(2)
-    frames, n, k = 25, 40, 6
+    frames, n, k, tau = 25, 40, 6, 0.08
     a = rng.normal(size=(n, k))
     b = rng.uniform(-0.3, 1.3, (frames, k)) @ a.T + rng.normal(0, 0.3, (frames, n))
-    steps = rng.uniform(0.1, 2.0, frames - 1)
-    w, converged = bounded_least_squares(a, b, smoothing=steps)
+    times = np.cumsum(rng.uniform(0.02, 0.05, frames))  # a tracker that drops frames
+    w, converged = bounded_least_squares(a, b, smoothing=tau, times=times)
     assert converged
     rows = [np.kron(np.eye(frames), a)]
-    for t in range(frames - 1):
-        row = np.zeros((n, frames * k))
-        row[:, t * k : (t + 1) * k] = -np.sqrt(steps[t]) * a
-        row[:, (t + 1) * k : (t + 2) * k] = np.sqrt(steps[t]) * a
-        rows.append(row)
-    target = np.concatenate([b.reshape(-1), np.zeros((frames - 1) * n)])
+    for t in range(1, frames - 1):
+        h1, h2 = times[t] - times[t - 1], times[t + 1] - times[t]
+        second = np.zeros(frames)
+        second[t - 1 : t + 2] = [1 / h1, -1 / h1 - 1 / h2, 1 / h2]
+        rows.append(tau**2 * 2 / (h1 + h2) * np.kron(second[None], a))
+    target = np.concatenate([b.reshape(-1), np.zeros((frames - 2) * n)])
     ref = lsq_linear(np.vstack(rows), target, bounds=(0, 1), method="bvls", tol=1e-12).x
     np.testing.assert_allclose(w, ref.reshape(frames, k), atol=1e-6)
 
@@ -153,7 +154,7 @@ def test_weights_from_noisy_landmarks(face: dict[str, Any]) -> None:
     marks = landmarks_from_weights(face["neutral"], face["deltas"], truth, noise=0.001, rng=rng)
     times = np.arange(len(truth)) / FPS
     raw = solve_face(marks, face["neutral"], face["deltas"], times=times)
-    smooth = solve_face(marks, face["neutral"], face["deltas"], times=times, smoothing=0.05)
+    smooth = solve_face(marks, face["neutral"], face["deltas"], times=times, smoothing=0.04)
     seen = smooth.observed
     assert not seen[ARKIT_BLENDSHAPES.index("tongueOut")] and seen.sum() == 51
     error_raw = np.abs(raw.weights - truth)[:, seen].mean()
@@ -205,7 +206,7 @@ def test_smoothing_has_no_lag() -> None:
     truth[:, 0] = 0.8 * np.exp(-0.5 * ((t - 1.5) / 0.2) ** 2)
     b = truth @ a.T + rng.normal(0, 0.05, (91, 30))
     b[:, :] = 0.5 * (b + b[::-1])  # an exactly symmetric take
-    w, _ = bounded_least_squares(a, b, smoothing=(0.1 * FPS) ** 2)
+    w, _ = bounded_least_squares(a, b, smoothing=0.1, times=t)
     np.testing.assert_allclose(w, w[::-1], atol=1e-9)
     centre = np.sum(t * w[:, 0]) / np.sum(w[:, 0])
     assert centre == pytest.approx(1.5, abs=1e-9)
@@ -217,8 +218,8 @@ def test_smoothing_has_no_lag() -> None:
         ({"landmarks": np.zeros((2, 5, 3))}, r"landmarks: expected shape \(T, 4, 3\)"),
         ({"neutral": np.zeros((4, 2))}, "neutral: expected"),
         ({"deltas": np.zeros((2, 3, 3))}, r"deltas: expected shape \(K, 4, 3\)"),
-        ({"smoothing": 0.1}, "times: expected the frame times"),
         ({"smoothing": 0.1, "times": [0.0, 0.0]}, "times: expected"),
+        ({"landmarks": np.zeros((3, 4, 3)), "smoothing": 0.1}, "times: expected the frame"),
         ({"smoothing": -1.0}, "smoothing: expected a time"),
         ({"damping": -1.0}, "damping: expected"),
         ({"pose_iterations": True}, "pose_iterations"),
@@ -242,7 +243,9 @@ def test_bounded_least_squares_bad_input() -> None:
     with pytest.raises(ValidationError, match="column 1 is zero"):
         bounded_least_squares(np.array([[1.0, 0.0], [0.0, 0.0]]), np.zeros((1, 2)))
     with pytest.raises(ValidationError, match="smoothing"):
-        bounded_least_squares(np.eye(2), np.zeros((3, 2)), smoothing=np.ones(5))
+        bounded_least_squares(np.eye(2), np.zeros((3, 2)), smoothing=-1.0)
+    with pytest.raises(ValidationError, match="times: expected"):
+        bounded_least_squares(np.eye(2), np.zeros((3, 2)), smoothing=1.0, times=[0, 2, 1])
 
 
 def test_unseen_target_gets_weight_zero() -> None:
@@ -252,3 +255,17 @@ def test_unseen_target_gets_weight_zero() -> None:
     got = solve_face(marks, np.eye(4, 3), deltas, pose=False, damping=0.0)
     np.testing.assert_array_equal(got.observed, [True, False])
     np.testing.assert_allclose(got.weights, [[0.5, 0.0]], atol=1e-12)
+
+
+def test_smoothing_gain_is_the_whittaker_closed_form() -> None:
+    """On one target, a sinusoid comes out scaled by ``1 / (1 + (tau/h)^4 (2 sin(w h/2))^4)``
+    (the order-2 Whittaker smoother's response), the mean untouched: half at 1 / (2 pi tau)."""
+    h, tau = 1 / FPS, 0.04
+    t = np.arange(1200) * h
+    f = 1 / (2 * np.pi * tau)
+    wave = 0.3 * np.sin(2 * np.pi * f * t)
+    w, _ = bounded_least_squares(np.ones((1, 1)), (0.5 + wave)[:, None], smoothing=tau, times=t)
+    gain = 1 / (1 + (tau / h) ** 4 * (2 * np.sin(np.pi * f * h)) ** 4)
+    middle = slice(300, 900)
+    np.testing.assert_allclose(w[middle, 0], 0.5 + gain * wave[middle], atol=1e-9)
+    assert 0.4 < gain < 0.6

@@ -173,7 +173,7 @@ def run_face_solve(
     *,
     face: str | os.PathLike[str] | None = None,
     fps: float = 30.0,
-    smoothing: float = 0.05,
+    smoothing: float = 0.04,
     damping: float = 1e-3,
     pose: bool = True,
     targets: Sequence[str] | None = None,

@@ -12,17 +12,20 @@ rigid head pose, ``y_tl = R_t (n_l + D_l w_t) + t_t + noise``. :func:`solve_face
    joint problem, so head motion does not become weights.
 2. **Weights** (:func:`bounded_least_squares`): ``min |A w_t - b_t|^2`` with ``0 <= w <= 1``,
    ``A (3L, K)`` the deltas, ``b_t`` the observations brought into the model frame less the
-   neutral face, plus ``damping * s^2 |w_t|^2`` (``s^2`` the mean ``|d_k|^2``: a ridge that
+   neutral face, plus ``damping * sum_k |d_k|^2 w_tk^2`` (a ridge scaled to each target that
    picks one answer where targets are dependent, e.g. ``jawLeft = -jawRight``) and, with
-   ``smoothing = tau`` seconds, ``sum_t sum_k G_kk (tau / dt_t)^2 (w_t+1,k - w_t,k)^2``
-   (``G = A^T A``). The smoothing is solved jointly over the whole sequence, so it has no lag
-   (a symmetric, zero-phase smoother, the Whittaker smoother's penalty); for one target alone
-   it passes slow motion and halves the power at about ``1 / (2 pi tau)`` Hz.
+   ``smoothing = tau`` seconds, ``sum_t |tau^2 A w''(t)|^2``: the curvature in time of the
+   fitted landmarks (second divided differences, so dropped frames are fine). It is solved
+   jointly over the whole sequence, so it has no lag (a symmetric, zero-phase smoother:
+   Whittaker's, of order 2); it penalizes motion of the face, not of single weights, so
+   dependent targets cannot trade weight to look smooth. Its gain on a sinusoid of ``f`` Hz is
+   about ``1 / (1 + (2 pi f tau)^4)``: flat below, half at ``1 / (2 pi tau)`` (4 Hz at the
+   job's default 0.04 s), falling fast above.
 
 The bounded problems are solved by the primal-dual active-set method (Hintermueller, Ito and
 Kunisch 2003), vectorized over frames: each iteration fixes the weights its multipliers push
 against a bound and solves the rest exactly, one batched ``(T, K, K)`` solve (or, with
-smoothing, one banded Cholesky solve of the ``T K`` unknowns, bandwidth ``K``); it stops when no
+smoothing, one banded Cholesky solve of the ``T K`` unknowns, bandwidth ``3K``); it stops when no
 set changes (a few iterations), and finishes any frame that has not by projected gradient
 (FISTA). The tests hold it to ``scipy.optimize.lsq_linear`` frame by frame.
 
@@ -65,12 +68,22 @@ class FaceSolve:
     observed: NDArray[np.bool_]
 
 
-def _laplacian(w: Float, coupling: Float) -> Float:
-    """``L w`` along axis 0 for the chain with edge weights ``coupling (T-1, K)``."""
+def _curvature(times: Float, tau: float) -> Float:
+    """``(T - 2, 3)``: row ``t`` gives ``tau^2`` times the second divided difference at frame
+    ``t + 1`` as weights of frames ``t, t + 1, t + 2`` (``(w_t+2 - 2 w_t+1 + w_t) (tau / h)^2``
+    when the frames are ``h`` apart)."""
+    h1, h2 = np.diff(times)[:-1], np.diff(times)[1:]
+    scale = 2.0 * tau * tau / (h1 + h2)
+    return np.stack([scale / h1, -scale * (1.0 / h1 + 1.0 / h2), scale / h2], axis=1)
+
+
+def _roughness(w: Float, rows: Float) -> Float:
+    """``R^T R w`` along axis 0 (``R`` the curvature rows of :func:`_curvature`)."""
+    r = rows[:, :1] * w[:-2] + rows[:, 1:2] * w[1:-1] + rows[:, 2:] * w[2:]
     out = np.zeros_like(w)
-    step = coupling * (w[1:] - w[:-1])
-    out[:-1] -= step
-    out[1:] += step
+    out[:-2] += rows[:, :1] * r
+    out[1:-1] += rows[:, 1:2] * r
+    out[2:] += rows[:, 2:] * r
     return out
 
 
@@ -120,38 +133,48 @@ def _frames_solve(gram: Float, rhs: Float) -> tuple[Float, bool]:
     return np.clip(w, 0.0, 1.0), todo.size == 0
 
 
-def _band(gram: Float, coupling: Float) -> Float:
-    """Upper band form ``(2K, T K)`` of ``H = (I + L) (x) G`` (``L`` the time Laplacian with
-    edge weights ``coupling (T-1,)``): ``ab[u - d, j] = H[j - d, j]``, ``u = 2K - 1``."""
+def _time_matrix(rows: Float) -> Float:
+    """``M = I + R^T R`` as ``(5, T)``: ``m[2 + e, t] = M[t, t + e]`` for ``e`` in -2..2."""
+    t = rows.shape[0] + 2
+    m = np.zeros((5, t))
+    m[2] = 1.0
+    for p in range(3):
+        for q in range(3):  # frame t + p meets frame t + q in row t
+            m[2 + q - p, np.arange(t - 2) + p] += rows[:, p] * rows[:, q]
+    return m
+
+
+def _band(gram: Float, m: Float) -> Float:
+    """Upper band form ``(3K, T K)`` of ``H = M (x) G`` (see :func:`_time_matrix`):
+    ``ab[u - d, j] = H[j - d, j]``, ``u = 3K - 1``."""
     k = gram.shape[0]
-    t = coupling.shape[0] + 1
-    u = 2 * k - 1
-    degree = np.zeros(t)
-    degree[:-1] += coupling
-    degree[1:] += coupling
+    t = m.shape[1]
+    u = 3 * k - 1
     j = np.arange(t * k)
     frame, b = j // k, j % k
     ab = np.zeros((u + 1, t * k))
-    for d in range(u + 1):  # loop over band offsets (2K), vectorized over the T K unknowns
-        within = b >= d
-        across = ~within & (d <= b + k) & (frame >= 1)
+    for d in range(u + 1):  # loop over band offsets (3K), vectorized over the T K unknowns
+        i = j - d
+        ok = i >= 0
+        other, a = i[ok] // k, i[ok] % k
+        e = frame[ok] - other  # 0, 1 or 2 frames apart
+        near = e <= 2
         row = np.zeros(t * k)
-        row[within] = gram[b[within] - d, b[within]] * (1.0 + degree[frame[within]])
-        row[across] = -coupling[frame[across] - 1] * gram[k + b[across] - d, b[across]]
+        idx = np.flatnonzero(ok)[near]
+        row[idx] = m[2 + e[near], other[near]] * gram[a[near], b[ok][near]]
         ab[u - d] = row
     return ab
 
 
-def _sequence_solve(gram: Float, rhs: Float, coupling: Float) -> tuple[Float, bool]:
+def _sequence_solve(gram: Float, rhs: Float, rows: Float) -> tuple[Float, bool]:
     """Box-constrained ``min 1/2 w H w - c w`` over the whole sequence (see :func:`_band`)."""
     t, k = rhs.shape
-    step = coupling[:, None]
 
     def apply(w: Float) -> Float:
         moved = w @ gram
-        return moved + _laplacian(moved, step)
+        return moved + _roughness(moved, rows)
 
-    ab = _band(gram, coupling)
+    ab = _band(gram, _time_matrix(rows))
     u = ab.shape[0] - 1
     diag = ab[u].reshape(t, k)
     w = np.clip(solveh_banded(ab, rhs.reshape(-1)).reshape(t, k), 0.0, 1.0)
@@ -173,8 +196,9 @@ def _sequence_solve(gram: Float, rhs: Float, coupling: Float) -> tuple[Float, bo
             converged = True
             break
         lower, upper = new_lo, new_up
-    if not converged:
-        lipschitz = float(np.linalg.eigvalsh(gram)[-1] * (1.0 + 4.0 * coupling.max(initial=0.0)))
+    if not converged:  # Gershgorin bound of R^T R for the step
+        spread = float(np.max(np.abs(rows).sum(axis=1)) ** 2)
+        lipschitz = float(np.linalg.eigvalsh(gram)[-1] * (1.0 + 3.0 * spread))
         w = _fista(apply, rhs, np.clip(w, 0.0, 1.0), lipschitz, POLISH_ITERATIONS)
     return np.clip(w, 0.0, 1.0), converged
 
@@ -183,14 +207,17 @@ def bounded_least_squares(
     matrix: ArrayLike,
     observations: ArrayLike,
     *,
-    damping: float = 0.0,
-    smoothing: ArrayLike | float = 0.0,
+    damping: ArrayLike | float = 0.0,
+    smoothing: float = 0.0,
+    times: ArrayLike | None = None,
 ) -> tuple[Float, bool]:
-    """``(w (T, K), converged)``: ``min |A w_t - b_t|^2 + damping |w_t|^2`` with ``0 <= w <= 1``.
+    """``(w (T, K), converged)``: ``min |A w_t - b_t|^2 + sum_k damping_k w_tk^2`` with
+    ``0 <= w <= 1``; ``damping`` is a number or ``(K,)``.
 
-    ``matrix (N, K)`` is ``A``, ``observations (T, N)`` the ``b_t``. ``smoothing`` (a number,
-    or ``(T - 1,)`` per step) adds ``sum_t s_t |A (w_t+1 - w_t)|^2`` and solves all frames
-    jointly; with 0 each frame is its own problem (batched).
+    ``matrix (N, K)`` is ``A``, ``observations (T, N)`` the ``b_t``. ``smoothing = tau`` (in
+    the units of ``times (T,)``, increasing; default the frame numbers 0, 1, ...) adds
+    ``sum_t |tau^2 A w''(t)|^2``, ``w''`` the second divided difference at each inner frame,
+    and solves all frames jointly; with 0 each frame is its own problem (batched).
     """
     a = finite(matrix, "matrix")
     if a.ndim != 2:
@@ -198,14 +225,23 @@ def bounded_least_squares(
     b = finite(observations, "observations")
     if b.ndim != 2 or b.shape[1] != a.shape[0]:
         raise ValidationError(f"observations: expected shape (T, {a.shape[0]}), got {b.shape}")
-    if not (np.isfinite(damping) and damping >= 0.0):
-        raise ValidationError(f"damping: expected a number >= 0, got {damping!r}")
-    s = finite(smoothing, "smoothing")
-    if s.ndim > 1 or (s.ndim == 1 and s.shape != (max(b.shape[0] - 1, 0),)) or np.any(s < 0):
+    ridge = finite(damping, "damping")
+    if ridge.shape not in ((), (a.shape[1],)) or np.any(ridge < 0):
         raise ValidationError(
-            f"smoothing: expected a number >= 0 or ({max(b.shape[0] - 1, 0)},), got {s.shape}"
+            f"damping: expected a number >= 0 or ({a.shape[1]},), got shape {ridge.shape}"
         )
-    gram = a.T @ a + damping * np.eye(a.shape[1])
+    if not (isinstance(smoothing, int | float) and np.isfinite(smoothing) and smoothing >= 0):
+        raise ValidationError(f"smoothing: expected a time >= 0, got {smoothing!r}")
+    frames = b.shape[0]
+    if times is None:
+        tt = np.arange(frames, dtype=np.float64)
+    else:
+        tt = as_float(times, "times").reshape(-1)
+        if tt.shape != (frames,) or not np.all(np.isfinite(tt)) or np.any(np.diff(tt) <= 0):
+            raise ValidationError(
+                f"times: expected ({frames},) increasing times, got shape {np.shape(times)}"
+            )
+    gram = a.T @ a + np.diag(np.broadcast_to(ridge, (a.shape[1],)))
     if a.shape[1] and np.any(np.diag(gram) <= 0.0):
         k = int(np.flatnonzero(np.diag(gram) <= 0.0)[0])
         raise ValidationError(f"matrix: column {k} is zero (a target that moves nothing)")
@@ -216,9 +252,9 @@ def bounded_least_squares(
                 "matrix: its columns (targets) are linearly dependent; pass damping > 0"
             )
     rhs = b @ a
-    if b.shape[0] < 2 or not np.any(s > 0):
+    if frames < 3 or smoothing == 0:
         return _frames_solve(gram, rhs)
-    return _sequence_solve(gram, rhs, np.broadcast_to(s, (b.shape[0] - 1,)).astype(np.float64))
+    return _sequence_solve(gram, rhs, _curvature(tt, float(smoothing)))
 
 
 def landmarks_from_weights(
@@ -279,7 +315,8 @@ def solve_face(
 
     ``neutral (L, 3)`` and ``deltas (K, L, 3)`` are the face at the landmark vertices, in the
     order of the landmarks. ``smoothing`` is the time constant ``tau`` in seconds (``times
-    (T,)`` in seconds required then); ``damping`` is relative to the mean ``|d_k|^2``.
+    (T,)`` in seconds required then: the smoothing needs three frames or more); ``damping``
+    is relative to each target's ``|d_k|^2``.
     ``pose=False`` takes the landmarks as already in the face's model frame.
     """
     y = finite(landmarks, "landmarks", (3,))
@@ -299,21 +336,12 @@ def solve_face(
         or (pose_iterations < 0)
     ):
         raise ValidationError(f"pose_iterations: expected an integer >= 0, got {pose_iterations!r}")
-    steps: Float | float = 0.0
-    if smoothing > 0.0 and frames > 1:
-        if times is None:
-            raise ValidationError("times: expected the frame times (s) when smoothing > 0")
-        tt = as_float(times, "times").reshape(-1)
-        if tt.shape != (frames,) or not np.all(np.isfinite(tt)) or np.any(np.diff(tt) <= 0):
-            raise ValidationError(
-                f"times: expected ({frames},) increasing seconds, got shape {tt.shape}"
-            )
-        steps = (smoothing / np.diff(tt)) ** 2
+    if smoothing > 0.0 and frames > 2 and times is None:
+        raise ValidationError("times: expected the frame times (s) when smoothing > 0")
     a_all = d.reshape(k, -1).T  # (3L, K)
     observed = np.any(a_all != 0.0, axis=0)
     a = a_all[:, observed]
-    scale2 = float(np.mean(np.sum(a * a, axis=0))) if a.size else 0.0
-    ridge = damping * scale2
+    ridge = damping * np.sum(a * a, axis=0)
 
     rotation = np.tile(quat.identity(), (frames, 1))
     translation = np.zeros((frames, 3))
@@ -331,7 +359,9 @@ def solve_face(
             )
         local = quat.rotate(quat.conjugate(rotation)[:, None, :], y - translation[:, None, :])
         b = (local - n).reshape(frames, -1)
-        shown, converged = bounded_least_squares(a, b, damping=ridge, smoothing=steps)
+        shown, converged = bounded_least_squares(
+            a, b, damping=ridge, smoothing=smoothing, times=times
+        )
         fitted = n + (shown @ a.T).reshape(frames, count, 3)
     weights[:, observed] = shown
     model = quat.rotate(rotation[:, None, :], fitted) + translation[:, None, :]

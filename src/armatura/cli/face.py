@@ -34,7 +34,7 @@ def solve(
     fps: Annotated[float, typer.Option(help="Frames per second: time = frame / fps.")] = 30.0,
     smoothing: Annotated[
         float, typer.Option(help="Time constant of the (zero-lag) smoothing, seconds; 0: none.")
-    ] = 0.05,
+    ] = 0.04,
     damping: Annotated[
         float, typer.Option(help="Ridge on the weights, relative to a target's mean pull.")
     ] = 1e-3,
