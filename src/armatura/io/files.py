@@ -24,6 +24,7 @@ __all__ = [
     "read_bytes",
     "replacing",
     "resolve_inside",
+    "split_fields",
     "write_bytes",
 ]
 
@@ -103,6 +104,18 @@ def decode_text(data: bytes, path: str | os.PathLike[str], what: str) -> str:
     if not text.strip():
         raise ParseError(path, f"empty file, expected {what}")
     return text
+
+
+def split_fields(line: str) -> list[tuple[str, int]]:
+    """The comma-separated fields of a CSV ``line`` (no quoting), stripped, each with the
+    1-based column it starts at (after its leading spaces): for errors that name the column."""
+    out = []
+    start = 0
+    for part in line.split(","):
+        lead = len(part) - len(part.lstrip())
+        out.append((part.strip(), start + lead + 1))
+        start += len(part) + 1
+    return out
 
 
 def parse_json(text: str, path: str | os.PathLike[str]) -> Any:

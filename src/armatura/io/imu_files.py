@@ -24,23 +24,13 @@ import numpy as np
 from armatura.capture.imu import ImuReadings
 from armatura.errors import ParseError, ValidationError
 from armatura.io.bvh.tokens import NUMBER, show
-from armatura.io.files import decode_text, read_bytes, write_bytes
+from armatura.io.files import decode_text, read_bytes, split_fields, write_bytes
 from armatura.limits import MAX_COORDINATE
 
 __all__ = ["read_imu", "write_imu"]
 
 _COLUMNS = ("time", "gx", "gy", "gz", "ax", "ay", "az", "mx", "my", "mz")
 _HEADER = ",".join(_COLUMNS)
-
-
-def _split(line: str) -> list[tuple[str, int]]:
-    out = []
-    start = 0
-    for part in line.split(","):
-        lead = len(part) - len(part.lstrip())
-        out.append((part.strip(), start + lead + 1))
-        start += len(part) + 1
-    return out
 
 
 def read_imu(path: str | os.PathLike[str]) -> ImuReadings:
@@ -70,7 +60,7 @@ def read_imu(path: str | os.PathLike[str]) -> ImuReadings:
         line = raw.rstrip("\r")
         if not line.strip():
             continue
-        fields = _split(line)
+        fields = split_fields(line)
         if len(fields) != len(_COLUMNS):
             col = fields[len(_COLUMNS)][1] if len(fields) > len(_COLUMNS) else len(line) + 1
             raise ParseError(

@@ -41,7 +41,7 @@ import numpy as np
 
 from armatura.errors import ParseError, ValidationError
 from armatura.io.bvh.tokens import NUMBER, show
-from armatura.io.files import decode_text, parse_json, read_bytes, write_bytes
+from armatura.io.files import decode_text, parse_json, read_bytes, split_fields, write_bytes
 from armatura.limits import MAX_COORDINATE
 from armatura.vr.trace import DEVICES, Trace
 
@@ -131,7 +131,7 @@ def _read_csv(path: str, text: str) -> Trace:
         line = raw.rstrip("\r")
         if not line.strip():
             continue
-        fields = _split(line)
+        fields = split_fields(line)
         if len(fields) != width:
             col = fields[width][1] if len(fields) > width else len(line) + 1
             raise fail(
@@ -176,17 +176,6 @@ def _far(value: float) -> str:
         f"expected a coordinate within {MAX_COORDINATE:,.0f} m (armatura.limits.MAX_COORDINATE), "
         f"got {value:g}"
     )
-
-
-def _split(line: str) -> list[tuple[str, int]]:
-    """The comma-separated fields of ``line``, stripped, with their 1-based columns."""
-    out = []
-    start = 0
-    for part in line.split(","):
-        lead = len(part) - len(part.lstrip())
-        out.append((part.strip(), start + lead + 1))
-        start += len(part) + 1
-    return out
 
 
 def _number(value: Any) -> TypeGuard[int | float]:
