@@ -47,6 +47,27 @@ def test_glb_passes_the_validator_and_bvh_reads_back(tmp_path: Path, gltf_valida
     assert len(data.skeleton) == len(read_bvh_in_meters(hop)[0].skeleton)
 
 
+def test_blender_imports_the_fall_where_armatura_reads_it(tmp_path: Path, blender: Any) -> None:
+    """Blender's glTF importer shows the baked fall: every joint where armatura's reading of
+    the same file puts it (Blender frame = time x 30 fps; Blender's axes are Z up)."""
+    out = tmp_path / "fall.glb"
+    run_ragdoll(_hop(tmp_path), at=2.0, duration=1.0, output=out)
+    asset = gltf.read(out)
+    clip, skeleton = asset.clips[0], asset.skeleton
+    times = np.array([0.0, 0.25, 0.5, 1.0]).astype(np.float32).astype(np.float64)
+    frames = [float(t) * 30 for t in times]
+    got = blender.import_gltf([{"path": str(out), "fps": 30, "frames": frames}], tmp_path)
+    heads = got[str(out)]["heads"]
+    ours = local_to_model(skeleton, sample(clip, skeleton, times))[..., :3, 3]
+    names = [n for n in skeleton.names if n in heads[repr(frames[0])]]
+    assert len(names) >= len(skeleton) - 1  # every joint is a bone (the armature may not be)
+    index = [skeleton.names.index(n) for n in names]
+    theirs = np.array([[heads[repr(f)][n] for n in names] for f in frames])
+    ours_z_up = np.stack([ours[..., 0], -ours[..., 2], ours[..., 1]], axis=-1)[:, index]
+    assert np.abs(theirs - ours_z_up).max() < 1e-4
+    assert np.ptp(theirs[:, :, 2]).max() > 0.05  # and it does fall
+
+
 def test_mjcf_loads_back_with_the_same_bodies_and_joints(tmp_path: Path) -> None:
     hop = _hop(tmp_path)
     report = run_ragdoll(hop, export=tmp_path / "ragdoll.xml")
