@@ -1,7 +1,16 @@
 """Motion capture onto characters: retargeting across skeletons, contacts kept planted, the
-anonymous body, and head-tracker IMU fusion (see ``docs/capture.md``)."""
+anonymous body, head-tracker IMU fusion, and cleaning (filters, gaps; see ``docs/capture.md``)."""
 
 from armatura.capture.anonymous import NEUTRAL_HEIGHT, PROPORTIONS, neutral_body
+from armatura.capture.clean import (
+    butterworth,
+    butterworth_quat,
+    savitzky_golay,
+    savitzky_golay_quat,
+    sign_continuous,
+)
+from armatura.capture.clean_clip import clean_clip, filter_clip
+from armatura.capture.clean_gaps import Gap, GapFill, fill_gaps, fill_gaps_quat
 from armatura.capture.contacts import contact_intervals, find_contacts
 from armatura.capture.fusion import Fusion, FusionSettings, fuse, latency_error, predict
 from armatura.capture.gait_features import GaitFeatures, foot_strikes, gait_features, kept
@@ -15,9 +24,11 @@ from armatura.capture.transfer import Transfer, naive_retarget, source_contacts,
 
 __all__ = [
     "CHAINS", "GRAVITY", "NEUTRAL_HEIGHT", "PROPORTIONS", "Fusion", "FusionSettings",
-    "GaitFeatures", "ImuErrors", "ImuReadings", "RetargetMap", "Transfer", "character_height",
-    "contact_intervals", "find_contacts", "foot_strikes", "fuse", "gait_features", "head_motion",
-    "kept", "latency_error", "leg_length", "madgwick", "magnetic_field", "naive_retarget",
-    "neutral_body", "normalized_mse", "pin_goals", "plant", "predict", "retarget", "retarget_map",
-    "round_trip_error", "simulate_imu", "source_contacts", "transfer",
+    "GaitFeatures", "Gap", "GapFill", "ImuErrors", "ImuReadings", "RetargetMap", "Transfer",
+    "butterworth", "butterworth_quat", "character_height", "clean_clip", "contact_intervals",
+    "fill_gaps", "fill_gaps_quat", "filter_clip", "find_contacts", "foot_strikes", "fuse",
+    "gait_features", "head_motion", "kept", "latency_error", "leg_length", "madgwick",
+    "magnetic_field", "naive_retarget", "neutral_body", "normalized_mse", "pin_goals", "plant",
+    "predict", "retarget", "retarget_map", "round_trip_error", "savitzky_golay",
+    "savitzky_golay_quat", "sign_continuous", "simulate_imu", "source_contacts", "transfer",
 ]  # fmt: skip
