@@ -21,6 +21,7 @@ from armatura.vr import solver_math as quat
 from armatura.vr.locomotion import Footsteps, plan_footsteps
 from armatura.vr.rig import AvatarRig, Limb
 from armatura.vr.solver_filters import blend_rotations
+from armatura.vr.solver_scalar import chain_ik_one
 
 if TYPE_CHECKING:
     from armatura.vr.solver import Clock, SolverParams
@@ -102,7 +103,38 @@ def chain_ik(
     joint's parent; ``offsets (3, 3)``: the local rest translations of upper, lower and end;
     ``rotations (3, 4)``: their local rest rotations; ``tolerance``: of ``reached`` (m;
     default 1e-6 of the reach); ``soft``: :func:`armatura.ik.two_bone.soft_distance`.
+
+    A batch of one (a live avatar) takes the plain-float path
+    (:func:`armatura.vr.solver_scalar.chain_ik_one`), unless its chain is degenerate.
     """
+    if parent_rotation.shape[0] == 1 and target.ndim == 2 and pole.ndim == 2:
+        one = chain_ik_one(
+            tuple(parent_rotation[0].tolist()),
+            tuple(parent_position[0].tolist()),
+            offsets.tolist(),
+            rotations.tolist(),
+            tuple(target[0].tolist()),
+            tuple(pole[0].tolist()),
+            tolerance,
+            soft,
+        )
+        if one is not None:
+            return Chain(np.array([[one[0], one[1]]]), np.array([one[2]]))
+    return chain_ik_batch(parent_rotation, parent_position, offsets, rotations, target, pole,
+                          tolerance, soft)  # fmt: skip
+
+
+def chain_ik_batch(
+    parent_rotation: Float,
+    parent_position: Float,
+    offsets: Float,
+    rotations: Float,
+    target: Float,
+    pole: Float,
+    tolerance: float | None = None,
+    soft: float = 0.0,
+) -> Chain:
+    """:func:`chain_ik` on NumPy arrays, for any batch."""
     upper_model = quat.multiply(parent_rotation, rotations[0])
     a = parent_position + quat.rotate(parent_rotation, offsets[0])
     ab = quat.rotate(upper_model, offsets[1])
