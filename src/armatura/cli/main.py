@@ -16,6 +16,7 @@ import typer
 
 from armatura.cli import (
     blend,
+    clean,
     convert,
     crowd,
     curves,
@@ -67,6 +68,7 @@ _COMMANDS = (
     ),
     ("ragdoll", ragdoll.ragdoll, "Let a figure fall as a ragdoll; write the fall or its MJCF."),
     ("retarget", retarget.retarget, "Move a capture onto another character or an anonymous body."),
+    ("clean", clean.clean, "Filter a noisy capture or VR trace; fill its short gaps."),
 )
 for _name, _function, _help in _COMMANDS:
     app.command(_name, help=_help, cls=Command)(_function)
