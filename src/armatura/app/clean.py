@@ -45,6 +45,7 @@ from armatura.capture.clean_gaps import fill_gaps_quat
 from armatura.errors import ValidationError
 from armatura.io import bvh, gltf
 from armatura.io.trace_files import read_trace, write_trace
+from armatura.scene.model import Asset
 from armatura.scene.motion_asset import motion_to_asset
 from armatura.skeleton import Skeleton
 from armatura.vr.filters import one_euro, one_euro_quat
@@ -167,9 +168,12 @@ def run_clean(
         with all_or_none(out):
             write_trace(out, cleaned)
         return CleanResult(out, "trace", len(cleaned), 6, words, filled, left)
+    clips: tuple[Clip, ...]
+    data: bvh.Bvh | None = None
+    asset: Asset | None = None
     if src.suffix.lower() == ".bvh":
         data = bvh.read(src)
-        skeleton, clips, asset = data.skeleton, (data.clip,), None
+        skeleton, clips = data.skeleton, (data.clip,)
     else:
         asset = gltf.read(src)
         skeleton, clips = asset.skeleton, tuple(asset.clips)
@@ -178,9 +182,9 @@ def run_clean(
     done = tuple(_clip(c, skeleton, method, cutoff, window, order, beta) for c in clips)
     with all_or_none(out):
         if out.suffix.lower() == ".bvh":
-            layout = data.channels if asset is None else None
+            layout = data.channels if data is not None else None
             bvh.write(out, skeleton, done[0], channels=layout,
-                      frame_time=data.frame_time if asset is None else None)  # fmt: skip
+                      frame_time=data.frame_time if data is not None else None)  # fmt: skip
         elif asset is not None:
             gltf.write(out, dataclasses.replace(asset, clips=done), report=lambda _n: None)
         else:
