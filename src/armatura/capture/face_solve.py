@@ -9,7 +9,8 @@ rigid head pose, ``y_tl = R_t (n_l + D_l w_t) + t_t + noise``. :func:`solve_face
    weighted towards those the targets move least (:func:`~armatura.capture.face_align.
    stable_weights`), then refined by alternating with step 2 (``pose_iterations`` times, each
    aligning the fitted face ``n + D w`` to the observations): block coordinate descent on the
-   joint problem, so head motion does not become weights.
+   joint problem, so head motion does not become weights. These rounds fit frame by frame;
+   the smoothing below runs once, on the last pose.
 2. **Weights** (:func:`bounded_least_squares`): ``min |A w_t - b_t|^2`` with ``0 <= w <= 1``,
    ``A (3L, K)`` the deltas, ``b_t`` the observations brought into the model frame less the
    neutral face, plus ``damping * sum_k |d_k|^2 w_tk^2`` (a ridge scaled to each target that
@@ -127,10 +128,42 @@ def _frames_solve(gram: Float, rhs: Float) -> tuple[Float, bool]:
         same = np.all((new_lo == lo) & (new_up == up), axis=1)
         lower[todo], upper[todo] = new_lo, new_up
         todo = todo[~same]
-    if todo.size:  # cycling (rare): finish those frames by projected gradient
-        lipschitz = float(np.linalg.eigvalsh(gram)[-1])
-        w[todo] = _fista(lambda z: z @ gram, rhs[todo], w[todo], lipschitz, POLISH_ITERATIONS)
-    return np.clip(w, 0.0, 1.0), todo.size == 0
+    if todo.size:  # the active sets cycled (ill-conditioned targets): projected Newton
+        w[todo], done = _projected_newton(gram, rhs[todo], np.clip(w[todo], 0.0, 1.0))
+        return np.clip(w, 0.0, 1.0), done
+    return np.clip(w, 0.0, 1.0), True
+
+
+def _projected_newton(gram: Float, rhs: Float, w: Float) -> tuple[Float, bool]:
+    """Bertsekas's (1982) projected Newton method, batched over rows: a Newton step on the
+    weights not held at a bound by their gradient, projected back on the box, with an Armijo
+    search along the projection arc; stops when the projected gradient vanishes."""
+    k = gram.shape[0]
+    alphas = 0.5 ** np.arange(30)
+
+    def cost(z: Float) -> Float:
+        return 0.5 * np.einsum("...k,kj,...j->...", z, gram, z) - np.sum(z * rhs[..., :], axis=-1)
+
+    scale = float(np.abs(rhs).max(initial=0.0)) + 1e-300
+    for _ in range(MAX_ACTIVE_SET_ITERATIONS):
+        g = w @ gram - rhs
+        if np.abs(np.clip(w - g, 0.0, 1.0) - w).max(initial=0.0) <= 1e-13 * scale:
+            return w, True
+        eps = np.minimum(1e-10, np.abs(np.clip(w - g, 0.0, 1.0) - w).max(axis=1, keepdims=True))
+        held = ((w <= eps) & (g > 0)) | ((w >= 1.0 - eps) & (g < 0))
+        system = gram[None] * (~held[:, :, None] & ~held[:, None, :])
+        system[:, np.arange(k), np.arange(k)] += held
+        step = -np.linalg.solve(system, np.where(held, 0.0, g)[..., None])[..., 0]
+        step = np.where(held, -g, step)  # held weights: a gradient step (projection keeps them)
+        trial = np.clip(w[:, None, :] + alphas[None, :, None] * step[:, None, :], 0.0, 1.0)
+        now = cost(w)
+        drop = now[:, None] - cost(trial.transpose(1, 0, 2)).T  # (T, A)
+        need = 1e-4 * np.einsum("tk,tak->ta", -g, trial - w[:, None, :])
+        ok = drop >= need - 1e-16 * np.abs(now)[:, None]
+        first = np.where(ok.any(axis=1), ok.argmax(axis=1), alphas.size - 1)
+        w = trial[np.arange(len(w)), first]
+    g = w @ gram - rhs
+    return w, bool(np.abs(np.clip(w - g, 0.0, 1.0) - w).max(initial=0.0) <= 1e-9 * scale)
 
 
 def _time_matrix(rows: Float) -> Float:
@@ -359,8 +392,9 @@ def solve_face(
             )
         local = quat.rotate(quat.conjugate(rotation)[:, None, :], y - translation[:, None, :])
         b = (local - n).reshape(frames, -1)
+        last = r == rounds - 1  # the pose rounds fit frame by frame; the last one smooths
         shown, converged = bounded_least_squares(
-            a, b, damping=ridge, smoothing=smoothing, times=times
+            a, b, damping=ridge, smoothing=smoothing if last else 0.0, times=times
         )
         fitted = n + (shown @ a.T).reshape(frames, count, 3)
     weights[:, observed] = shown
