@@ -269,3 +269,23 @@ def test_smoothing_gain_is_the_whittaker_closed_form() -> None:
     middle = slice(300, 900)
     np.testing.assert_allclose(w[middle, 0], 0.5 + gain * wave[middle], atol=1e-9)
     assert 0.4 < gain < 0.6
+
+
+def test_ill_conditioned_head_matches_lsq_linear(face: dict[str, Any]) -> None:
+    """The head's dependent targets with a small ridge (condition ~1e7): the active sets cycle
+    there, and projected Newton finishes; still lsq_linear's answer frame by frame."""
+    deltas = face["deltas"][:51, ::5]  # tongueOut moves no visible landmark
+    neutral = face["neutral"][::5]
+    rng = np.random.default_rng(12)
+    t = np.arange(20) / FPS
+    truth = np.clip(0.5 + 0.6 * np.sin(2 * np.pi * 0.7 * t[:, None] + rng.uniform(0, 6, 51)), 0, 1)
+    marks = landmarks_from_weights(neutral, deltas, truth, noise=0.001, rng=rng)
+    a = deltas.reshape(51, -1).T
+    b = (marks - neutral).reshape(20, -1)
+    ridge = 1e-3 * np.sum(a * a, axis=0)
+    w, converged = bounded_least_squares(a, b, damping=ridge)
+    assert converged
+    stacked = np.vstack([a, np.diag(np.sqrt(ridge))])
+    np.testing.assert_allclose(
+        w, _reference(stacked, np.hstack([b, np.zeros((20, 51))])), atol=1e-6
+    )
