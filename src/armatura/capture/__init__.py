@@ -1,5 +1,6 @@
 """Motion capture onto characters: retargeting across skeletons, contacts kept planted, the
-anonymous body, head-tracker IMU fusion, and cleaning (filters, gaps; see ``docs/capture.md``)."""
+anonymous body, head-tracker IMU fusion, cleaning (filters, gaps) and faces from landmarks
+(see ``docs/capture.md``)."""
 
 from armatura.capture.anonymous import NEUTRAL_HEIGHT, PROPORTIONS, neutral_body
 from armatura.capture.clean import (
@@ -12,6 +13,13 @@ from armatura.capture.clean import (
 from armatura.capture.clean_clip import clean_clip, filter_clip
 from armatura.capture.clean_gaps import Gap, GapFill, fill_gaps, fill_gaps_quat
 from armatura.capture.contacts import contact_intervals, find_contacts
+from armatura.capture.face_align import rigid_align, stable_weights
+from armatura.capture.face_solve import (
+    FaceSolve,
+    bounded_least_squares,
+    landmarks_from_weights,
+    solve_face,
+)
 from armatura.capture.fusion import Fusion, FusionSettings, fuse, latency_error, predict
 from armatura.capture.gait_features import GaitFeatures, foot_strikes, gait_features, kept
 from armatura.capture.imu import GRAVITY, ImuReadings, magnetic_field
@@ -23,12 +31,13 @@ from armatura.capture.retarget import CHAINS, RetargetMap, leg_length, retarget,
 from armatura.capture.transfer import Transfer, naive_retarget, source_contacts, transfer
 
 __all__ = [
-    "CHAINS", "GRAVITY", "NEUTRAL_HEIGHT", "PROPORTIONS", "Fusion", "FusionSettings",
+    "CHAINS", "GRAVITY", "NEUTRAL_HEIGHT", "PROPORTIONS", "FaceSolve", "Fusion", "FusionSettings",
     "GaitFeatures", "Gap", "GapFill", "ImuErrors", "ImuReadings", "RetargetMap", "Transfer",
-    "butterworth", "butterworth_quat", "character_height", "clean_clip", "contact_intervals",
-    "fill_gaps", "fill_gaps_quat", "filter_clip", "find_contacts", "foot_strikes", "fuse",
-    "gait_features", "head_motion", "kept", "latency_error", "leg_length", "madgwick",
-    "magnetic_field", "naive_retarget", "neutral_body", "normalized_mse", "pin_goals", "plant",
-    "predict", "retarget", "retarget_map", "round_trip_error", "savitzky_golay",
-    "savitzky_golay_quat", "sign_continuous", "simulate_imu", "source_contacts", "transfer",
+    "bounded_least_squares", "butterworth", "butterworth_quat", "character_height", "clean_clip",
+    "contact_intervals", "fill_gaps", "fill_gaps_quat", "filter_clip", "find_contacts",
+    "foot_strikes", "fuse", "gait_features", "head_motion", "kept", "landmarks_from_weights",
+    "latency_error", "leg_length", "madgwick", "magnetic_field", "naive_retarget", "neutral_body",
+    "normalized_mse", "pin_goals", "plant", "predict", "retarget", "retarget_map", "rigid_align",
+    "round_trip_error", "savitzky_golay", "savitzky_golay_quat", "sign_continuous", "simulate_imu",
+    "solve_face", "source_contacts", "stable_weights", "transfer",
 ]  # fmt: skip
