@@ -148,13 +148,17 @@ def fill_gaps(
     fill, _, _, left = _plan(t, flat, limit)
     need = np.flatnonzero(fill.any(axis=0))
     if need.size:
-        patterns, group = np.unique(flat[:, need].T, axis=0, return_inverse=True)
-        for p, pattern in enumerate(patterns):  # one spline per pattern of missing samples
+        # the channels' masks as bytes, one key each, to group the channels that share one
+        packed = np.ascontiguousarray(np.packbits(flat[:, need], axis=0).T)
+        keys = packed.view(np.dtype((np.void, packed.shape[1]))).reshape(-1)
+        _, first, group = np.unique(keys, return_index=True, return_inverse=True)
+        for p, lead in enumerate(first.tolist()):  # one spline per pattern of missing samples
             channels = need[group.reshape(-1) == p]
-            spline = CubicSpline(t[pattern], out[pattern][:, channels], axis=0)
-            rows = fill[:, channels].any(axis=1)
-            block = out[rows][:, channels]
-            where = fill[rows][:, channels]
+            known = np.flatnonzero(flat[:, need[lead]])
+            spline = CubicSpline(t[known], out[np.ix_(known, channels)], axis=0)
+            rows = np.flatnonzero(fill[:, channels].any(axis=1))
+            block = out[np.ix_(rows, channels)]
+            where = fill[np.ix_(rows, channels)]
             block[where] = spline(t[rows])[where]
             out[np.ix_(rows, channels)] = block
     filled = fill.reshape(mask.shape)
