@@ -72,3 +72,70 @@ def test_a_degenerate_chain_falls_back_to_the_batch_path() -> None:
     got = chain_ik(*parent, offsets, rotations, target, pole)
     want = chain_ik_batch(*parent, offsets, rotations, target, pole)
     np.testing.assert_array_equal(got.rotations_local, want.rotations_local)
+
+
+class _Stateless:
+    """A :class:`~armatura.vr.solver.Clock` with no memory: every frame of a batch stands
+    alone, so the batch solve of N frames equals N solves of one frame each."""
+
+    def __init__(self, feet: tuple[np.ndarray, np.ndarray]) -> None:
+        self._feet = feet
+
+    def lowpass(self, key: str, values: np.ndarray, time_constant: float) -> np.ndarray:
+        return values
+
+    def unwrap(self, angle: np.ndarray) -> np.ndarray:
+        return angle
+
+    def hands(self, side: int, goal: tuple, chest_pos: np.ndarray, chest_delta: np.ndarray):  # type: ignore[no-untyped-def, type-arg]
+        return goal
+
+    def feet(self, pelvis: np.ndarray, yaw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        n = pelvis.shape[0]
+        return self._feet[0][:n], self._feet[1][:n]
+
+
+def test_one_frame_joint_pass_equals_the_batch_pass() -> None:
+    """The whole per-frame solve (:func:`~armatura.vr.solver.solve_frames`) of a real walk's
+    trace, hands pushed out of reach and feet under and far from the hips (the shrug's reach
+    steps, the fold, the soft legs), all frames at once (NumPy batch pass) against each frame
+    alone (the plain-float pass)."""
+    import warnings
+
+    from armatura.anim import sample
+    from armatura.app.units import CMU_TO_METERS
+    from armatura.io import bvh
+    from armatura.skeleton import local_to_model
+    from armatura.vr.simulate import DeviceOffsets, trace_from_motion
+    from armatura.vr.solver import SolverParams, devices, prepare, solve_frames
+    from assets import TEST_DATA
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        data = bvh.read(TEST_DATA / "bvh" / "cmu_131_01_start_walk_stop.bvh",
+                        scale=CMU_TO_METERS)  # fmt: skip
+    times = np.arange(0, 600, 5) / 120.0
+    world = local_to_model(data.skeleton, sample(data.clip, data.skeleton, times))
+    trace = trace_from_motion(data.skeleton, world, times, offsets=DeviceOffsets())
+    setup = prepare(data.skeleton, None, DeviceOffsets(), SolverParams())
+    rng = np.random.default_rng(5)
+    n = len(times)
+    pos = trace.positions.copy()
+    pos[:, 1:] += rng.normal(size=(n, 2, 3)) * 0.25  # some hands far out of reach
+    head = pos[:, 0]
+    ankles = head[:, None, :] + rng.normal(size=(n, 2, 3)) * 0.3
+    ankles[..., 1] = head[:, None, 1] - rng.uniform(0.3, 1.8, size=(n, 2))
+    forwards = rng.normal(size=(n, 2, 3))
+    forwards[..., 1] = 0.0
+    forwards /= np.linalg.norm(forwards, axis=-1, keepdims=True)
+    valid = np.ones((n, 3), dtype=bool)
+    dev_rot, dev_pos = devices(setup, pos, trace.rotations)
+    batch = solve_frames(setup, _Stateless((ankles, forwards)), dev_rot, dev_pos, valid,
+                         dev_rot[:, 0], dev_pos[:, 0])  # fmt: skip
+    for k in range(n):
+        one = solve_frames(setup, _Stateless((ankles[k : k + 1], forwards[k : k + 1])),
+                           dev_rot[k : k + 1], dev_pos[k : k + 1], valid[k : k + 1],
+                           dev_rot[k : k + 1, 0], dev_pos[k : k + 1, 0])  # fmt: skip
+        np.testing.assert_allclose(one[0][0], batch[0][k], atol=1e-10)
+        np.testing.assert_array_equal(one[2][0], batch[2][k])
+    assert 0 < batch[2].sum() < 2 * n  # some hands reached, some not

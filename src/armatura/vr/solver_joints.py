@@ -18,6 +18,7 @@ from armatura.skeleton import Skeleton
 from armatura.vr import solver_math as quat
 from armatura.vr.rig import AvatarRig
 from armatura.vr.solver_limbs import arm, clavicle_reach, clavicle_swing, leg
+from armatura.vr.solver_one import pose_joints_one
 
 if TYPE_CHECKING:
     from armatura.vr.solver import Clock, SolverParams
@@ -120,9 +121,12 @@ def pose_joints(
     """Steps 4-7 of :func:`armatura.vr.solver.solve` joint by joint (parents first): the
     local rotations ``(T, J, 4)`` that give each joint its prescribed world rotation or its
     chain solve below its parent's solved frame (carried down by
-    forward kinematics), and the hands' ``reached``."""
+    forward kinematics), and the hands' ``reached``. A batch of one (a live avatar) takes
+    the plain-float pass (:func:`armatura.vr.solver_one.pose_joints_one`)."""
     p0, q0, t_loc = rest
     count = goals.pelvis.shape[0]
+    if count == 1:
+        return pose_joints_one(rig, skeleton, goals, rest, params, clock)
     r_loc = skeleton.rest.rotation
     chest = rig.spine[-1]
     deltas = goals.deltas
