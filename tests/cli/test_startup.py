@@ -58,7 +58,7 @@ def test_help_lists_every_command() -> None:
     assert code in (0, None)
     for name in ("info", "sample", "reduce", "demo", "blend", "gait", "machine", "curves",
                  "convert", "lipsync", "crowd", "ik", "vr", "ragdoll", "springs", "retarget",
-                 "imu", "face"):  # fmt: skip
+                 "imu", "face", "clean"):  # fmt: skip
         assert name in out
 
 
