@@ -119,6 +119,7 @@ from armatura.vr.solver_limbs import (
     rest_chain_of,
 )
 from armatura.vr.solver_math import cross
+from armatura.vr.solver_one import spine_one
 from armatura.vr.trace import Trace
 
 __all__ = ["AvatarPose", "Clock", "Setup", "SolverParams", "prepare", "solve", "solve_frames"]
@@ -435,9 +436,8 @@ def _spine(
     rig: AvatarRig, head_delta: Float, heading: Float, params: SolverParams
 ) -> dict[int, Float]:
     """Step 3: world rotations relative to rest of pelvis, spine, neck and head: the head's
-    twist and swing relative to the heading shared out in equal steps."""
-    relative = quat.multiply(quat.conjugate(heading), head_delta)
-    swing, twist = quat.swing_twist(relative, _Y)
+    twist and swing relative to the heading shared out in equal steps (one avatar: on plain
+    floats, :func:`armatura.vr.solver_one.spine_one`)."""
     n_spine, n_neck = len(rig.spine), len(rig.neck)
     chain = [rig.pelvis, *rig.spine, *rig.neck, rig.head]
     fractions: list[tuple[float, float]] = [(0.0, 0.0)]
@@ -448,6 +448,10 @@ def _spine(
         f = (k + 1) / n_neck
         fractions.append((params.spine_swing + (1 - params.spine_swing) * f,
                           params.spine_twist + (1 - params.spine_twist) * f))  # fmt: skip
+    if heading.shape[0] == 1:
+        return spine_one(rig, head_delta, heading, fractions)
+    relative = quat.multiply(quat.conjugate(heading), head_delta)
+    swing, twist = quat.swing_twist(relative, _Y)
     # all chain joints at once: (N, K, 4), K the chain's joints (the head's is exact, below)
     share = np.array(fractions)
     parts = quat.multiply(power(swing[:, None], share[:, 0]), power(twist[:, None], share[:, 1]))

@@ -37,6 +37,7 @@ from armatura.vr.solver_scalar import (
     from_axis_angle,
     multiply,
     norm,
+    power,
     rotate,
 )
 
@@ -44,7 +45,7 @@ if TYPE_CHECKING:
     from armatura.vr.solver import Clock, SolverParams
     from armatura.vr.solver_joints import Goals
 
-__all__ = ["pose_joints_one"]
+__all__ = ["pose_joints_one", "spine_one"]
 
 _IDENTITY: Q4 = (0.0, 0.0, 0.0, 1.0)
 _ZERO: V3 = (0.0, 0.0, 0.0)
@@ -365,3 +366,23 @@ def pose_joints_one(
         if j == rig.pelvis:
             world_pos[j] = _v(goals.pelvis[0])
     return np.array([local]), np.array([reached])
+
+
+def spine_one(
+    rig: AvatarRig, head_delta: Float, heading: Float, fractions: list[tuple[float, float]]
+) -> dict[int, Float]:
+    """Step 3 of :mod:`armatura.vr.solver` (``_spine``) for a batch of one: the head's twist
+    about +Y and swing relative to the heading, ``fractions`` of each (swing, twist) per
+    chain joint below the head."""
+    h = tuple(heading[0].tolist())
+    rx, ry, rz, rw = multiply(conjugate(h), tuple(head_delta[0].tolist()))
+    tn = math.sqrt(ry * ry + rw * rw)  # swing_twist about +Y
+    twist = _IDENTITY if tn < 1e-12 else (0.0 * ry, ry / tn, 0.0 * ry, rw / tn)
+    swing = multiply((rx, ry, rz, rw), conjugate(twist))
+    chain = [rig.pelvis, *rig.spine, *rig.neck]
+    deltas = {}
+    for j, (fs, ft) in zip(chain, fractions, strict=False):
+        part = multiply(power(swing, fs), power(twist, ft))
+        deltas[j] = np.array([multiply(h, part)])
+    deltas[rig.head] = head_delta
+    return deltas

@@ -177,3 +177,24 @@ def chain_ik_one(
     error = norm(_sub(end, target))
     tol = 1e-6 * reach if tolerance is None else tolerance
     return upper_local, lower_local, error <= tol
+
+
+def canonical(q: Q4) -> Q4:
+    """The representative with ``w >= 0`` (:func:`armatura.math.quat.canonical`)."""
+    flip = q[3] < 0.0
+    if q[3] == 0.0:
+        flip = next((e for e in q[:3] if e != 0.0), 0.0) < 0.0
+    return (-q[0], -q[1], -q[2], -q[3]) if flip else q
+
+
+def power(q: Q4, fraction: float) -> Q4:
+    """``q ** fraction`` (:func:`armatura.vr.solver_filters.power`: the rotation vector of the
+    canonical ``q`` scaled, and back)."""
+    x, y, z, w = canonical(q)
+    s = math.sqrt(x * x + y * y + z * z)
+    k = math.atan2(s, w) / (s if s > 0.0 else 1.0)
+    rx, ry, rz = 2.0 * (x * k) * fraction, 2.0 * (y * k) * fraction, 2.0 * (z * k) * fraction
+    hx, hy, hz = rx * 0.5, ry * 0.5, rz * 0.5
+    theta = math.sqrt(hx * hx + hy * hy + hz * hz)
+    sinc = math.sin(theta) / theta if theta != 0.0 else 1.0
+    return (hx * sinc, hy * sinc, hz * sinc, math.cos(theta))
