@@ -162,7 +162,7 @@ class FaceSolveResult:
             ", written to the head joint" if self.pose_written else " (not written)"
         ))  # fmt: skip
         if not self.solved.converged:
-            lines.append("some frames were finished by projected gradient (active set cycled)")
+            lines.append("warning: the solver stopped short of its tolerance on some frames")
         lines.append(f"wrote {self.output}")
         return lines
 

@@ -27,8 +27,9 @@ The bounded problems are solved by the primal-dual active-set method (Hintermuel
 Kunisch 2003), vectorized over frames: each iteration fixes the weights its multipliers push
 against a bound and solves the rest exactly, one batched ``(T, K, K)`` solve (or, with
 smoothing, one banded Cholesky solve of the ``T K`` unknowns, bandwidth ``3K``); it stops when no
-set changes (a few iterations), and finishes any frame that has not by projected gradient
-(FISTA). The tests hold it to ``scipy.optimize.lsq_linear`` frame by frame.
+set changes (a few iterations). Where the sets cycle (dependent targets with a small ridge,
+condition numbers near 1e7), Bertsekas's projected Newton method finishes, from where the
+active-set method stopped. The tests hold it to ``scipy.optimize.lsq_linear`` frame by frame.
 
 :func:`landmarks_from_weights` is the forward model (with noise): the tests and examples make
 landmark tracks from known weights with it. 2-D landmarks through a camera are not handled.
@@ -51,7 +52,6 @@ from armatura.math import quat
 __all__ = ["FaceSolve", "bounded_least_squares", "landmarks_from_weights", "solve_face"]
 
 MAX_ACTIVE_SET_ITERATIONS = 60
-POLISH_ITERATIONS = 3000
 
 
 @dataclass(frozen=True, slots=True)
@@ -86,20 +86,6 @@ def _roughness(w: Float, rows: Float) -> Float:
     out[1:-1] += rows[:, 1:2] * r
     out[2:] += rows[:, 2:] * r
     return out
-
-
-def _fista(
-    apply: Callable[[Float], Float], rhs: Float, start: Float, lipschitz: float, iterations: int
-) -> Float:
-    """Projected accelerated gradient on ``1/2 w H w - rhs w`` over the box [0, 1]."""
-    w = start.copy()
-    z, s = w.copy(), 1.0
-    for _ in range(iterations):
-        nxt = np.clip(z - (apply(z) - rhs) / lipschitz, 0.0, 1.0)
-        s_next = 0.5 * (1.0 + np.sqrt(1.0 + 4.0 * s * s))
-        z = nxt + ((s - 1.0) / s_next) * (nxt - w)
-        w, s = nxt, s_next
-    return w
 
 
 def _frames_solve(gram: Float, rhs: Float) -> tuple[Float, bool]:
@@ -217,23 +203,59 @@ def _sequence_solve(gram: Float, rhs: Float, rows: Float) -> tuple[Float, bool]:
     for _ in range(MAX_ACTIVE_SET_ITERATIONS):
         free = (~(lower | upper)).reshape(-1)
         fixed = upper.astype(np.float64)
-        masked = ab.copy()
-        for d in range(u + 1):  # keep H[i, j] only where both i and j are free
-            masked[u - d, d:] *= free[d:] & free[: free.size - d]
-        masked[u] += ~free
         right = np.where(free, (rhs - apply(fixed)).reshape(-1), fixed.reshape(-1))
-        w = solveh_banded(masked, right).reshape(t, k)
+        w = solveh_banded(_masked(ab, free), right).reshape(t, k)
         lam = np.where(free.reshape(t, k), 0.0, rhs - apply(w))
         new_lo, new_up = w + lam / diag < 0.0, w + lam / diag > 1.0
         if np.array_equal(new_lo, lower) and np.array_equal(new_up, upper):
             converged = True
             break
         lower, upper = new_lo, new_up
-    if not converged:  # Gershgorin bound of R^T R for the step
-        spread = float(np.max(np.abs(rows).sum(axis=1)) ** 2)
-        lipschitz = float(np.linalg.eigvalsh(gram)[-1] * (1.0 + 3.0 * spread))
-        w = _fista(apply, rhs, np.clip(w, 0.0, 1.0), lipschitz, POLISH_ITERATIONS)
+    if not converged:  # the active sets cycled: projected Newton on the whole sequence
+        w, converged = _sequence_newton(ab, apply, rhs, np.clip(w, 0.0, 1.0))
     return np.clip(w, 0.0, 1.0), converged
+
+
+def _masked(ab: Float, free: NDArray[np.bool_]) -> Float:
+    """The band of ``H`` with the rows and columns of the fixed unknowns made the identity."""
+    u = ab.shape[0] - 1
+    masked = ab.copy()
+    for d in range(u + 1):  # keep H[i, j] only where both i and j are free
+        masked[u - d, d:] *= free[d:] & free[: free.size - d]
+    masked[u] += ~free
+    return masked
+
+
+def _sequence_newton(
+    ab: Float, apply: Callable[[Float], Float], rhs: Float, w: Float
+) -> tuple[Float, bool]:
+    """:func:`_projected_newton` for the joint problem: one banded solve per step, one
+    Armijo search along the projection arc for the whole sequence."""
+    scale = float(np.abs(rhs).max(initial=0.0)) + 1e-300
+
+    def cost(z: Float) -> float:
+        return float(0.5 * np.sum(z * apply(z)) - np.sum(z * rhs))
+
+    for _ in range(MAX_ACTIVE_SET_ITERATIONS):
+        g = apply(w) - rhs
+        gap = float(np.abs(np.clip(w - g, 0.0, 1.0) - w).max(initial=0.0))
+        if gap <= 1e-12 * scale:
+            return w, True
+        eps = min(1e-10, gap)
+        held = ((w <= eps) & (g > 0)) | ((w >= 1.0 - eps) & (g < 0))
+        free = ~held.reshape(-1)
+        step = solveh_banded(_masked(ab, free), np.where(free, -g.reshape(-1), 0.0))
+        step = np.where(held, -g, step.reshape(w.shape))
+        now = cost(w)
+        alpha = 1.0
+        for _ in range(40):  # backtracking: halve until the Armijo condition holds
+            trial = np.clip(w + alpha * step, 0.0, 1.0)
+            if now - cost(trial) >= 1e-4 * float(np.sum(-g * (trial - w))) - 1e-16 * abs(now):
+                break
+            alpha *= 0.5
+        w = trial
+    g = apply(w) - rhs
+    return w, float(np.abs(np.clip(w - g, 0.0, 1.0) - w).max(initial=0.0)) <= 1e-9 * scale
 
 
 def bounded_least_squares(
@@ -250,7 +272,8 @@ def bounded_least_squares(
     ``matrix (N, K)`` is ``A``, ``observations (T, N)`` the ``b_t``. ``smoothing = tau`` (in
     the units of ``times (T,)``, increasing; default the frame numbers 0, 1, ...) adds
     ``sum_t |tau^2 A w''(t)|^2``, ``w''`` the second divided difference at each inner frame,
-    and solves all frames jointly; with 0 each frame is its own problem (batched).
+    (with the ridge too: ``+ sum_k damping_k (tau^2 w''_k)^2``) and solves all frames
+    jointly; with 0 each frame is its own problem (batched).
     """
     a = finite(matrix, "matrix")
     if a.ndim != 2:
