@@ -97,8 +97,9 @@ class _Stateless:
 
 def test_one_frame_joint_pass_equals_the_batch_pass() -> None:
     """The whole per-frame solve (:func:`~armatura.vr.solver.solve_frames`) of a real walk's
-    trace, hands pushed out of reach and feet under and far from the hips (the shrug's reach
-    steps, the fold, the soft legs), all frames at once (NumPy batch pass) against each frame
+    trace, hands pushed out of reach, the head lowered and feet under and far from the hips
+    (the shrug's reach steps, the trunk's twist and crouch lean, the fold, the soft legs),
+    all frames at once (NumPy batch pass) against each frame
     alone (the plain-float pass)."""
     import warnings
 
@@ -122,6 +123,7 @@ def test_one_frame_joint_pass_equals_the_batch_pass() -> None:
     n = len(times)
     pos = trace.positions.copy()
     pos[:, 1:] += rng.normal(size=(n, 2, 3)) * 0.25  # some hands far out of reach
+    pos[::3, 0, 1] -= rng.uniform(0.2, 1.0, size=len(pos[::3]))  # crouches: the trunk leans
     head = pos[:, 0]
     ankles = head[:, None, :] + rng.normal(size=(n, 2, 3)) * 0.3
     ankles[..., 1] = head[:, None, 1] - rng.uniform(0.3, 1.8, size=(n, 2))

@@ -119,7 +119,7 @@ from armatura.vr.solver_limbs import (
     rest_chain_of,
 )
 from armatura.vr.solver_math import cross
-from armatura.vr.solver_one import spine_one
+from armatura.vr.solver_one import posture_one, spine_one
 from armatura.vr.trace import Trace
 
 __all__ = ["AvatarPose", "Clock", "Setup", "SolverParams", "prepare", "solve", "solve_frames"]
@@ -530,6 +530,8 @@ def _posture(
     from (before that twist) and the torso chain's positions relative to the pelvis."""
     rig, skeleton, params, p0 = setup.rig, setup.skeleton, setup.params, setup.p0
     count = heading.shape[0]
+    if count == 1:  # one avatar: on plain floats
+        return posture_one(setup, clock, dev_pos, valid, deltas, heading, head_position)
     chain = [rig.pelvis, *rig.spine, *rig.neck, rig.head]
     chest, n_spine = rig.spine[-1], len(rig.spine)
     rel = _chain_offsets(chain, skeleton, deltas, p0, count)

@@ -11,6 +11,7 @@ axis, opposite vectors, a knee pole along the leg) call the batch functions.
 
 from __future__ import annotations
 
+import itertools
 import math
 from typing import TYPE_CHECKING
 
@@ -42,10 +43,10 @@ from armatura.vr.solver_scalar import (
 )
 
 if TYPE_CHECKING:
-    from armatura.vr.solver import Clock, SolverParams
+    from armatura.vr.solver import Clock, Setup, SolverParams
     from armatura.vr.solver_joints import Goals
 
-__all__ = ["pose_joints_one", "spine_one"]
+__all__ = ["pose_joints_one", "posture_one", "spine_one"]
 
 _IDENTITY: Q4 = (0.0, 0.0, 0.0, 1.0)
 _ZERO: V3 = (0.0, 0.0, 0.0)
@@ -386,3 +387,99 @@ def spine_one(
         deltas[j] = np.array([multiply(h, part)])
     deltas[rig.head] = head_delta
     return deltas
+
+
+def _chain_offsets(chain: list[int], d: dict[int, Q4], p0: list[list[float]]) -> dict[int, V3]:
+    """``armatura.vr.solver._chain_offsets`` of one frame: the chain's positions relative to
+    the pelvis, its bones turned by the world deltas and summed in order."""
+    rel: dict[int, V3] = {chain[0]: _ZERO}
+    acc: V3 | None = None
+    for a, b in itertools.pairwise(chain):
+        turned = rotate(d[a], _sub(tuple(p0[b]), tuple(p0[a])))  # type: ignore[arg-type]
+        acc = turned if acc is None else _add(acc, turned)
+        rel[b] = acc
+    return rel
+
+
+def posture_one(
+    setup: Setup,
+    clock: Clock,
+    dev_pos: Float,
+    valid: NDArray[np.bool_],
+    deltas: dict[int, Float],
+    heading: Float,
+    head_position: Float,
+) -> tuple[dict[int, Float], Float, dict[int, Float]]:
+    """``armatura.vr.solver._posture`` (the trunk's lean, then its twist toward a far hand)
+    for a batch of one, with its ``_crouch_lean``, ``_lean_offsets`` and
+    :func:`~armatura.vr.solver_limbs.reach_twist` on plain floats."""
+    from armatura.vr.solver import _RAMP
+
+    rig, params, p0 = setup.rig, setup.params, setup.p0.tolist()
+    chain = [rig.pelvis, *rig.spine, *rig.neck, rig.head]
+    chest, n_spine = rig.spine[-1], len(rig.spine)
+    d = {j: tuple(q[0].tolist()) for j, q in deltas.items()}
+    rel = _chain_offsets(chain, d, p0)
+    h = tuple(heading[0].tolist())
+    head = tuple(head_position[0].tolist())
+    bend = params.trunk_lean
+    spine0 = rig.spine[0]
+    top = rig.neck[0] if rig.neck else rig.head
+    if params.max_lean > 0.0:  # _crouch_lean
+        leg = setup.leg_length
+        drop = params.floor + setup.standing_head - head[1] - params.crouch_onset * leg
+        lean = 0.0
+        if drop > 0.0 or head[1] - setup.torso_length < params.floor + setup.lowest_pelvis:
+            span = _sub(rel[top], rel[spine0])
+            qy, qw = h[1], h[3]
+            ahead = 2.0 * qw * qy * span[0] + (1.0 - 2.0 * qy * qy) * span[2]
+            c, s = math.cos(params.trunk_lean), math.sin(params.trunk_lean)
+            y, z = span[1] * c - ahead * s, span[1] * s + ahead * c
+            radius = max(math.hypot(y, z), 1e-12)
+            drop = max(drop, 0.0) ** 2 / (2.0 * _RAMP) if drop < _RAMP else drop - 0.5 * _RAMP
+            squat = math.acos(_clip(1.0 - drop / (leg + radius), -1.0, 1.0))
+            above = head[1] - (rel[rig.head][1] - rel[top][1]) - rel[spine0][1]
+            want = above - (params.floor + setup.lowest_pelvis)
+            floor = math.acos(_clip(want / radius, -1.0, 1.0)) - abs(math.atan2(z, y))
+            lean = _clip(max(params.squat_lean * squat, floor), 0.0, params.max_lean)
+        bend = params.trunk_lean + lean
+    if bend != 0.0:  # one turn about the heading's left axis, all spine joints
+        axis = rotate(h, (1.0, 0.0, 0.0))
+        half = (axis[0] * bend * 0.5, axis[1] * bend * 0.5, axis[2] * bend * 0.5)
+        theta = norm(half)
+        sinc = math.sin(theta) / theta if theta != 0.0 else 1.0
+        turn = (half[0] * sinc, half[1] * sinc, half[2] * sinc, math.cos(theta))
+        for j in rig.spine:
+            d[j] = multiply(turn, d[j])
+        out = dict(rel)  # _lean_offsets
+        for j in [*rig.spine[1:], top]:
+            out[j] = _add(rotate(turn, _sub(rel[j], rel[spine0])), rel[spine0])
+        for j in [*rig.neck[1:], rig.head] if rig.neck else []:
+            out[j] = _add(out[top], _sub(rel[j], rel[top]))
+        rel = out
+    plan_pelvis = _sub(head, rel[rig.head])
+    if params.reach_twist > 0:
+        both = bool(valid[0, 1] and valid[0, 2])
+        lengths = setup.lengths
+        across = p0[rig.left.upper_arm][0] - p0[rig.right.upper_arm][0]
+        sign = float((across > 0) - (across < 0))
+        total = 0.0
+        back = conjugate(h)
+        for s, limb in enumerate(rig.limbs):
+            shoulder = _add(_add(plan_pelvis, rel[chest]), rotate(
+                d[chest], _sub(tuple(p0[limb.upper_arm]), tuple(p0[chest]))))  # fmt: skip
+            hand = tuple(dev_pos[0, s + 1].tolist()) if both else shoulder
+            v = rotate(back, _sub(hand, shoulder))
+            reach = float(lengths[limb.forearm] + lengths[limb.hand])
+            over = max(norm(v) / reach - params.reach_onset, 0.0)
+            side = sign * (1.0 if s == 0 else -1.0)
+            total -= side * params.reach_twist * over * _clip(v[2] / reach, -1.0, 1.0)
+        limit = params.max_twist
+        extra = limit * math.tanh(total / max(limit, 1e-12)) if both else 0.0
+        extra = float(clock.lowpass("reach", np.array([extra]), params.yaw_time_constant)[0])
+        for i, j in enumerate(chain[1:-1]):
+            half_yaw = 0.5 * (min((i + 1) / n_spine, 1.0) * extra)
+            d[j] = multiply((0.0, math.sin(half_yaw), 0.0, math.cos(half_yaw)), d[j])
+        rel = _chain_offsets(chain, d, p0)
+    out_deltas = {j: np.array([q]) for j, q in d.items()}
+    return out_deltas, np.array([plan_pelvis]), {j: np.array([x]) for j, x in rel.items()}
