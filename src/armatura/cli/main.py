@@ -15,6 +15,7 @@ from typing import Any, TextIO
 import typer
 
 from armatura.cli import (
+    batch,
     blend,
     clean,
     convert,
@@ -69,6 +70,7 @@ _COMMANDS = (
     ("ragdoll", ragdoll.ragdoll, "Let a figure fall as a ragdoll; write the fall or its MJCF."),
     ("retarget", retarget.retarget, "Move a capture onto another character or an anonymous body."),
     ("clean", clean.clean, "Filter a noisy capture or VR trace; fill its short gaps."),
+    ("batch", batch.batch, "Run a job over a whole dataset: process pool or Dask; resumable."),
 )
 for _name, _function, _help in _COMMANDS:
     app.command(_name, help=_help, cls=Command)(_function)
