@@ -52,6 +52,9 @@ from armatura.math import quat
 __all__ = ["FaceSolve", "bounded_least_squares", "landmarks_from_weights", "solve_face"]
 
 MAX_ACTIVE_SET_ITERATIONS = 60
+#: the joint (smoothed) problem's active-set steps before projected Newton takes over: each is
+#: a banded solve of all T K unknowns, and where the sets cycle more steps only cost time
+SEQUENCE_ACTIVE_SET_ITERATIONS = 10
 
 
 @dataclass(frozen=True, slots=True)
@@ -200,7 +203,7 @@ def _sequence_solve(gram: Float, rhs: Float, rows: Float) -> tuple[Float, bool]:
     lam = rhs - apply(w)
     lower, upper = w + lam / diag < 0.0, w + lam / diag > 1.0
     converged = False
-    for _ in range(MAX_ACTIVE_SET_ITERATIONS):
+    for _ in range(SEQUENCE_ACTIVE_SET_ITERATIONS):
         free = (~(lower | upper)).reshape(-1)
         fixed = upper.astype(np.float64)
         right = np.where(free, (rhs - apply(fixed)).reshape(-1), fixed.reshape(-1))
