@@ -42,7 +42,7 @@ def run(
     try:
         futures = client.map(function, list(tasks), pure=False)
         try:
-            for future in as_completed(futures):
+            for future in as_completed(futures, loop=client.loop):
                 finished(future.result())
         except BaseException:
             client.cancel(futures)

@@ -56,8 +56,6 @@ def _retarget(source: Path, target: Path, options: Mapping[str, Any]) -> None:
 def _reduce(source: Path, target: Path, options: Mapping[str, Any]) -> None:
     from armatura.app.reduce import reduce_file
 
-    if "tolerance" not in options:
-        raise ValidationError("tolerance: the reduce job needs --tolerance")
     reduce_file(source, target, **options)
 
 
@@ -67,8 +65,9 @@ def _vr_eval(source: Path, target: Path, options: Mapping[str, Any]) -> None:
     result, _ = run_eval(source, **options)
     figures = result.as_json()  # timings vary run to run: kept out so outputs are reproducible
     figures.pop("avatar_frames_per_s", None)
-    if isinstance(figures.get("baseline"), dict):
-        figures["baseline"].pop("avatar_frames_per_s", None)  # type: ignore[union-attr]
+    baseline = figures.get("baseline")
+    if isinstance(baseline, dict):
+        baseline.pop("avatar_frames_per_s", None)
     text = json.dumps(figures, indent=1, sort_keys=True) + "\n"
     write_bytes(target, text.encode("utf-8"))
 
@@ -96,25 +95,63 @@ class Job:
     run: Runner
     suffixes: tuple[str, ...]
     options: Mapping[str, Callable[[str], Any]] = field(default_factory=dict)
+    required: tuple[str, ...] = ()
 
 
 JOBS: dict[str, Job] = {
     job.name: job
     for job in (
-        Job("convert", _convert, (".glb", ".gltf", ".bvh"), {
-            "scale": float, "clip": str, "joints_from": str, "fps": float, "body": _bool,
-            "up": str, "positions": str,
-        }),  # fmt: skip
-        Job("retarget", _retarget, (".glb", ".gltf", ".bvh"), {
-            "to": _path, "anonymous": _bool, "bone_map": _path, "source_map": _path,
-            "contacts": _bool, "fps": float,
-        }),  # fmt: skip
-        Job("reduce", _reduce, (".bvh", ".json"), {
-            "tolerance": float, "scale": float, "interpolation": str, "clip": str,
-        }),  # fmt: skip
-        Job("vr-eval", _vr_eval, (".json",), {
-            "scale": float, "noise": float, "latency": float, "dropout": float, "seed": int,
-        }),  # fmt: skip
+        Job(
+            "convert",
+            _convert,
+            (".glb", ".gltf", ".bvh"),
+            {
+                "scale": float,
+                "clip": str,
+                "joints_from": str,
+                "fps": float,
+                "body": _bool,
+                "up": str,
+                "positions": str,
+            },
+        ),
+        Job(
+            "retarget",
+            _retarget,
+            (".glb", ".gltf", ".bvh"),
+            {
+                "to": _path,
+                "anonymous": _bool,
+                "bone_map": _path,
+                "source_map": _path,
+                "contacts": _bool,
+                "fps": float,
+            },
+        ),
+        Job(
+            "reduce",
+            _reduce,
+            (".bvh", ".json"),
+            {
+                "tolerance": float,
+                "scale": float,
+                "interpolation": str,
+                "clip": str,
+            },
+            required=("tolerance",),
+        ),
+        Job(
+            "vr-eval",
+            _vr_eval,
+            (".json",),
+            {
+                "scale": float,
+                "noise": float,
+                "latency": float,
+                "dropout": float,
+                "seed": int,
+            },
+        ),
         # "markers-solve": one entry here once armatura.app has the one-file job.
     )
 }
@@ -138,11 +175,14 @@ def _options(job: Job, options: Mapping[str, str]) -> tuple[tuple[str, Any], ...
         convert = job.options.get(key)
         if convert is None:
             known = ", ".join(sorted(job.options)) or "none"
-            raise ValidationError(f"set: {job.name} takes no option {key!r}; it takes {known}")
+            raise ValidationError(f"options: {job.name} takes no option {key!r}; it takes {known}")
         try:
             out.append((key, convert(text)))
         except ValueError as exc:
-            raise ValidationError(f"set {key}={text}: {exc}") from None
+            raise ValidationError(f"options {key}={text}: {exc}") from None
+    missing = [k for k in job.required if k not in options]
+    if missing:
+        raise ValidationError(f"{missing[0]}: the {job.name} job needs a value for it")
     return tuple(out)
 
 
@@ -349,4 +389,3 @@ def batch(
     order = {t.name: i for i, t in enumerate(tasks)}
     lines.sort(key=lambda line: order[line["input"]])
     return BatchResult(folder, tuple(lines), skipped)
-

@@ -46,26 +46,25 @@ def batch(
     scale: Annotated[
         float | None, typer.Option("--scale", help="convert, reduce, vr-eval: length scale.")
     ] = None,
-    settings: Annotated[
+    options: Annotated[
         list[str] | None,
         typer.Option("--set", help="Any other option of the job, key=value (repeatable)."),
     ] = None,
 ) -> None:
     from armatura.app.batch import batch as run_batch
 
-    options: dict[str, str] = {}
-    for item in settings or ():
+    values: dict[str, str] = {}
+    for item in options or ():
         key, sep, value = item.partition("=")
         if not sep or not key.strip():
-            raise ValidationError(f"set: expected key=value, got {item!r}")
-        options[key.strip().replace("-", "_")] = value
-    for key, value in (("to", target), ("tolerance", tolerance), ("scale", scale)):
-        if value is not None:
-            options[key] = str(value)
+            raise ValidationError(f"options: expected key=value, got {item!r}")
+        values[key.strip().replace("-", "_")] = value
+    explicit: dict[str, object] = {"to": target, "tolerance": tolerance, "scale": scale}
+    values.update({k: str(v) for k, v in explicit.items() if v is not None})
     bar = _Bar()
     try:
         result = run_batch(
-            job, pattern, out, suffix=to, options=options, workers=workers,
+            job, pattern, out, suffix=to, options=values, workers=workers,
             scheduler=scheduler, progress=bar,
         )  # fmt: skip
     finally:
