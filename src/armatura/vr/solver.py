@@ -119,7 +119,7 @@ from armatura.vr.solver_limbs import (
     rest_chain_of,
 )
 from armatura.vr.solver_math import cross
-from armatura.vr.solver_one import posture_one, spine_one
+from armatura.vr.solver_one import heading_one, posture_one, spine_one
 from armatura.vr.trace import Trace
 
 __all__ = ["AvatarPose", "Clock", "Setup", "SolverParams", "prepare", "solve", "solve_frames"]
@@ -406,6 +406,8 @@ def _heading(
 ) -> tuple[Float, Float]:
     """Step 2: the head's rotation relative to its rest one ``(N, 4)`` and the body's yaw
     ``(N,)``: the head's, pulled toward the hands' facing, low-passed, within ``max_twist``."""
+    if head_rotation.shape[0] == 1:  # one avatar: on plain floats
+        return heading_one(setup, clock, dev_pos, valid, head_rotation)
     rig, params, p0, q0 = setup.rig, setup.params, setup.p0, setup.q0
     head_delta = quat.multiply(head_rotation, quat.conjugate(q0[rig.head]))
     forward = quat.rotate(head_delta, np.array([0.0, 0.0, 1.0]))

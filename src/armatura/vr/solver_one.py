@@ -46,7 +46,7 @@ if TYPE_CHECKING:
     from armatura.vr.solver import Clock, Setup, SolverParams
     from armatura.vr.solver_joints import Goals
 
-__all__ = ["pose_joints_one", "posture_one", "spine_one"]
+__all__ = ["heading_one", "pose_joints_one", "posture_one", "spine_one"]
 
 _IDENTITY: Q4 = (0.0, 0.0, 0.0, 1.0)
 _ZERO: V3 = (0.0, 0.0, 0.0)
@@ -483,3 +483,32 @@ def posture_one(
         rel = _chain_offsets(chain, d, p0)
     out_deltas = {j: np.array([q]) for j, q in d.items()}
     return out_deltas, np.array([plan_pelvis]), {j: np.array([x]) for j, x in rel.items()}
+
+
+def heading_one(
+    setup: Setup, clock: Clock, dev_pos: Float, valid: NDArray[np.bool_], head_rotation: Float
+) -> tuple[Float, Float]:
+    """``armatura.vr.solver._heading`` (step 2: the head's delta and the body's yaw, pulled
+    toward the hands' facing) for a batch of one."""
+    rig, params, p0 = setup.rig, setup.params, setup.p0
+    rest = tuple(setup.q0[rig.head].tolist())
+    delta = multiply(tuple(head_rotation[0].tolist()), conjugate(rest))
+    forward = rotate(delta, (0.0, 0.0, 1.0))
+    lateral = rotate(delta, (1.0, 0.0, 0.0))
+    facing = _add(forward, cross(lateral, (0.0, 1.0, 0.0)))
+    head_yaw = clock.unwrap(np.array([math.atan2(facing[0], facing[2])]))
+    yaw = float(head_yaw[0])
+    if params.hand_yaw_weight > 0 and valid[0, 1] and valid[0, 2]:
+        left, right = tuple(dev_pos[0, 1].tolist()), tuple(dev_pos[0, 2].tolist())
+        across = (left[0] - right[0], 0.0, left[2] - right[2])
+        width = norm(across)
+        hand_facing = cross(across, (0.0, 1.0, 0.0))
+        agree = _dot(hand_facing, facing) / max(width * norm(facing), 1e-12)
+        shoulder = max(norm(_sub(tuple(p0[rig.left.upper_arm].tolist()),
+                                 tuple(p0[rig.right.upper_arm].tolist()))), 1e-6)  # fmt: skip
+        weight = params.hand_yaw_weight * _clip(agree, 0.0, 1.0) * _clip(width / shoulder, 0, 1)
+        turn = math.atan2(hand_facing[0], hand_facing[2]) - float(head_yaw[0])
+        yaw = yaw + weight * ((turn + math.pi) % (2.0 * math.pi) - math.pi)
+    smooth = clock.lowpass("yaw", np.array([yaw]), params.yaw_time_constant)
+    out = head_yaw + np.clip(smooth - head_yaw, -params.max_twist, params.max_twist)
+    return np.array([delta]), out
