@@ -9,7 +9,9 @@ takes one frame, checks only the shapes, and returns that frame's local pose.
 
 Every stage of ``solve`` is causal, and the stages that need only the current frame are the
 same code (:func:`armatura.vr.solver.solve_frames`, with the avatars as the batch axis), so the
-poses equal the offline solve of the same frames (to rounding, ~1e-12).
+poses equal the offline solve of the same frames (to rounding, ~1e-12). One avatar (a batch
+of one) takes those stages' plain-float path (:mod:`armatura.vr.solver_one`: the same terms
+on Python floats, where NumPy's per-call overhead would cost more than the arithmetic).
 
 ``count=None`` solves one avatar (``positions (3, 3)``, ``rotations (3, 4)``, ``valid (3,)``,
 pose ``(J, .)``); ``count=N`` solves N avatars in one call (``(N, 3, 3)``, ``(N, 3, 4)``,
