@@ -81,7 +81,9 @@ def main() -> None:
     full, solved = _best(lambda: solve_face(marks, neutral, deltas, times=t, smoothing=0.04))
     rows.append(f"solve_face (pose+fit)   {full * 1e3:9.1f} ms  {frames / full:10.0f} frames/s")
     print("\n".join(rows))
-    print(f"weight MAE against the truth: {np.abs(solved.weights - truth).mean():.3f}")
+    mae = np.abs(solved.weights - truth).mean()
+    print(f"weight MAE against the truth: {mae:.3f} (every shape on at once, the dependent")
+    print("groups too, which no solver can separate: see docs/capture.md, Faces from landmarks)")
 
 
 if __name__ == "__main__":
