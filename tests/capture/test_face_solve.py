@@ -10,6 +10,7 @@ import pytest
 from scipy.optimize import lsq_linear
 from scipy.spatial.transform import Rotation
 
+from armatura.capture import face_solve
 from armatura.capture.face_align import rigid_align, stable_weights
 from armatura.capture.face_solve import bounded_least_squares, landmarks_from_weights, solve_face
 from armatura.errors import ValidationError
@@ -92,9 +93,13 @@ def test_damping_is_a_ridge() -> None:
     np.testing.assert_allclose(w, _reference(stacked, padded), atol=1e-6)
 
 
-def test_smoothing_is_the_joint_problem() -> None:
+@pytest.mark.parametrize("active_set_steps", [10, 0])
+def test_smoothing_is_the_joint_problem(
+    monkeypatch: pytest.MonkeyPatch, active_set_steps: int
+) -> None:
     """``sum_t |A w_t - b_t|^2 + |tau^2 A w''(t)|^2`` (second divided differences at uneven
-    times) as one stacked lsq_linear."""
+    times) as one stacked lsq_linear; with no active-set steps, projected Newton alone."""
+    monkeypatch.setattr(face_solve, "SEQUENCE_ACTIVE_SET_ITERATIONS", active_set_steps)
     rng = np.random.default_rng(2)
     frames, n, k, tau = 25, 40, 6, 0.08
     a = rng.normal(size=(n, k))
