@@ -65,6 +65,8 @@ def test_convert_same_files_serial_pool_and_dask(tmp_path: Path, cluster: str) -
         assert sorted(line["input"] for line in lines) == [p.name for p in BVHS]
         assert all(line["status"] == "ok" and line["message"] == "" for line in lines)
         assert all(line["outputs"] == [f"{Path(str(line['input'])).stem}.glb"] for line in lines)
+        boxing = next(line for line in lines if line["input"] == "Boxing_Toes.bvh")
+        assert "units: scale 0.01 (centimeters" in str(boxing["notes"])  # the job's notes
 
 
 def test_each_job_writes_what_its_one_file_job_writes(tmp_path: Path) -> None:

@@ -38,28 +38,30 @@ from armatura.io.files import replacing, write_bytes
 __all__ = ["JOBS", "BatchResult", "Job", "Task", "batch", "plan", "run_task"]
 
 MANIFEST = "manifest.jsonl"
-Runner = Callable[[Path, Path, Mapping[str, Any]], None]
+Runner = Callable[[Path, Path, Mapping[str, Any]], tuple[str, ...]]  # -> the job's notes
 
 
-def _convert(source: Path, target: Path, options: Mapping[str, Any]) -> None:
+def _convert(source: Path, target: Path, options: Mapping[str, Any]) -> tuple[str, ...]:
     from armatura.app.convert import convert
 
-    convert(source, target, **options)
+    done = convert(source, target, **options)
+    return (f"units: {done.units}", *done.notes)
 
 
-def _retarget(source: Path, target: Path, options: Mapping[str, Any]) -> None:
+def _retarget(source: Path, target: Path, options: Mapping[str, Any]) -> tuple[str, ...]:
     from armatura.app.retarget import run_retarget
 
-    run_retarget(source, target, **options)
+    done = run_retarget(source, target, **options)
+    return (f"root scaled x{done.scale:.4f}, round trip MSE / height^2 {done.round_trip:.3g}",)
 
 
-def _reduce(source: Path, target: Path, options: Mapping[str, Any]) -> None:
+def _reduce(source: Path, target: Path, options: Mapping[str, Any]) -> tuple[str, ...]:
     from armatura.app.reduce import reduce_file
 
-    reduce_file(source, target, **options)
+    return (reduce_file(source, target, **options).summary(),)
 
 
-def _vr_eval(source: Path, target: Path, options: Mapping[str, Any]) -> None:
+def _vr_eval(source: Path, target: Path, options: Mapping[str, Any]) -> tuple[str, ...]:
     from armatura.app.vr import run_eval
 
     result, _ = run_eval(source, **options)
@@ -70,6 +72,7 @@ def _vr_eval(source: Path, target: Path, options: Mapping[str, Any]) -> None:
         baseline.pop("avatar_frames_per_s", None)
     text = json.dumps(figures, indent=1, sort_keys=True) + "\n"
     write_bytes(target, text.encode("utf-8"))
+    return (f"MPJPE {result.mpjpe_cm:.2f} cm, {result.frames} frames",)
 
 
 def _bool(text: str) -> bool:
@@ -241,8 +244,8 @@ def run_task(task: Task) -> dict[str, Any]:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", ArmaturaWarning)
             with replacing(target) as temporary:
-                JOBS[task.job].run(Path(task.source), temporary, dict(task.options))
-        notes = [" ".join(str(w.message).split()) for w in caught]
+                said = JOBS[task.job].run(Path(task.source), temporary, dict(task.options))
+        notes = [" ".join(str(n).split()) for n in (*said, *(w.message for w in caught))]
         status, message = "ok", ""
     except Exception as exc:  # one bad file never stops the batch
         text = " ".join(str(exc).split())
