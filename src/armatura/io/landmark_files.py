@@ -36,7 +36,7 @@ from numpy.typing import NDArray
 from armatura._checks import Float, finite
 from armatura.errors import ParseError, ValidationError
 from armatura.io.bvh.tokens import NUMBER, show
-from armatura.io.files import decode_text, read_bytes, write_bytes
+from armatura.io.files import decode_text, read_bytes, split_fields, write_bytes
 from armatura.limits import MAX_COORDINATE, MAX_FRAMES
 
 __all__ = ["MAX_ID", "Landmarks", "read_landmarks", "write_landmarks"]
@@ -83,17 +83,6 @@ class Landmarks:
         if not (isinstance(fps, int | float) and math.isfinite(fps) and fps > 0):
             raise ValidationError(f"fps: expected a positive frame rate, got {fps!r}")
         return self.frames / float(fps)
-
-
-def _split(line: str) -> list[tuple[str, int]]:
-    """The comma-separated fields of ``line``, stripped, with their 1-based columns."""
-    out = []
-    start = 0
-    for part in line.split(","):
-        lead = len(part) - len(part.lstrip())
-        out.append((part.strip(), start + lead + 1))
-        start += len(part) + 1
-    return out
 
 
 def _shown(text: str) -> str:
@@ -146,7 +135,7 @@ def read_landmarks(path: str | os.PathLike[str]) -> Landmarks:
         line = raw.rstrip("\r")
         if not line.strip():
             continue
-        fields = _split(line)
+        fields = split_fields(line)
         if len(fields) != 5:
             col = fields[5][1] if len(fields) > 5 else len(line) + 1
             raise ParseError(
