@@ -108,17 +108,20 @@ def test_batch_resumes_after_a_kill(data: Path, tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize(
-    ("args", "message"),
+    ("job", "args", "message"),
     [
-        (["--set", "body"], "--set: expected key=value, got 'body'"),
-        (["--set", "colour=red"], "--set: convert takes no option 'colour'"),
-        (["--to", ".obj"], "--to: convert writes .glb, .gltf, .bvh, got '.obj'"),
-        (["--workers", "0"], "--workers: expected a positive count, got 0"),
+        ("convert", ["--set", "body"], "--set: expected key=value, got 'body'"),
+        ("convert", ["--set", "colour=red"], "--set: convert takes no option 'colour'"),
+        ("convert", ["--to", ".obj"], "--to: convert writes .glb, .gltf, .bvh, got '.obj'"),
+        ("convert", ["--workers", "0"], "--workers: expected a positive count, got 0"),
+        ("retarget", [], "--set: the retarget job needs --target or anonymous"),
+        ("reduce", [], "--set: the reduce job needs --tolerance"),
     ],
 )
-def test_batch_bad_flags(tmp_path: Path, args: list[str], message: str) -> None:
-    done = run("batch", "convert", str(TEST_DATA / "bvh" / "*.bvh"), "--out",
+def test_batch_bad_flags(tmp_path: Path, job: str, args: list[str], message: str) -> None:
+    done = run("batch", job, str(TEST_DATA / "bvh" / "*.bvh"), "--out",
                str(tmp_path / "o"), *args)  # fmt: skip
     assert done.returncode == 1
     assert done.stderr.startswith(f"armatura: error: {message}")
     assert done.stderr.count("\n") == 1
+    assert not (tmp_path / "o").exists()  # checked before anything runs

@@ -51,7 +51,9 @@ def _convert(source: Path, target: Path, options: Mapping[str, Any]) -> tuple[st
 def _retarget(source: Path, target: Path, options: Mapping[str, Any]) -> tuple[str, ...]:
     from armatura.app.retarget import run_retarget
 
-    done = run_retarget(source, target, **options)
+    given = dict(options)
+    character = given.pop("target", None)
+    done = run_retarget(source, target, to=character, **given)
     return (f"root scaled x{done.scale:.4f}, round trip MSE / height^2 {done.round_trip:.3g}",)
 
 
@@ -92,13 +94,14 @@ def _path(text: str) -> str:
 class Job:
     """One batch job: ``run(source, target, options)`` writes ``target``; ``suffixes`` are the
     outputs it can write (the first is the default); ``options`` the names it takes, with the
-    function that turns their text into a value."""
+    function that turns their text into a value; ``required`` groups of names of which each
+    batch must give one (checked before anything runs)."""
 
     name: str
     run: Runner
     suffixes: tuple[str, ...]
     options: Mapping[str, Callable[[str], Any]] = field(default_factory=dict)
-    required: tuple[str, ...] = ()
+    required: tuple[tuple[str, ...], ...] = ()
 
 
 JOBS: dict[str, Job] = {
@@ -123,13 +126,14 @@ JOBS: dict[str, Job] = {
             _retarget,
             (".glb", ".gltf", ".bvh"),
             {
-                "to": _path,
+                "target": _path,
                 "anonymous": _bool,
                 "bone_map": _path,
                 "source_map": _path,
                 "contacts": _bool,
                 "fps": float,
             },
+            required=(("target", "anonymous"),),
         ),
         Job(
             "reduce",
@@ -141,7 +145,7 @@ JOBS: dict[str, Job] = {
                 "interpolation": str,
                 "clip": str,
             },
-            required=("tolerance",),
+            required=(("tolerance",),),
         ),
         Job(
             "vr-eval",
@@ -183,9 +187,10 @@ def _options(job: Job, options: Mapping[str, str]) -> tuple[tuple[str, Any], ...
             out.append((key, convert(text)))
         except ValueError as exc:
             raise ValidationError(f"options {key}={text}: {exc}") from None
-    missing = [k for k in job.required if k not in options]
-    if missing:
-        raise ValidationError(f"{missing[0]}: the {job.name} job needs a value for it")
+    for group in job.required:
+        if not any(k in options for k in group):
+            names = " or ".join(f"`{k}`" for k in group)
+            raise ValidationError(f"options: the {job.name} job needs {names}")
     return tuple(out)
 
 

@@ -59,7 +59,7 @@ def batch(
         if not sep or not key.strip():
             raise ValidationError(f"options: expected key=value, got {item!r}")
         values[key.strip().replace("-", "_")] = value
-    explicit: dict[str, object] = {"to": target, "tolerance": tolerance, "scale": scale}
+    explicit: dict[str, object] = {"target": target, "tolerance": tolerance, "scale": scale}
     values.update({k: str(v) for k, v in explicit.items() if v is not None})
     bar = _Bar()
     try:
