@@ -3,7 +3,10 @@
 :func:`run` connects to a running scheduler (``tcp://host:8786``, or a ``LocalCluster``'s
 ``scheduler_address``), maps one task per file and hands each result over as it finishes. The
 workers must see the same file system as this process (paths in the tasks are absolute) and
-have armatura installed.
+have armatura installed. Give them one thread each (``dask worker --nthreads 1``, or
+``LocalCluster(threads_per_worker=1)``): a task collects its job's warnings into its manifest
+line with :func:`warnings.catch_warnings`, which is per process, not per thread (the outputs
+are right either way; the notes of two threads' tasks could mix).
 """
 
 from __future__ import annotations
