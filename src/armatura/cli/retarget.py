@@ -20,7 +20,8 @@ def retarget(
     bone_map: Annotated[
         Path | None,
         typer.Option(
-            "--map", help='A TOML file naming the target\'s joints by role (\\[roles] head = "Kopf").'
+            "--map",
+            help='A TOML file naming the target\'s joints by role (\\[roles] head = "Kopf").',
         ),
     ] = None,
     source_map: Annotated[
