@@ -13,10 +13,10 @@ plus ``job``, ``options`` and ``notes`` (warnings of the job). A later run with 
 and options skips an input whose last line is ``ok`` and whose outputs all exist. A file that
 fails is recorded and never stops the batch.
 
-The jobs (:data:`JOBS`) call the one-file jobs of :mod:`armatura.app` unchanged; adding one
-(``markers solve``, when it exists) is one :class:`Job` entry. Options reach a job as
-``{name: text}`` (``--set key=value`` and the CLI's explicit flags), converted by the type the
-job declares for that name.
+The jobs (:data:`~armatura.app.batch_jobs.JOBS`, in :mod:`armatura.app.batch_jobs`) call the
+one-file jobs of :mod:`armatura.app` unchanged; adding one (``markers solve``, when it exists)
+is one entry there. Options reach a job as ``{name: text}`` (``--set key=value`` and the CLI's
+explicit flags), converted by the function the job declares for that name.
 """
 
 from __future__ import annotations
@@ -28,140 +28,17 @@ import time
 import warnings
 from collections.abc import Callable, Iterable, Iterator, Mapping
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from armatura.app.batch_jobs import JOBS, Job
 from armatura.errors import ArmaturaError, ArmaturaWarning, ValidationError
-from armatura.io.files import replacing, write_bytes
+from armatura.io.files import replacing
 
-__all__ = ["JOBS", "BatchResult", "Job", "Task", "batch", "plan", "run_task"]
+__all__ = ["JOBS", "MANIFEST", "BatchResult", "Task", "batch", "plan", "run_task"]
 
 MANIFEST = "manifest.jsonl"
-Runner = Callable[[Path, Path, Mapping[str, Any]], tuple[str, ...]]  # -> the job's notes
-
-
-def _convert(source: Path, target: Path, options: Mapping[str, Any]) -> tuple[str, ...]:
-    from armatura.app.convert import convert
-
-    done = convert(source, target, **options)
-    return (f"units: {done.units}", *done.notes)
-
-
-def _retarget(source: Path, target: Path, options: Mapping[str, Any]) -> tuple[str, ...]:
-    from armatura.app.retarget import run_retarget
-
-    given = dict(options)
-    character = given.pop("target", None)
-    done = run_retarget(source, target, to=character, **given)
-    return (f"root scaled x{done.scale:.4f}, round trip MSE / height^2 {done.round_trip:.3g}",)
-
-
-def _reduce(source: Path, target: Path, options: Mapping[str, Any]) -> tuple[str, ...]:
-    from armatura.app.reduce import reduce_file
-
-    return (reduce_file(source, target, **options).summary(),)
-
-
-def _vr_eval(source: Path, target: Path, options: Mapping[str, Any]) -> tuple[str, ...]:
-    from armatura.app.vr import run_eval
-
-    result, _ = run_eval(source, **options)
-    figures = result.as_json()  # timings vary run to run: kept out so outputs are reproducible
-    figures.pop("avatar_frames_per_s", None)
-    baseline = figures.get("baseline")
-    if isinstance(baseline, dict):
-        baseline.pop("avatar_frames_per_s", None)
-    text = json.dumps(figures, indent=1, sort_keys=True) + "\n"
-    write_bytes(target, text.encode("utf-8"))
-    return (f"MPJPE {result.mpjpe_cm:.2f} cm, {result.frames} frames",)
-
-
-def _bool(text: str) -> bool:
-    lowered = text.strip().lower()
-    if lowered in ("1", "true", "yes", "on"):
-        return True
-    if lowered in ("0", "false", "no", "off"):
-        return False
-    raise ValueError(f"expected true or false, got {text!r}")
-
-
-def _path(text: str) -> str:
-    return os.path.abspath(text)  # workers may run in another folder
-
-
-@dataclass(frozen=True, slots=True)
-class Job:
-    """One batch job: ``run(source, target, options)`` writes ``target``; ``suffixes`` are the
-    outputs it can write (the first is the default); ``options`` the names it takes, with the
-    function that turns their text into a value; ``required`` groups of names of which each
-    batch must give one (checked before anything runs)."""
-
-    name: str
-    run: Runner
-    suffixes: tuple[str, ...]
-    options: Mapping[str, Callable[[str], Any]] = field(default_factory=dict)
-    required: tuple[tuple[str, ...], ...] = ()
-
-
-JOBS: dict[str, Job] = {
-    job.name: job
-    for job in (
-        Job(
-            "convert",
-            _convert,
-            (".glb", ".gltf", ".bvh"),
-            {
-                "scale": float,
-                "clip": str,
-                "joints_from": str,
-                "fps": float,
-                "body": _bool,
-                "up": str,
-                "positions": str,
-            },
-        ),
-        Job(
-            "retarget",
-            _retarget,
-            (".glb", ".gltf", ".bvh"),
-            {
-                "target": _path,
-                "anonymous": _bool,
-                "bone_map": _path,
-                "source_map": _path,
-                "contacts": _bool,
-                "fps": float,
-            },
-            required=(("target", "anonymous"),),
-        ),
-        Job(
-            "reduce",
-            _reduce,
-            (".bvh", ".json"),
-            {
-                "tolerance": float,
-                "scale": float,
-                "interpolation": str,
-                "clip": str,
-            },
-            required=(("tolerance",),),
-        ),
-        Job(
-            "vr-eval",
-            _vr_eval,
-            (".json",),
-            {
-                "scale": float,
-                "noise": float,
-                "latency": float,
-                "dropout": float,
-                "seed": int,
-            },
-        ),
-        # "markers-solve": one entry here once armatura.app has the one-file job.
-    )
-}
 
 
 @dataclass(frozen=True, slots=True)
