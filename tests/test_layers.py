@@ -40,6 +40,7 @@ ADAPTERS = {
     "pocketsphinx": "face/_sphinx.py",
     "mujoco": "physics/_mujoco.py",
     "dask": "app/_dask.py",
+    "ezc3d": "io/c3d_files.py",
     "distributed": "app/_dask.py",
 }
 
