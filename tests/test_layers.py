@@ -42,6 +42,7 @@ ADAPTERS = {
     "dask": "app/_dask.py",
     "ezc3d": "io/c3d_files.py",
     "distributed": "app/_dask.py",
+    "ahrs": "capture/madgwick.py",
 }
 
 
