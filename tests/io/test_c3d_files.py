@@ -61,7 +61,7 @@ def test_c3d_broken_file(tmp_path):
 
 
 def test_c3d_missing_file(tmp_path):
-    with pytest.raises(ParseError, match="nope.c3d"):
+    with pytest.raises(ParseError, match=r"nope\.c3d"):
         read_c3d(tmp_path / "nope.c3d")
 
 
