@@ -32,6 +32,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
 from armatura._checks import Float
 from armatura.capture.marker_set import PlacedMarkers
@@ -132,7 +133,7 @@ def static_scale(
     return float(np.median(ratios))
 
 
-def _kabsch(model: Float, obs: Float, ok: Float) -> tuple[Float, Float]:
+def _kabsch(model: Float, obs: Float, ok: NDArray[np.bool_]) -> tuple[Float, Float]:
     """Rotation (T, 3, 3) and translation (T, 3) taking ``model (M, 3)`` onto ``obs``."""
     w = ok.astype(np.float64)[..., None]
     n = np.maximum(w.sum(axis=1), 1e-12)
@@ -250,7 +251,7 @@ def solve_markers(
         raise ValidationError(f"iterations: expected a positive integer, got {iterations!r}")
     if int(block) != block or block < 1:
         raise ValidationError(f"block: expected a positive integer, got {block!r}")
-    seen = ~np.isnan(obs).any(axis=2)
+    seen: NDArray[np.bool_] = ~np.isnan(obs).any(axis=2)
     weight = np.where(seen, w, 0.0)
     active, moves = _active(skeleton, placed)
     lim = limits if isinstance(limits, Limits) else None
@@ -261,7 +262,7 @@ def solve_markers(
     root = int(np.flatnonzero(skeleton.parents < 0)[0])
     frames = obs.shape[0]
     # the root from a rigid fit of the markers riding on it, every frame
-    on_root = placed.joints == root
+    on_root: NDArray[np.bool_] = placed.joints == root
     rest_markers = marker_positions(skeleton, placed)
     if on_root.sum() >= 3:
         rot, shift = _kabsch(rest_markers[on_root], obs[:, on_root], seen[:, on_root])
