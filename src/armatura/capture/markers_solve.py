@@ -251,7 +251,7 @@ def solve_markers(
         raise ValidationError(f"iterations: expected a positive integer, got {iterations!r}")
     if int(block) != block or block < 1:
         raise ValidationError(f"block: expected a positive integer, got {block!r}")
-    seen: NDArray[np.bool_] = ~np.isnan(obs).any(axis=2)
+    seen: NDArray[np.bool_] = np.asarray(~np.isnan(obs).any(axis=2))
     weight = np.where(seen, w, 0.0)
     active, moves = _active(skeleton, placed)
     lim = limits if isinstance(limits, Limits) else None
