@@ -85,16 +85,16 @@ def test_solve_markers_from_captures(path):
     markers = simulate_markers(skeleton, placed, pose, rng=rng, noise=0.005, gaps=0.1)
     solved = solve_markers(skeleton, placed, markers)
     joints = _role_joints(skeleton)
-    truth = local_to_model(skeleton, pose)[:, joints, :3, 3]
-    got = local_to_model(skeleton, solved.pose)[:, joints, :3, 3]
+    truth = local_to_model(skeleton, pose)[:, joints][..., :3, 3]
+    got = local_to_model(skeleton, solved.pose)[:, joints][..., :3, 3]
     mpjpe = np.linalg.norm(truth - got, axis=-1).mean()
     assert mpjpe < 0.02, mpjpe
     assert solved.max < OPENSIM_MAX and solved.rms < OPENSIM_RMS, (solved.max, solved.rms)
     assert solved.within_guidance
     # naive baseline: the rest pose carried to the capture's hips, far worse
     hips = joints.index(skeleton.names.index(find_bone_map(skeleton).names()["hips"]))
-    rest = local_to_model(skeleton)[joints, :3, 3]
-    naive = rest[None] - rest[hips] + truth[:, hips, None]
+    rest = local_to_model(skeleton)[joints][:, :3, 3]
+    naive = rest[None] - rest[hips] + truth[:, hips : hips + 1]
     assert np.linalg.norm(truth - naive, axis=-1).mean() > 3 * mpjpe
 
 
