@@ -21,8 +21,8 @@ the Python loops run over iterations and joints):
   every frame from the previous frame's first-pass solution and keeps, per frame, the better.
 
 :func:`static_scale` scales the skeleton from a static trial: the median ratio, over the
-first frames, of observed to model distances between markers on the same joint (distances
-that no pose changes). :func:`marker_residuals` gives the distances ``(T, M)``; the summary
+first frames, of the summed observed to the summed model distances between markers on the
+same joint (distances that no pose changes). :func:`marker_residuals` gives the distances ``(T, M)``; the summary
 compares the largest and the RMS against OpenSim's guidance (largest under 2-4 cm, RMS under
 2 cm): :data:`OPENSIM_MAX`, :data:`OPENSIM_RMS`.
 """
@@ -127,10 +127,13 @@ def static_scale(
             model = float(np.linalg.norm(rest[a] - rest[b]))
             seen = np.linalg.norm(obs[:, a] - obs[:, b], axis=-1)
             if model > 1e-6 and np.isfinite(seen).any():
-                ratios.append(np.nanmedian(seen) / model)
+                ratios.append((float(np.nanmedian(seen)), model))
     if not ratios:
         raise ValidationError("markers: no two markers on one joint seen in the static trial")
-    return float(np.median(ratios))
+    # a ratio of sums: the long pairs, least biased by noise (which lengthens a distance), weigh
+    # the most
+    seen_sum, model_sum = np.sum(ratios, axis=0)
+    return float(seen_sum / model_sum)
 
 
 def _kabsch(model: Float, obs: Float, ok: NDArray[np.bool_]) -> tuple[Float, Float]:
