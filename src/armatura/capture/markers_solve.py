@@ -20,11 +20,11 @@ the Python loops run over iterations and joints):
   hips markers in every frame; the first block starts from the rest pose. A second pass starts
   every frame from the previous frame's first-pass solution and keeps, per frame, the better.
 
-:func:`static_scale` scales the skeleton from a static trial: the median ratio, over the
-first frames, of the summed observed to the summed model distances between markers on the
-same joint (distances that no pose changes). :func:`marker_residuals` gives the distances ``(T, M)``; the summary
-compares the largest and the RMS against OpenSim's guidance (largest under 2-4 cm, RMS under
-2 cm): :data:`OPENSIM_MAX`, :data:`OPENSIM_RMS`.
+:func:`static_scale` scales the skeleton from a static trial: the ratio, over the first
+frames, of the summed observed (median over frames) to the summed model distances between
+markers on the same joint (distances that no pose changes). :func:`marker_residuals` gives
+the distances ``(T, M)``; the summary compares the largest and the RMS against OpenSim's
+guidance (largest under 2-4 cm, RMS under 2 cm): :data:`OPENSIM_MAX`, :data:`OPENSIM_RMS`.
 """
 
 from __future__ import annotations
