@@ -29,6 +29,7 @@ from armatura.cli import (
     info,
     lipsync,
     machine,
+    markers,
     ragdoll,
     reduce,
     retarget,
@@ -79,6 +80,9 @@ app.add_typer(
     vr.app, name="vr", help="The VR avatar: full body from a headset and two controllers."
 )
 app.add_typer(face.app, name="face", help="Faces from tracked landmarks: blendshape weights.")
+app.add_typer(
+    markers.app, name="markers", help="Optical markers: simulate (C3D), solve a skeleton from them."
+)
 app.add_typer(
     imu.app, name="imu", help="Head-tracker IMU: simulate readings, fuse them into a trace."
 )
