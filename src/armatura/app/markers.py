@@ -9,7 +9,8 @@ motion solved back from labelled markers (see ``docs/capture.md``, "Markers").
   motion that fits the markers (:func:`armatura.capture.markers_solve.solve_markers`), the
   skeleton first scaled from the static trial (the first frames), written as BVH in meters at
   the C3D's rate; the residuals are reported against OpenSim's guidance. Markers the file
-  lacks are treated as never seen; at least six of the set must be present.
+  lacks are treated as never seen; at least six of the set must be present. Samples farther
+  than ``reject`` (5 cm) from the first solution are dropped as outliers (swapped labels).
 """
 
 from __future__ import annotations
@@ -85,7 +86,8 @@ def run_simulate(
 class SolveResult:
     """What :func:`run_solve` wrote: ``frames`` frames solved from ``used`` markers of the set
     (``missing`` absent from the file), the skeleton scaled by ``scale``; the residuals'
-    largest and RMS (meters) and whether they meet OpenSim's guidance."""
+    largest and RMS (meters) and whether they meet OpenSim's guidance; the samples
+    ``rejected`` as outliers (farther than ``reject`` m: swapped labels)."""
 
     output: Path
     frames: int
@@ -95,6 +97,7 @@ class SolveResult:
     max: float
     rms: float
     within_guidance: bool
+    rejected: int
 
 
 def run_solve(
@@ -104,6 +107,7 @@ def run_solve(
     *,
     limits: bool = False,
     static_frames: int = 10,
+    reject: float | None = 0.05,
 ) -> SolveResult:
     """Solve the markers of ``source`` (``.c3d``) on the skeleton of ``skeleton_file`` and
     write the motion to ``output`` (``.bvh``)."""
@@ -126,7 +130,7 @@ def run_solve(
     skeleton, placed = scaled(data.skeleton, placed, factor)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN frames
-        solved = solve_markers(skeleton, placed, obs, limits=limits)
+        solved = solve_markers(skeleton, placed, obs, limits=limits, reject=reject)
     times = np.arange(obs.shape[0], dtype=np.float64) / markers.rate
     root = int(np.flatnonzero(skeleton.parents < 0)[0])
     channels = [Channel(skeleton.names[root], "translation",
@@ -139,5 +143,5 @@ def run_solve(
     bvh.write(out, skeleton, clip, channels=data.channels, frame_time=1.0 / markers.rate)
     return SolveResult(
         out, obs.shape[0], len(placed.labels) - len(missing), missing, factor, solved.max,
-        solved.rms, solved.within_guidance,
+        solved.rms, solved.within_guidance, int(solved.rejected.sum()),
     )  # fmt: skip

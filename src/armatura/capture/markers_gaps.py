@@ -50,7 +50,7 @@ def _frame(a: Float, b: Float, c: Float) -> Float:
 
 def rigid_donors(positions: Float, marker: int, *, count: int = 3) -> list[int]:
     """The ``count`` markers whose distance to ``marker`` varies least (module docstring)."""
-    seen = ~np.isnan(positions).any(axis=2)
+    seen = np.asarray(~np.isnan(positions).any(axis=2))
     d = np.linalg.norm(positions - positions[:, marker : marker + 1], axis=-1)
     both = seen & seen[:, marker : marker + 1]
     enough = both.sum(axis=0) >= 3
@@ -80,14 +80,14 @@ def fill_marker_gaps(positions: Float, rate: float, *, max_spline: float = 0.1) 
         raise ValidationError(f"positions: expected shape (T, M, 3), got {pos.shape}")
     if not (np.isfinite(rate) and rate > 0):
         raise ValidationError(f"rate: expected a positive frame rate, got {rate!r}")
-    lost = np.isnan(pos).any(axis=2)
+    lost = np.asarray(np.isnan(pos).any(axis=2))
     times = np.arange(pos.shape[0]) / float(rate)
     if pos.shape[0] >= 4:
         spline = fill_gaps(pos, times, max_gap=max_spline)
         out, by_spline = spline.values.copy(), spline.filled
     else:
         out, by_spline = pos.copy(), np.zeros_like(lost)
-    still = np.isnan(out).any(axis=2)
+    still = np.asarray(np.isnan(out).any(axis=2))
     rigid = np.zeros_like(lost)
     for m in np.flatnonzero(still.any(axis=0)):
         donors = rigid_donors(pos, int(m))
@@ -104,4 +104,4 @@ def fill_marker_gaps(positions: Float, rate: float, *, max_spline: float = 0.1) 
         put = ok & still[:, m]
         out[put, m] = a[put] + np.einsum("tij,j->ti", frame[put], local)
         rigid[put, m] = True
-    return MarkerGapFill(out, by_spline, rigid, np.isnan(out).any(axis=2))
+    return MarkerGapFill(out, by_spline, rigid, np.asarray(np.isnan(out).any(axis=2)))

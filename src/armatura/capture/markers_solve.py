@@ -19,6 +19,9 @@ the Python loops run over iterations and joints):
   last frame solved in the block before it, with the root placed by a rigid (Kabsch) fit of the
   hips markers in every frame; the first block starts from the rest pose. A second pass starts
   every frame from the previous frame's first-pass solution and keeps, per frame, the better.
+- with ``reject`` (meters), samples farther than that from the solution (a swapped label, a
+  ghost marker) are dropped and the solve polished without them (one more run of iterations
+  from the solution); they are left out of the residual figures and marked ``rejected``.
 
 :func:`static_scale` scales the skeleton from a static trial: the ratio, over the first
 frames, of the summed observed (median over frames) to the summed model distances between
@@ -63,12 +66,14 @@ OPENSIM_RMS = 0.02
 @dataclass(frozen=True, slots=True)
 class MarkerSolve:
     """The solved ``pose (T,)``, marker ``residuals (T, M)`` meters (NaN where unseen), their
-    ``max`` and ``rms`` over every seen sample, and whether they meet OpenSim's guidance."""
+    ``max`` and ``rms`` over every seen sample not ``rejected (T, M)`` (outliers farther than
+    ``reject``), and whether they meet OpenSim's guidance."""
 
     pose: Pose
     residuals: Float
     max: float
     rms: float
+    rejected: NDArray[np.bool_]
 
     @property
     def within_guidance(self) -> bool:
@@ -243,6 +248,7 @@ def solve_markers(
     iterations: int = 12,
     damping: float = 1e-3,
     block: int = 32,
+    reject: float | None = None,
 ) -> MarkerSolve:
     """The pose ``(T,)`` that best fits ``markers (T, M, 3)`` (module docstring)."""
     obs = _check(placed, markers)
@@ -252,6 +258,8 @@ def solve_markers(
         raise ValidationError(f"weights: expected {count} non-negative numbers, got {w.shape}")
     if int(iterations) != iterations or iterations < 1:
         raise ValidationError(f"iterations: expected a positive integer, got {iterations!r}")
+    if reject is not None and not (np.isfinite(reject) and reject > 0):
+        raise ValidationError(f"reject: expected a positive distance in meters, got {reject!r}")
     if int(block) != block or block < 1:
         raise ValidationError(f"block: expected a positive integer, got {block!r}")
     seen: NDArray[np.bool_] = np.asarray(~np.isnan(obs).any(axis=2))
@@ -305,7 +313,18 @@ def solve_markers(
         rotation[better], translation[better] = q2[better], t2[better]
     pose = _pose(skeleton, rotation, translation)
     res = np.linalg.norm(obs - marker_positions(skeleton, placed, pose), axis=-1)
-    ok = res[seen]
+    rejected = np.zeros_like(seen)
+    if reject is not None:
+        rejected = seen & (res > reject)
+        if rejected.any():  # outliers (swapped labels) dropped, the solve polished without them
+            rotation, translation = _iterate(
+                skeleton, placed, rotation, translation, obs, np.where(rejected, 0.0, weight),
+                active=active, moves=moves, iterations=int(iterations), damping=damping,
+                limits=lim,
+            )  # fmt: skip
+            pose = _pose(skeleton, rotation, translation)
+            res = np.linalg.norm(obs - marker_positions(skeleton, placed, pose), axis=-1)
+    ok = res[seen & ~rejected]
     big = float(ok.max()) if ok.size else float("nan")
     rms = float(np.sqrt(np.mean(ok**2))) if ok.size else float("nan")
-    return MarkerSolve(pose, res, big, rms)
+    return MarkerSolve(pose, res, big, rms, rejected)

@@ -41,14 +41,19 @@ def solve(
     skeleton: Annotated[Path, typer.Option("--skeleton", help="The skeleton: a .bvh file.")],
     output: Annotated[Path, typer.Option("-o", "--output", help="The motion: a .bvh file.")],
     limits: Annotated[bool, typer.Option(help="Project onto the humanoid joint limits.")] = False,
+    reject: Annotated[
+        float, typer.Option(help="Drop samples this far (m) from the solution: swapped labels.")
+    ] = 0.05,
 ) -> None:
     from armatura.app.markers import run_solve
 
-    got = run_solve(source, skeleton, output, limits=limits)
+    got = run_solve(source, skeleton, output, limits=limits, reject=reject)
     if got.missing:
         typer.echo(f"markers absent from the file: {', '.join(got.missing)}")
     typer.echo(f"{got.frames} frames from {got.used} markers; skeleton scaled by "
                f"{got.scale:.4f} from the static trial")  # fmt: skip
+    if got.rejected:
+        typer.echo(f"{got.rejected} samples rejected as outliers (over {reject * 100:g} cm)")
     verdict = "within" if got.within_guidance else "OUTSIDE"
     typer.echo(f"marker residuals: max {got.max * 100:.2f} cm, RMS {got.rms * 100:.2f} cm "
                f"({verdict} OpenSim's guidance: max < 4 cm, RMS < 2 cm)")  # fmt: skip
