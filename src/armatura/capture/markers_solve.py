@@ -18,7 +18,8 @@ the Python loops run over iterations and joints):
 - warm start: frames are solved in time blocks of ``block`` frames; each block starts from the
   last frame solved in the block before it, with the root placed by a rigid (Kabsch) fit of the
   hips markers in every frame; the first block starts from the rest pose. A second pass starts
-  every frame from the previous frame's first-pass solution and keeps, per frame, the better.
+  every frame from the previous frame's solution, a third from the next frame's, each keeping,
+  per frame, the better fit (a frame stuck in a local minimum takes its neighbour's basin).
 - with ``reject`` (meters), samples farther than that from the solution (a swapped label, a
   ghost marker) are dropped and the solve polished without them (one more run of iterations
   from the solution); they are left out of the residual figures and marked ``rejected``.
@@ -298,11 +299,14 @@ def solve_markers(
         )  # fmt: skip
         rotation[run], translation[run] = q, t
         previous = q[-1]
-    # second pass: every frame warm-started from the previous frame's solution; per frame, the
-    # better of the two is kept
-    if frames > 1:
+    # second and third passes: every frame warm-started from the previous (next) frame's
+    # solution; per frame, the better fit is kept
+    for shift in (1, -1) if frames > 1 else ():
         q2, t2 = rotation.copy(), translation.copy()
-        q2[1:], t2[1:] = rotation[:-1], translation[:-1]
+        if shift > 0:
+            q2[1:], t2[1:] = rotation[:-1], translation[:-1]
+        else:
+            q2[:-1], t2[:-1] = rotation[1:], translation[1:]
         q2, t2 = _iterate(
             skeleton, placed, q2, t2, obs, weight,
             active=active, moves=moves, iterations=int(iterations), damping=damping, limits=lim,
