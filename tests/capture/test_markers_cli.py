@@ -44,6 +44,12 @@ def test_simulate_then_solve(tmp_path: Path) -> None:
     ib = [solved.skeleton.names.index(n) for n in names]
     mpjpe = np.linalg.norm(a[:, ia][..., :3, 3] - b[:, ib][..., :3, 3], axis=-1).mean()
     assert mpjpe < 0.02, mpjpe
+    # the same job through armatura batch: the same motion
+    folder = tmp_path / "batch"
+    done = run_cli("batch", "markers-solve", str(tmp_path / "*.c3d"), "--out", str(folder),
+                   "--workers", "1", "--set", f"skeleton={HOP}")  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert (folder / "markers.bvh").read_bytes() == out.read_bytes()
 
 
 def test_solve_errors_leave_nothing(tmp_path: Path) -> None:

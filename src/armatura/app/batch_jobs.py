@@ -4,8 +4,7 @@ called unchanged, with the output types it writes and the options it takes.
 A :class:`Job` is ``run(source, target, options) -> notes``: it writes ``target`` (a temporary
 path the batch renames) and returns one-line notes for the manifest. ``options`` reach it as
 Python values, turned from the text of ``--set key=value`` by the function the job declares
-for each name. Adding a job (``markers solve``, once :mod:`armatura.app` has its one-file job)
-is one entry in :data:`JOBS`.
+for each name. Adding a job is one entry in :data:`JOBS` (``markers-solve`` was the last).
 """
 
 from __future__ import annotations
@@ -58,6 +57,17 @@ def _vr_eval(source: Path, target: Path, options: Mapping[str, Any]) -> tuple[st
     text = json.dumps(figures, indent=1, sort_keys=True) + "\n"
     write_bytes(target, text.encode("utf-8"))
     return (f"MPJPE {result.mpjpe_cm:.2f} cm, {result.frames} frames",)
+
+
+def _markers_solve(source: Path, target: Path, options: Mapping[str, Any]) -> tuple[str, ...]:
+    from armatura.app.markers import run_solve
+
+    given = dict(options)
+    done = run_solve(source, given.pop("skeleton"), target, **given)
+    return (
+        f"{done.frames} frames, skeleton x{done.scale:.4f}, marker residuals max "
+        f"{done.max * 100:.2f} cm RMS {done.rms * 100:.2f} cm, {done.rejected} rejected",
+    )
 
 
 def _bool(text: str) -> bool:
@@ -142,6 +152,12 @@ JOBS: dict[str, Job] = {
                 "seed": int,
             },
         ),
-        # "markers-solve": one entry here once armatura.app has the one-file job.
+        Job(
+            "markers-solve",
+            _markers_solve,
+            (".bvh",),
+            {"skeleton": _path, "limits": _bool, "reject": float},
+            required=(("skeleton",),),
+        ),
     )
 }

@@ -301,9 +301,9 @@ def solve_markers(
         previous = q[-1]
     # second and third passes: every frame warm-started from the previous (next) frame's
     # solution; per frame, the better fit is kept
-    for shift in (1, -1) if frames > 1 else ():
+    for direction in (1, -1) if frames > 1 else ():
         q2, t2 = rotation.copy(), translation.copy()
-        if shift > 0:
+        if direction > 0:
             q2[1:], t2[1:] = rotation[:-1], translation[:-1]
         else:
             q2[:-1], t2[:-1] = rotation[1:], translation[1:]
