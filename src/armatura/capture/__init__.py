@@ -1,6 +1,6 @@
 """Motion capture onto characters: retargeting across skeletons, contacts kept planted, the
-anonymous body, head-tracker IMU fusion, cleaning (filters, gaps) and faces from landmarks
-(see ``docs/capture.md``)."""
+anonymous body, head-tracker IMU fusion, cleaning (filters, gaps), faces from landmarks and
+skeletons solved from optical markers (see ``docs/capture.md``)."""
 
 from armatura.capture.anonymous import NEUTRAL_HEIGHT, PROPORTIONS, neutral_body
 from armatura.capture.clean import (
@@ -25,19 +25,33 @@ from armatura.capture.gait_features import GaitFeatures, foot_strikes, gait_feat
 from armatura.capture.imu import GRAVITY, ImuReadings, magnetic_field
 from armatura.capture.imu_sim import ImuErrors, head_motion, simulate_imu
 from armatura.capture.madgwick import madgwick
+from armatura.capture.marker_set import MARKERS, MarkerSpec, PlacedMarkers, place_markers
+from armatura.capture.markers_gaps import MarkerGapFill, fill_marker_gaps, rigid_donors
+from armatura.capture.markers_sim import marker_positions, simulate_markers
+from armatura.capture.markers_solve import (
+    OPENSIM_MAX,
+    OPENSIM_RMS,
+    MarkerSolve,
+    marker_residuals,
+    solve_markers,
+    static_scale,
+)
 from armatura.capture.metrics import character_height, normalized_mse, round_trip_error
 from armatura.capture.plant import pin_goals, plant
 from armatura.capture.retarget import CHAINS, RetargetMap, leg_length, retarget, retarget_map
 from armatura.capture.transfer import Transfer, naive_retarget, source_contacts, transfer
 
 __all__ = [
-    "CHAINS", "GRAVITY", "NEUTRAL_HEIGHT", "PROPORTIONS", "FaceSolve", "Fusion", "FusionSettings",
-    "GaitFeatures", "Gap", "GapFill", "ImuErrors", "ImuReadings", "RetargetMap", "Transfer",
-    "bounded_least_squares", "butterworth", "butterworth_quat", "character_height", "clean_clip",
-    "contact_intervals", "fill_gaps", "fill_gaps_quat", "filter_clip", "find_contacts",
-    "foot_strikes", "fuse", "gait_features", "head_motion", "kept", "landmarks_from_weights",
-    "latency_error", "leg_length", "madgwick", "magnetic_field", "naive_retarget", "neutral_body",
-    "normalized_mse", "pin_goals", "plant", "predict", "retarget", "retarget_map", "rigid_align",
-    "round_trip_error", "savitzky_golay", "savitzky_golay_quat", "sign_continuous", "simulate_imu",
-    "solve_face", "source_contacts", "stable_weights", "transfer",
+    "CHAINS", "GRAVITY", "MARKERS", "NEUTRAL_HEIGHT", "OPENSIM_MAX", "OPENSIM_RMS",
+    "PROPORTIONS", "FaceSolve", "Fusion", "FusionSettings", "GaitFeatures", "Gap", "GapFill",
+    "ImuErrors", "ImuReadings", "MarkerGapFill", "MarkerSolve", "MarkerSpec", "PlacedMarkers",
+    "RetargetMap", "Transfer", "bounded_least_squares", "butterworth", "butterworth_quat",
+    "character_height", "clean_clip", "contact_intervals", "fill_gaps", "fill_gaps_quat",
+    "fill_marker_gaps", "filter_clip", "find_contacts", "foot_strikes", "fuse", "gait_features",
+    "head_motion", "kept", "landmarks_from_weights", "latency_error", "leg_length", "madgwick",
+    "magnetic_field", "marker_positions", "marker_residuals", "naive_retarget", "neutral_body",
+    "normalized_mse", "pin_goals", "place_markers", "plant", "predict", "retarget",
+    "retarget_map", "rigid_align", "rigid_donors", "round_trip_error", "savitzky_golay",
+    "savitzky_golay_quat", "sign_continuous", "simulate_imu", "simulate_markers", "solve_face",
+    "solve_markers", "source_contacts", "stable_weights", "static_scale", "transfer",
 ]  # fmt: skip
