@@ -20,6 +20,8 @@ the Python loops run over iterations and joints):
   hips markers in every frame; the first block starts from the rest pose. A second pass starts
   every frame from the previous frame's solution, a third from the next frame's, each keeping,
   per frame, the better fit (a frame stuck in a local minimum takes its neighbour's basin).
+  Frames whose largest residual is still over 2 cm get three times the iterations, alone (a
+  slow valley of the damped steps).
 - with ``reject`` (meters), samples farther than that from the solution (a swapped label, a
   ghost marker) are dropped and the solve polished without them (one more run of iterations
   from the solution); they are left out of the residual figures and marked ``rejected``.
@@ -317,6 +319,20 @@ def solve_markers(
         rotation[better], translation[better] = q2[better], t2[better]
     pose = _pose(skeleton, rotation, translation)
     res = np.linalg.norm(obs - marker_positions(skeleton, placed, pose), axis=-1)
+    # frames still far off (a slow Levenberg-Marquardt valley): more iterations, those alone
+    slow = np.flatnonzero(np.nanmax(np.where(seen, res, 0.0), axis=1) > OPENSIM_RMS)
+    if slow.size:
+        q3, t3 = _iterate(
+            skeleton, placed, rotation[slow], translation[slow], obs[slow], weight[slow],
+            active=active, moves=moves, iterations=3 * int(iterations), damping=damping,
+            limits=lim,
+        )  # fmt: skip
+        better = _cost(skeleton, placed, q3, t3, obs[slow], weight[slow]) < _cost(
+            skeleton, placed, rotation[slow], translation[slow], obs[slow], weight[slow]
+        )
+        rotation[slow[better]], translation[slow[better]] = q3[better], t3[better]
+        pose = _pose(skeleton, rotation, translation)
+        res = np.linalg.norm(obs - marker_positions(skeleton, placed, pose), axis=-1)
     rejected = np.zeros_like(seen)
     if reject is not None:
         rejected = seen & (res > reject)
