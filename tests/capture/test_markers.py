@@ -118,3 +118,30 @@ def test_solve_markers_bad_input():
         simulate_markers(skeleton, placed, pose, rng=np.random.default_rng(0), gaps=1.5)
     with pytest.raises(ValidationError, match="rng"):
         simulate_markers(skeleton, placed, pose, rng=0)  # type: ignore[arg-type]
+
+
+def test_solve_markers_keeps_joint_limits():
+    from armatura.ik.limits import Limits, violation
+    from armatura.ik.presets import humanoid_limits
+
+    skeleton, pose = _capture(CAPTURES[2], frames=40)
+    placed = place_markers(skeleton)
+    markers = marker_positions(skeleton, placed, pose)
+    solved = solve_markers(skeleton, placed, markers, limits=True)
+    table = humanoid_limits(skeleton)
+    limits = Limits.from_joints([table.get(j) for j in range(len(skeleton.names))])
+    bent = violation(solved.pose.rotation, limits, rest=skeleton.rest.rotation)
+    assert np.nanmax(bent) < 1e-6
+    free = solve_markers(skeleton, placed, markers)  # the capture itself leaves the presets
+    assert np.nanmax(violation(free.pose.rotation, limits, rest=skeleton.rest.rotation)) > 0.1
+
+
+def test_solve_markers_rejects_swapped_labels():
+    skeleton, pose = _capture(CAPTURES[2])
+    placed = place_markers(skeleton)
+    rng = np.random.default_rng(1)
+    markers = simulate_markers(skeleton, placed, pose, rng=rng, noise=0.002, swaps=3)
+    kept = solve_markers(skeleton, placed, markers, reject=0.05)
+    assert kept.rejected.any() and kept.max < OPENSIM_MAX
+    plain = solve_markers(skeleton, placed, markers)
+    assert plain.max > kept.max
