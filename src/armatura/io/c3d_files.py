@@ -70,7 +70,7 @@ class MarkerTrajectories:
     @property
     def valid(self) -> np.ndarray:
         """``(T, M)`` bool: the samples present."""
-        return ~np.isnan(self.positions).any(axis=2)
+        return np.asarray(~np.isnan(self.positions).any(axis=2))
 
 
 def _ezc3d() -> Any:
