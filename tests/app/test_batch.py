@@ -179,7 +179,11 @@ def test_outputs_inside_the_pattern_are_not_inputs(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     ("job", "kwargs", "message"),
     [
-        ("dance", {}, "job: expected one of convert, retarget, reduce, vr-eval, markers-solve, got 'dance'"),
+        (
+            "dance",
+            {},
+            "job: expected one of convert, retarget, reduce, vr-eval, markers-solve, got 'dance'",
+        ),
         ("convert", {"suffix": ".obj"}, "to: convert writes .glb, .gltf, .bvh, got '.obj'"),
         ("convert", {"options": {"colour": "red"}}, "options: convert takes no option 'colour'"),
         ("convert", {"options": {"body": "maybe"}}, "options body=maybe: expected true or false"),

@@ -21,7 +21,9 @@ class BatchFailed(ArmaturaError):
 
 
 def batch(
-    job: Annotated[str, typer.Argument(help="convert, retarget, reduce, vr-eval or markers-solve.")],
+    job: Annotated[
+        str, typer.Argument(help="convert, retarget, reduce, vr-eval or markers-solve.")
+    ],
     pattern: Annotated[
         str, typer.Argument(help="Input files, a glob in quotes ('data/**/*.bvh').")
     ],
