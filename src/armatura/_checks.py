@@ -114,6 +114,20 @@ def number(value: object, name: str, *, low: float | None = None, strict: bool =
     return out
 
 
+def sample_times(times: ArrayLike, values: Float, element: int) -> Float:
+    """``times`` checked as one finite, strictly increasing time per sample (the first axis)
+    of ``values``, whose last ``element`` axes are one element."""
+    t = as_float(times, "times")
+    if values.ndim < 1 + element or t.shape != values.shape[:1]:
+        raise ValidationError(
+            f"times: expected shape ({values.shape[0] if values.ndim else '?'},) (one per "
+            f"sample of values {values.shape}), got {t.shape}"
+        )
+    if not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
+        raise ValidationError("times: expected finite, strictly increasing seconds")
+    return t
+
+
 def check_positions(positions: ArrayLike) -> Float:
     """Joint positions ``(F >= 1, J >= 1, 3)`` as finite float64."""
     try:

@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import CubicSpline
 
-from armatura._checks import Float, as_float, positive
+from armatura._checks import Float, as_float, positive, sample_times
 from armatura.errors import ValidationError
 from armatura.math import quat
 
@@ -68,14 +68,7 @@ _Raw = tuple[int, int, int, float, float]
 
 def _mask(values: Float, times: ArrayLike, valid: ArrayLike | None, element: int) -> tuple[
     Float, NDArray[np.bool_]]:  # fmt: skip
-    t = as_float(times, "times")
-    if values.ndim < 1 + element or t.shape != values.shape[:1]:
-        raise ValidationError(
-            f"times: expected shape ({values.shape[0] if values.ndim else '?'},) (one per "
-            f"sample of values {values.shape}), got {t.shape}"
-        )
-    if not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
-        raise ValidationError("times: expected finite, strictly increasing seconds")
+    t = sample_times(times, values, element)
     batch = values.shape[: values.ndim - element]
     finite = np.all(np.isfinite(values), axis=tuple(range(len(batch), values.ndim)))
     if valid is None:

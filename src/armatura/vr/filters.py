@@ -48,7 +48,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from armatura._checks import Float, as_float
+from armatura._checks import Float, as_float, sample_times
 from armatura.errors import ValidationError
 from armatura.math import quat
 
@@ -80,14 +80,7 @@ def _inputs(
     """Checked ``times`` and ``valid`` broadcast to the batch axes of ``values``."""
     if derivative not in ("filtered", "raw"):
         raise ValidationError(f"derivative: expected 'filtered' or 'raw', got {derivative!r}")
-    t = as_float(times, "times")
-    if values.ndim < 1 + element or t.shape != values.shape[:1]:
-        raise ValidationError(
-            f"times: expected shape ({values.shape[0] if values.ndim else '?'},) (one per "
-            f"sample of values {values.shape}), got {t.shape}"
-        )
-    if not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
-        raise ValidationError("times: expected finite, strictly increasing seconds")
+    t = sample_times(times, values, element)
     batch = values.shape[: values.ndim - element]
     if valid is None:
         if not np.all(np.isfinite(values)):
