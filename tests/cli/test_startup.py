@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
 
@@ -59,7 +60,7 @@ def test_help_lists_every_command() -> None:
     for name in ("info", "sample", "reduce", "demo", "blend", "gait", "machine", "curves",
                  "convert", "lipsync", "crowd", "ik", "vr", "ragdoll", "springs", "retarget",
                  "imu", "face", "clean"):  # fmt: skip
-        assert name in out
+        assert re.search(rf"^\W*{name} ", out, re.MULTILINE), name  # a row of the listing
 
 
 def test_crowd_help_names_the_shipped_scenarios() -> None:
