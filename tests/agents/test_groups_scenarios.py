@@ -37,10 +37,11 @@ def test_crossing_keeps_groups_together() -> None:
 
 
 def test_bottleneck_keeps_its_deadline_with_groups() -> None:
-    # the 1.2 m door splits pairs with or without the group terms (docs/agents.md): the test
-    # holds the deadline and the cohesion of most group-steps, not an improvement
+    # pairs keep closer than without the terms in this scene (seed 0); the 1.2 m door still
+    # splits some of them, and with other paces not always less than without (docs/agents.md)
     on, off = _both("bottleneck")
-    assert on.groups.share_together > 0.7 and abs(on.groups.mean - off.groups.mean) < 0.3
+    assert on.groups.share_together > off.groups.share_together + 0.05
+    assert on.groups.mean < 0.85 * off.groups.mean and on.groups.p95 < off.groups.p95
 
 
 def test_gaze_slows_the_preferred_velocity_by_hand() -> None:

@@ -183,6 +183,10 @@ def test_scene_asks_for_comfort_terms(tmp_path: Path) -> None:
     assert "bad.toml:/comfort/player/wide: unknown setting" in _error(tmp_path, str(bad))
     bad.write_text(COMFORT_SCENE.replace("keep_side = 0.6", "keep_side = 1.6"))
     assert "bad.toml:/comfort/player" in _error(tmp_path, str(bad))
+    bad.write_text(COMFORT_SCENE.replace("agent_gap = 0.15", "make_way_reach = 0"))
+    assert "bad.toml:/comfort/make_way_reach: expected a positive" in _error(tmp_path, str(bad))
+    bad.write_text(COMFORT_SCENE.replace("agent_gap = 0.15", "make_way = -1"))
+    assert "bad.toml:/comfort/make_way" in _error(tmp_path, str(bad))
 
 
 def _error(tmp_path: Path, *args: str) -> str:

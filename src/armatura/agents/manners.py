@@ -8,6 +8,8 @@ comfortable among them. ``None`` switches them all off (plain ORCA, as RVO2).
 - ``agent_gap``: a personal-space margin between agents (m, surface to surface) that ORCA
   keeps where there is room (it never pushes a pair apart: see
   :func:`armatura.agents.personal_space.pair_margins`);
+- ``make_way``: agents standing at their goals step aside for walkers that need to pass
+  (:mod:`armatura.agents.make_way`);
 - :class:`GroupTerms`: the gains of the group terms of Moussaïd et al. (2010)
   (:func:`armatura.agents.social.group_velocities`) for agents that share a group id.
 
@@ -122,15 +124,19 @@ class GroupTerms:
 @dataclass(frozen=True, slots=True)
 class Manners:
     """The comfort terms of a scene (see the module docstring); ``player`` or ``groups`` None
-    switch that part off, ``agent_gap`` 0 the margin between agents."""
+    switch that part off, ``agent_gap`` 0 the margin between agents; ``make_way`` (m/s, 0:
+    off) how fast an agent standing within a body's width of its goal steps aside for a walker
+    heading at it from within ``make_way_reach`` m (:mod:`armatura.agents.make_way`)."""
 
     player: PlayerSpace | None = field(default_factory=PlayerSpace)
     agent_gap: float = 0.1
     groups: GroupTerms | None = field(default_factory=GroupTerms)
+    make_way: float = 0.5
+    make_way_reach: float = 1.0
 
     def __post_init__(self) -> None:
         if self.player is not None and not isinstance(self.player, PlayerSpace):
             raise ValidationError(f"player: expected a PlayerSpace, got {self.player!r}")
         if self.groups is not None and not isinstance(self.groups, GroupTerms):
             raise ValidationError(f"groups: expected GroupTerms, got {self.groups!r}")
-        _check(self)
+        _check(self, nonzero=("make_way_reach",))

@@ -29,6 +29,7 @@ from armatura._checks import Float
 from armatura.agents.behaviour import BehaviourState, behaviour_step
 from armatura.agents.behaviour_model import BehaviourMachine, load_behaviours
 from armatura.agents.crowd import CrowdState, preferred_velocities, step
+from armatura.agents.make_way import make_way_velocities
 from armatura.agents.manners import Manners
 from armatura.agents.navigation import Walkable, Waypoints, follow
 from armatura.agents.obstacles import Obstacles
@@ -264,7 +265,7 @@ def _mannered(
     if g is not None and scenario.groups is not None and np.any(scenario.groups >= 0):
         groups = scenario.groups
         if walkable is not None:
-            groups = _in_sight(groups, state.positions[:n], walkable)
+            groups = _in_sight(groups, state.positions[:n], state.radii[:n], walkable)
         crowd = _crowded(state.positions[:n], groups, g.crowded)
         slowdown = np.where(crowd, g.crowded_slowdown, g.max_slowdown)
         grouped = group_velocities(
@@ -276,6 +277,12 @@ def _mannered(
         to_goal = np.linalg.norm(goals - state.positions[:n], axis=1)
         weight = np.clip(to_goal / g.fade, 0.0, 1.0) if g.fade > 0 else np.ones(n)
         out[:n] += weight[:, None] * (grouped - out[:n])
+    if manners.make_way > 0:
+        resting = np.linalg.norm(goals - state.positions[:n], axis=1) <= 2.0 * state.radii[:n]
+        out[:n] = make_way_velocities(
+            state.positions[:n], out[:n], resting, reach=manners.make_way_reach,
+            speed=manners.make_way,
+        )  # fmt: skip
     if manners.player is not None and scenario.player is not None:
         out[:n] = passing_velocities(
             state.positions[:n], state.velocities[:n], out[:n], state.preferred_speeds[:n],
@@ -313,8 +320,12 @@ def _crowded(positions: Float, groups: NDArray[np.int64], crowded: float) -> NDA
     return out
 
 
-def _in_sight(groups: NDArray[np.int64], positions: Float, walkable: Walkable) -> NDArray[np.int64]:
-    """``groups`` with -1 for members whose segment to their group's centroid meets a wall."""
+def _in_sight(
+    groups: NDArray[np.int64], positions: Float, radii: Float, walkable: Walkable
+) -> NDArray[np.int64]:
+    """``groups`` with -1 for members whose body could not walk straight to their group's
+    centroid: its segment there passes within the member's radius of a wall (a line through a
+    door that grazes its frame does not count: the member walks its path through the door)."""
     member = groups >= 0
     _, label = np.unique(groups[member], return_inverse=True)
     count = np.bincount(label).astype(np.float64)
@@ -322,7 +333,7 @@ def _in_sight(groups: NDArray[np.int64], positions: Float, walkable: Walkable) -
         np.stack([np.bincount(label, positions[member, c]) for c in (0, 1)], axis=-1)
         / count[:, None]
     )
-    clear = walkable.segment_clearance(positions[member], centre[label]) > 0.0
+    clear = walkable.segment_clearance(positions[member], centre[label]) >= radii[member]
     out = groups.copy()
     out[np.flatnonzero(member)[~clear]] = -1
     return out

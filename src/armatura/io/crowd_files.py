@@ -211,14 +211,22 @@ def _manners(value: Any) -> Manners | None:
         return Manners()
     if not isinstance(value, dict):
         raise PointerError("/comfort", f"expected a [comfort] table, true or false, got {value!r}")
-    unknown = sorted(set(value) - {"agent_gap", "player", "groups"})
+    keys = ("agent_gap", "make_way", "make_way_reach", "player", "groups")
+    unknown = sorted(set(value) - set(keys))
     if unknown:
-        raise PointerError(f"/comfort/{unknown[0]}", "unknown key; expected agent_gap, player, "
-                           "groups")  # fmt: skip
-    gap = number(value.get("agent_gap", 0.1), "/comfort/agent_gap", low=0.0)
+        raise PointerError(f"/comfort/{unknown[0]}", f"unknown key; expected {', '.join(keys)}")
+    default = Manners()
+    numbers = {
+        key: number(value.get(key, getattr(default, key)), f"/comfort/{key}", low=0.0)
+        for key in keys[:3]
+    }
     player = _terms(value.get("player", True), "/comfort/player", PlayerSpace)
     groups = _terms(value.get("groups", True), "/comfort/groups", GroupTerms)
-    return Manners(player=player, agent_gap=gap, groups=groups)
+    try:
+        return Manners(player=player, groups=groups, **numbers)
+    except ValidationError as exc:  # "NAME: ...": a number out of range
+        name, _, message = str(exc).partition(": ")
+        raise PointerError(f"/comfort/{name}", message) from None
 
 
 def _scenario(data: dict[str, Any], path: Path, max_frames: int, max_agent_steps: int) -> Scenario:
