@@ -14,7 +14,14 @@ from armatura.anim import sample
 from armatura.app.units import read_bvh_in_meters
 from armatura.errors import ValidationError
 from armatura.net.channel import Channel, transmit
-from armatura.net.evaluate import evaluate_playback, jerk, play, score, sender_states
+from armatura.net.evaluate import (
+    SenderStream,
+    evaluate_playback,
+    jerk,
+    play,
+    score,
+    sender_states,
+)
 from armatura.net.playback import SnapshotBuffer, interpolate
 from armatura.net.snapshot import Snapshot
 from armatura.vr.locomotion_steps import STANDING, Swing
@@ -419,8 +426,8 @@ def test_score_a_root_shift_is_its_length_everywhere() -> None:
     assert positions.shape == (times.size, 1, 3) and valid.all()
     at = times[100:160]  # capture frames: Catmull-Rom passes through them
     shifted = positions[100:160] + np.array([0.0, 0.0, 0.01])
-    err, ratio = score(skeleton, pose, "full", times, positions, rotations, at, shifted,
-                       rotations[100:160])  # fmt: skip
+    stream = SenderStream(skeleton, pose, "full", times, positions, rotations)
+    err, ratio = score(stream, at, shifted, rotations[100:160])
     ends = sum(n.endswith("_End") for n in skeleton.names)
     assert ends > 0 and err.shape == (60, len(skeleton) - ends)
     np.testing.assert_allclose(err, 0.01, atol=1e-9)

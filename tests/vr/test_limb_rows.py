@@ -25,7 +25,7 @@ def _limb(rng: np.random.Generator, n: int, soft_side: float) -> tuple:
 def test_stacked_limbs_equal_one_call_each() -> None:
     rng = np.random.default_rng(4)
     n = 37
-    settings = [(1e-4, 0.0), (1e-4, 0.0), (2e-7, 0.05), (3e-7, 0.1)]
+    settings = [(1e-4, 0.0), (None, 0.0), (2e-7, 0.05), (3e-7, 0.1)]  # None: the default
     limbs = [_limb(rng, n, k * 0.1) for k in range(4)]
     together = chain_ik_rows([p for p, _ in limbs], [g for _, g in limbs],
                              [t for t, _ in settings], [s for _, s in settings])  # fmt: skip

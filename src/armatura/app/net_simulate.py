@@ -337,7 +337,7 @@ def _score(
     (the receiver's clock: seconds of this process) against the sender's truth; NaN for a
     stream too short to score."""
     from armatura.net.codec import Decoder
-    from armatura.net.evaluate import play, score
+    from armatura.net.evaluate import SenderStream, play, score
     from armatura.net.playback import SnapshotBuffer
 
     if len(packets) < 4:
@@ -361,10 +361,12 @@ def _score(
     step = 1e-6 * np.arange(int(keep.sum()))  # t_k = max(r_k, t_(k-1) + 1 us), vectorized
     stamps = np.maximum.accumulate(r[keep] - step) + step
     tracked = source.swings is not None
-    err, ratio = score(source.skeleton, source.pose, source.mode, source.times, source.positions,
-                       source.rotations, r[keep], shown.positions[keep], shown.rotations[keep],
-                       stamps=stamps, swings=source.swings,
-                       shown_swings=shown.swings[keep] if tracked else None)  # fmt: skip
+    stream = SenderStream(source.skeleton, source.pose, source.mode, source.times,
+                          source.positions, source.rotations, source.swings)  # fmt: skip
+    err, ratio = score(
+        stream, r[keep], shown.positions[keep], shown.rotations[keep], stamps=stamps,
+        shown_swings=shown.swings[keep] if tracked else None,
+    )  # fmt: skip
     return 100.0 * float(err.mean()), ratio
 
 

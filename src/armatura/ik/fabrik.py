@@ -63,7 +63,8 @@ def _unit(v: Float) -> Float:
 
 
 def _iterate(problem: Problem, sub: Linkage, q: Float, r: Float, p: Float, goal: Float) -> Float:
-    """One backward + forward pass on rows ``sub``; returns the new local rotations."""
+    """One backward + forward pass on rows ``sub`` of a problem with joint limits (each bone
+    within its limit as it is placed); returns the new local rotations."""
     cons = problem.constraint
     m = q.shape[1] - 1
     off = sub.offsets
@@ -74,7 +75,7 @@ def _iterate(problem: Problem, sub: Linkage, q: Float, r: Float, p: Float, goal:
         bone = quat.rotate(model[:, i], off[:, i + 1])
         swing = rotation_between(bone, new[:, i + 1] - p[:, i])
         model[:, i] = quat.multiply(swing, model[:, i])
-        if i < m - 1 and cons.active:
+        if i < m - 1:
             child = quat.multiply(quat.conjugate(model[:, i]), model[:, i + 1])
             allowed = cons.one(i + 1, child)
             model[:, i] = quat.multiply(model[:, i + 1], quat.conjugate(allowed))
@@ -357,34 +358,34 @@ def _place_s(
     chain: _small.Chain, along: list[_small.Vec], keep: list[_small.Vec], root: _small.Vec
 ) -> list[_small.Vec]:
     """:func:`_place` of one chain on Python floats."""
-    sqrt = math.sqrt
-    lengths = chain.lengths
-    ax, ay, az = root
-    out = [root]
-    for i in range(len(along) - 1):
-        bx, by, bz = along[i + 1]
-        dx, dy, dz = bx - ax, by - ay, bz - az
-        dd = dx * dx + dy * dy + dz * dz
-        if dd > 1e-300:
-            f = lengths[i + 1] / sqrt(dd)
-            ax, ay, az = ax + dx * f, ay + dy * f, az + dz * f
-        else:
-            kx, ky, kz = keep[i]
-            ax, ay, az = ax + kx, ay + ky, az + kz
-        out.append((ax, ay, az))
-    return out
+    return _chain_s(chain, along, keep, root, placed=True)
 
 
 def _restore_s(
     chain: _small.Chain, points: list[_small.Vec], keep: list[_small.Vec]
 ) -> list[_small.Vec]:
     """:func:`_restore` of one chain on Python floats."""
+    return _chain_s(chain, points, keep, points[0], placed=False)
+
+
+def _chain_s(
+    chain: _small.Chain,
+    points: list[_small.Vec],
+    keep: list[_small.Vec],
+    root: _small.Vec,
+    *,
+    placed: bool,
+) -> list[_small.Vec]:
+    """The chain from ``root``, bone ``i`` at its length along the line to ``points[i + 1]``
+    from the joint just placed (``placed``: FABRIK's forward pass) or from ``points[i]``
+    (the over-relaxed step's positions), or as ``keep[i]`` where that line vanishes."""
     sqrt = math.sqrt
     lengths = chain.lengths
-    ax, ay, az = points[0]
-    out = [points[0]]
+    ax, ay, az = root
+    out = [root]
     for i in range(len(points) - 1):
-        (px, py, pz), (bx, by, bz) = points[i], points[i + 1]
+        px, py, pz = (ax, ay, az) if placed else points[i]
+        bx, by, bz = points[i + 1]
         dx, dy, dz = bx - px, by - py, bz - pz
         dd = dx * dx + dy * dy + dz * dz
         if dd > 1e-300:

@@ -75,6 +75,7 @@ from armatura.vr.simulate import DeviceOffsets, trace_from_motion
 __all__ = [
     "PlaybackFigures",
     "Played",
+    "SenderStream",
     "evaluate_playback",
     "jerk",
     "play",
@@ -164,19 +165,34 @@ def _swing(row: Float) -> Swing | None:
     return None if foot < -1 else Swing(foot, float(row[1]), float(row[2]))
 
 
+@dataclass(frozen=True, slots=True)
+class SenderStream:
+    """What a sender streams, the truth a receiver is scored against: the capture's
+    ``skeleton`` and local ``pose`` in ``mode``, and the sender's states at the capture's
+    ``times (T,)``: ``positions (T, P, 3)``, ``rotations (T, R, 4)`` (:func:`sender_states`)
+    and, tracked, ``swings (T, 3)`` (:func:`sender_swings`; None: none sent)."""
+
+    skeleton: Skeleton
+    pose: Pose
+    mode: Mode
+    times: Float
+    positions: Float
+    rotations: Float
+    swings: Float | None = None
+
+
 def _joints(
-    skeleton: Skeleton,
-    pose: Pose,
-    mode: Mode,
+    stream: SenderStream,
     times: Float,
     positions: Float,
     rotations: Float,
     swings: Float | None = None,
 ) -> tuple[Float, NDArray[np.bool_]]:
-    """Model-space joint positions ``(K, J, 3)`` of received (or true) states at ``times``, and
-    which of those joints are scored (not the ``*_End`` leaves); tracked: the legs take the
-    ``swings (K, 3)`` (default: their own steps)."""
-    if mode == "full":
+    """Model-space joint positions ``(K, J, 3)`` of received (or true) states of ``stream``'s
+    avatar at ``times``, and which of those joints are scored (not the ``*_End`` leaves);
+    tracked: the legs take the ``swings (K, 3)`` (default: their own steps)."""
+    skeleton, pose = stream.skeleton, stream.pose
+    if stream.mode == "full":
         shape = (times.size, *pose.translation.shape[1:])
         translation = np.broadcast_to(pose.translation[:1], shape).copy()
         translation[:, 0] = positions[:, 0]
@@ -241,35 +257,27 @@ def play(
 
 
 def score(
-    skeleton: Skeleton,
-    pose: Pose,
-    mode: Mode,
-    times: Float,
-    positions: Float,
-    rotations: Float,
+    stream: SenderStream,
     at: Float,
     shown_positions: Float,
     shown_rotations: Float,
     *,
     stamps: Float | None = None,
-    swings: Float | None = None,
     shown_swings: Float | None = None,
 ) -> tuple[Float, float]:
     """A receiver that showed ``shown_positions (K, P, 3)``, ``shown_rotations (K, R, 4)`` at
-    the sender's instants ``at (K,)``, against the truth: the sender's states ``positions``,
-    ``rotations`` at the capture's ``times`` (:func:`sender_states`) interpolated at ``at``
-    (:data:`CAPTURE`). Returns the model-space joint errors ``(K, J)`` (m, the ``*_End``
-    leaves left out) and the jitter ratio (:func:`jerk` over ``at``, the received over the
-    truth's). ``stamps`` (default ``at``): the strictly increasing times the tracked solver
-    is run at. Tracked: ``swings (T, 3)`` the sender's at ``times`` (:func:`sender_swings`),
-    taken by the truth at ``at``, and ``shown_swings (K, 3)`` the receiver's (default:
-    either plans its own steps)."""
+    the sender's instants ``at (K,)``, against the truth: ``stream``'s states interpolated at
+    ``at`` (:data:`CAPTURE`; its swings, tracked, taken at ``at``). Returns the model-space
+    joint errors ``(K, J)`` (m, the ``*_End`` leaves left out) and the jitter ratio
+    (:func:`jerk` over ``at``, the received over the truth's). ``stamps`` (default ``at``):
+    the strictly increasing times the tracked solver is run at; ``shown_swings (K, 3)`` the
+    receiver's (default: either plans its own steps)."""
     when = at if stamps is None else stamps
-    truth_states = interpolate(times, positions, rotations, at, interpolation=CAPTURE)
-    truth_swings = None if swings is None else swing_at(times, swings, at)
-    truth, joints = _joints(skeleton, pose, mode, when, *truth_states, truth_swings)
-    got, _ = _joints(skeleton, pose, mode, when, shown_positions, shown_rotations,
-                     shown_swings)  # fmt: skip
+    t = stream.times
+    truth_states = interpolate(t, stream.positions, stream.rotations, at, interpolation=CAPTURE)
+    truth_swings = None if stream.swings is None else swing_at(t, stream.swings, at)
+    truth, joints = _joints(stream, when, *truth_states, truth_swings)
+    got, _ = _joints(stream, when, shown_positions, shown_rotations, shown_swings)
     err = np.linalg.norm(got - truth, axis=-1)[:, joints]
     base = jerk(truth[:, joints], at)
     return err, jerk(got[:, joints], at) / max(base, 1e-12)
@@ -365,11 +373,10 @@ def evaluate_playback(
             f"{t[-1] - t[0]:.3f} s ({int(keep.sum())} frames to score)"
         )
     nkeep = keep & (nr <= t[-1])
-    err, ratio = score(skeleton, pose, mode, t, positions, rotations, r[keep],
-                       shown.positions[keep], shown.rotations[keep], swings=swings,
+    stream = SenderStream(skeleton, pose, mode, t, positions, rotations, swings)
+    err, ratio = score(stream, r[keep], shown.positions[keep], shown.rotations[keep],
                        shown_swings=None if swings is None else shown.swings[keep])  # fmt: skip
-    nerr, nratio = score(skeleton, pose, mode, t, positions, rotations, nr[nkeep],
-                         naive_p[nkeep], naive_q[nkeep], swings=swings,
+    nerr, nratio = score(stream, nr[nkeep], naive_p[nkeep], naive_q[nkeep],
                          shown_swings=None if swings is None else naive_w[nkeep])  # fmt: skip
     kind = shown.kinds[keep]
     latency_offset = offset + channel.latency  # the estimate's target at t = 0

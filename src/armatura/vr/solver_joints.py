@@ -177,14 +177,14 @@ def pose_joints(
         todo += [
             (x, False) for x, j in enumerate(leg_tops) if parents[j] in done and j not in solved
         ]
-        frames, wanted, tols, softs = [], [], [], []
+        frames, wanted, softs = [], [], []
+        tols: list[float | None] = []
         for x, is_arm in todo:
             p = int(parents[arm_tops[x] if is_arm else leg_tops[x]])
             frames.append((world_rot[:, p], world_pos[:, p]))
             goal = arm_of(x) if is_arm else leg_of(x)
             wanted.append(goal)
-            reach = float(np.linalg.norm(goal.offsets[1]) + np.linalg.norm(goal.offsets[2]))
-            tols.append(ARM_TOLERANCE if is_arm else 1e-6 * reach)  # legs: chain_ik's default
+            tols.append(ARM_TOLERANCE if is_arm else None)  # legs: the default (unused)
             softs.append(0.0 if is_arm else params.leg_soft)
         for (x, is_arm), result in zip(todo, chain_ik_rows(frames, wanted, tols, softs),
                                        strict=True):  # fmt: skip

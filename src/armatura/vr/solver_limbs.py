@@ -9,6 +9,7 @@ stays small.
 from __future__ import annotations
 
 import itertools
+from collections.abc import Sequence
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
@@ -44,6 +45,9 @@ __all__ = [
     "rest_chain_of",
     "unfold",
 ]
+
+ARM_TOLERANCE = 1e-4
+"""``reached`` of an arm's solve: the wrist within this of its target (m)."""
 
 _EYE = np.eye(3)
 _UP = np.array([0.0, 1.0, 0.0])
@@ -138,7 +142,7 @@ def chain_ik_batch(
     soft: float | Float = 0.0,
 ) -> Chain:
     """:func:`chain_ik` on NumPy arrays, for any batch; ``tolerance`` and ``soft`` may also be
-    given per row ``(N,)`` (:func:`chain_ik_rows`)."""
+    given per row ``(N,)`` (:func:`chain_ik_rows`; a NaN tolerance: that row's default)."""
     upper_model = quat.multiply(parent_rotation, rotations[0])
     a = parent_position + quat.rotate(parent_rotation, offsets[0])
     ab = quat.rotate(upper_model, offsets[1])
@@ -202,7 +206,9 @@ def chain_ik_batch(
     new_lower = quat.multiply(new_upper, lower_local)
     end = a + quat.rotate(new_upper, offsets[1]) + quat.rotate(new_lower, offsets[2])
     error = _norm(end - target)
-    tol = 1e-6 * reach if tolerance is None else tolerance
+    tol = 1e-6 * reach
+    if tolerance is not None:
+        tol = np.where(np.isnan(tolerance), tol, tolerance)
     return Chain(np.stack([upper_local, lower_local], axis=-2), error <= tol)
 
 
@@ -546,10 +552,6 @@ def feet_targets_of(
     return positions, forward
 
 
-ARM_TOLERANCE = 1e-4
-"""``reached`` of an arm's solve: the wrist within this of its target (m)."""
-
-
 def _soft_rows(dist: Float, reach: Float, soft: float | Float) -> Float:
     """:func:`~armatura.ik.two_bone.soft_distance` with ``soft`` one value or one per row
     (rows of 0 hard: the same operations, row by row, as a call with their own value)."""
@@ -566,11 +568,12 @@ def _soft_rows(dist: Float, reach: Float, soft: float | Float) -> Float:
 def chain_ik_rows(
     parents: list[tuple[Float, Float]],
     goals: list[LimbGoal],
-    tolerances: list[float],
-    softs: list[float],
+    tolerances: Sequence[float | None],
+    softs: Sequence[float],
 ) -> list[Chain]:
     """:func:`chain_ik_batch` of several limbs (each with ``(rotation, position)`` of its
-    parent frame, its goal, its ``reached`` tolerance and its soft reach) in one call: the
+    parent frame, its goal, its ``reached`` tolerance (None: the default) and its soft reach)
+    in one call: the
     rows of all stacked, each with its own chain; the same operations row by row, so the
     same results as one call per limb."""
     n = parents[0][0].shape[0]
@@ -579,8 +582,8 @@ def chain_ik_rows(
         return np.concatenate([np.broadcast_to(x[:, None], (x.shape[0], n, x.shape[-1]))
                                for x in parts], axis=1)  # fmt: skip
 
-    def each(values: list[float]) -> Float:
-        return np.repeat(np.asarray(values, dtype=np.float64), n)
+    def each(values: Sequence[float | None]) -> Float:
+        return np.repeat(np.asarray([np.nan if v is None else v for v in values]), n)
 
     both = chain_ik_batch(
         np.concatenate([r for r, _ in parents]), np.concatenate([q for _, q in parents]),
