@@ -57,6 +57,23 @@ def test_lbs_positions_and_normals(engines: Engines, rng: np.random.Generator) -
     assert np.allclose(normals, want, atol=1e-9)  # the blends are conditioned to ~1e3
 
 
+@pytest.mark.parametrize(
+    ("vertices", "frames", "slots"),
+    [(1, 20, 4), (70, 1, 4), (33, 8, 3), (100, 9, 4), (65, 16, 8), (31, 17, 1), (97, 35, 6)],
+)
+def test_lbs_chunks_tiles_and_slots(
+    engines: Engines, rng: np.random.Generator, vertices: int, frames: int, slots: int
+) -> None:
+    """The rest-mesh kernel's edges: frames in chunks of 8 (8 frames or fewer) or 16 with a
+    short last chunk, tiles of 32 vertices with a short last one (and a split between
+    threads), influence slots padded to fours (one group or two)."""
+    p, _, _, pal, _ = rig(rng, vertices, frames)
+    j = rng.integers(0, pal.shape[1], (vertices, slots)).astype(np.int32)
+    w = rng.dirichlet(np.ones(slots), vertices)
+    got = engines.compare(lambda: skin_lbs(p, j, w, pal))
+    assert np.allclose(got, einsum_lbs(p, j, w, pal), atol=1e-12)
+
+
 def test_lbs_per_frame_inputs(engines: Engines, rng: np.random.Generator) -> None:
     p, j, w, pal, n = rig(rng, frames=12)
     moving = p + rng.normal(scale=0.05, size=(12, *p.shape))

@@ -9,8 +9,9 @@ range ``v0:v1`` and flat C-contiguous arrays; ``out`` may be float32 (stored rou
 
 Layouts (``F`` frames, ``J`` joints, ``V`` vertices, ``I`` influence slots):
 
-- ``points`` ``(J 4 F 3,)``: ``[j, b, f, a] = palette[f, j, a, b]`` (rows of the sparse
-  product of :func:`armatura.skin.lbs._sparse_apply`);
+- ``points`` ``(C J 4 k 3,)``: ``[c, j, b, f, a] = palette[c k + f, j, a, b]``, the rows of the
+  sparse product of :func:`armatura.skin.lbs._sparse_apply` in chunks of ``k`` frames
+  (:func:`point_chunk`), zero past the last frame;
 - ``blocks12`` / ``blocks9`` ``(J k F,)``: ``[j, c, f] = palette[f, j, c // 4, c % 4]`` (the
   3x4 part) / ``[j, c, f] = palette[f, j, c // 3, c % 3]`` (the 3x3 part);
 - ``dual`` ``(J 8 F,)``: unit dual quaternions (real x y z w, dual x y z w); ``stretch``
@@ -38,6 +39,7 @@ __all__ = [
     "lbs_points_batched",
     "lbs_points_batched_parallel",
     "lbs_points_parallel",
+    "point_chunk",
 ]
 
 
@@ -69,84 +71,126 @@ def _flush(
 
 
 @jit
-def lbs_points(
-    kv: np.ndarray, joints: np.ndarray, points: np.ndarray, out: np.ndarray,
-    frames: int, block: int, v0: int, v1: int,
+def point_chunk(frames: int) -> int:
+    """Frames per chunk of :func:`lbs_points`' palette: 16, or 8 for batches of 8 frames or
+    fewer (a chunk is computed whole, padding included)."""
+    return 16 if frames > 8 else 8
+
+
+#: vertices per tile of :func:`lbs_points` (a tile of 16-frame rows: 12 KB, so that it and the
+#: 37 KB palette chunk of 24 joints share the L1 cache)
+POINT_TILE = 32
+
+
+@jit_inline
+def _blend_points(
+    kv: np.ndarray, joints: np.ndarray, points: np.ndarray, base: int, row: int,
+    v: int, groups: int, dst: np.ndarray,
 ) -> None:  # fmt: skip
-    """Skinned rest positions: ``out[f, v] = sum_(i, b) kv[v, i, b] * points[j_vi, b, f]``
-    with ``kv[v, i] = w_vi (p_v, 1)`` (the sparse product's entries). The slots come in
-    groups of four (the caller pads with zero weights): one pass of 16 products per group,
-    summed in slot order."""
+    """``dst[m] = sum_(i, b) kv[v, i, b] points[base + (4 j_vi + b) row + m]`` for
+    ``m < row``: one vertex over one chunk (the joint's 4 rows are one run of ``4 row``)."""
+    for m in range(row):
+        dst[m] = 0.0
+    for g in range(groups):
+        e = 4 * (v * groups + g)
+        k = kv[4 * e : 4 * e + 16]
+        # views, so that the loop indexes from 0 (no negative-index wraparound to test per
+        # element: that would keep it out of SIMD lanes); one per joint, its 4 rows in a run
+        r = base + 4 * row * joints[e]
+        a = points[r : r + 4 * row]
+        r = base + 4 * row * joints[e + 1]
+        b = points[r : r + 4 * row]
+        r = base + 4 * row * joints[e + 2]
+        c = points[r : r + 4 * row]
+        r = base + 4 * row * joints[e + 3]
+        d = points[r : r + 4 * row]
+        k0, k1, k2, k3, k4, k5, k6, k7 = k[0], k[1], k[2], k[3], k[4], k[5], k[6], k[7]
+        k8, k9, k10, k11 = k[8], k[9], k[10], k[11]
+        k12, k13, k14, k15 = k[12], k[13], k[14], k[15]
+        r1, r2, r3 = row, 2 * row, 3 * row
+        for m in range(row):
+            dst[m] = (
+                dst[m]
+                + k0 * a[m] + k1 * a[r1 + m] + k2 * a[r2 + m] + k3 * a[r3 + m]
+                + k4 * b[m] + k5 * b[r1 + m] + k6 * b[r2 + m] + k7 * b[r3 + m]
+                + k8 * c[m] + k9 * c[r1 + m] + k10 * c[r2 + m] + k11 * c[r3 + m]
+                + k12 * d[m] + k13 * d[r1 + m] + k14 * d[r2 + m] + k15 * d[r3 + m]
+            )  # fmt: skip
+
+
+@jit_inline
+def _flush_rows(
+    buf: np.ndarray, row: int, nb: int, nt: int, out: np.ndarray, f0: int, t0: int, vertices: int
+) -> None:
+    """Write a tile ``buf[vl, 3 f + a]`` (``row`` doubles per vertex, ``f < nb``, ``vl < nt``)
+    to ``out[f0 + f, t0 + vl, a]``: each vertex as 4 doubles, the fourth overwritten by the
+    next vertex's first (one 32-byte move instead of three), the tile's last as 3."""
+    for f in range(nb):
+        o = ((f0 + f) * vertices + t0) * 3
+        dst = out[o : o + 3 * nt]
+        src = buf[3 * f : 3 * f + row * nt]
+        for vl in range(nt - 1):
+            q = vl * row
+            x, y, z, w = src[q], src[q + 1], src[q + 2], src[q + 3]
+            dst[3 * vl], dst[3 * vl + 1], dst[3 * vl + 2], dst[3 * vl + 3] = x, y, z, w
+        q = (nt - 1) * row
+        dst[3 * nt - 3], dst[3 * nt - 2], dst[3 * nt - 1] = src[q], src[q + 1], src[q + 2]
+
+
+@jit_inline
+def _lbs_points_chunked(
+    kv: np.ndarray, joints: np.ndarray, points: np.ndarray, out: np.ndarray,
+    frames: int, chunk: int, v0: int, v1: int,
+) -> None:  # fmt: skip
+    """:func:`lbs_points` with ``chunk`` frames per chunk (a constant where it is inlined, so
+    that the loops over a chunk's ``3 chunk`` doubles unroll into whole SIMD registers)."""
     vertices = out.size // (3 * frames)
     groups = joints.size // (4 * vertices)
-    tile = max(1, TILE // (3 * block))
-    acc = np.empty(3 * block)
-    buf = np.empty(3 * block * tile)
-    s3 = 3 * frames  # from row (j, b) to row (j, b + 1)
-    for f0 in range(0, frames, block):
-        nb = min(block, frames - f0)
-        m3 = 3 * nb
-        for t0 in range(v0, v1, tile):
-            nt = min(tile, v1 - t0)
+    chunks = (frames + chunk - 1) // chunk
+    row = 3 * chunk
+    span = points.size // chunks  # one chunk of the palette: J x 4 rows
+    buf = np.empty(row * POINT_TILE)
+    for ci in range(chunks):
+        f0 = ci * chunk
+        nb = min(chunk, frames - f0)
+        for t0 in range(v0, v1, POINT_TILE):
+            nt = min(POINT_TILE, v1 - t0)
             for vl in range(nt):
-                v = t0 + vl
-                for m in range(m3):
-                    acc[m] = 0.0
-                for g in range(groups):
-                    e = 4 * (v * groups + g)
-                    k = kv[4 * e : 4 * e + 16]
-                    # views, so that the loop indexes from 0 (no negative-index wraparound
-                    # to test per element: that would keep it out of SIMD lanes)
-                    r = (4 * joints[e] * frames + f0) * 3
-                    a0, a1 = points[r : r + m3], points[r + s3 : r + s3 + m3]
-                    a2, a3 = (
-                        points[r + 2 * s3 : r + 2 * s3 + m3],
-                        points[r + 3 * s3 : r + 3 * s3 + m3],
-                    )
-                    r = (4 * joints[e + 1] * frames + f0) * 3
-                    b0, b1 = points[r : r + m3], points[r + s3 : r + s3 + m3]
-                    b2, b3 = (
-                        points[r + 2 * s3 : r + 2 * s3 + m3],
-                        points[r + 3 * s3 : r + 3 * s3 + m3],
-                    )
-                    r = (4 * joints[e + 2] * frames + f0) * 3
-                    c0, c1 = points[r : r + m3], points[r + s3 : r + s3 + m3]
-                    c2, c3 = (
-                        points[r + 2 * s3 : r + 2 * s3 + m3],
-                        points[r + 3 * s3 : r + 3 * s3 + m3],
-                    )
-                    r = (4 * joints[e + 3] * frames + f0) * 3
-                    d0, d1 = points[r : r + m3], points[r + s3 : r + s3 + m3]
-                    d2, d3 = (
-                        points[r + 2 * s3 : r + 2 * s3 + m3],
-                        points[r + 3 * s3 : r + 3 * s3 + m3],
-                    )
-                    k0, k1, k2, k3, k4, k5, k6, k7 = k[0], k[1], k[2], k[3], k[4], k[5], k[6], k[7]
-                    k8, k9, k10, k11 = k[8], k[9], k[10], k[11]
-                    k12, k13, k14, k15 = k[12], k[13], k[14], k[15]
-                    for m in range(m3):
-                        acc[m] = (
-                            acc[m]
-                            + k0 * a0[m] + k1 * a1[m] + k2 * a2[m] + k3 * a3[m]
-                            + k4 * b0[m] + k5 * b1[m] + k6 * b2[m] + k7 * b3[m]
-                            + k8 * c0[m] + k9 * c1[m] + k10 * c2[m] + k11 * c3[m]
-                            + k12 * d0[m] + k13 * d1[m] + k14 * d2[m] + k15 * d3[m]
-                        )  # fmt: skip
-                for f in range(nb):
-                    q = 3 * (f * tile + vl)
-                    buf[q], buf[q + 1], buf[q + 2] = acc[3 * f], acc[3 * f + 1], acc[3 * f + 2]
-            _flush(buf, tile, nb, nt, out, f0, t0, vertices)
+                dst = buf[vl * row : (vl + 1) * row]
+                _blend_points(kv, joints, points, ci * span, row, t0 + vl, groups, dst)
+            _flush_rows(buf, row, nb, nt, out, f0, t0, vertices)
+
+
+@jit
+def lbs_points(
+    kv: np.ndarray, joints: np.ndarray, points: np.ndarray, out: np.ndarray,
+    frames: int, v0: int, v1: int,
+) -> None:  # fmt: skip
+    """Skinned rest positions: ``out[f, v] = sum_(i, b) kv[v, i, b] * palette[f, j_vi, :3, b]``
+    with ``kv[v, i] = w_vi (p_v, 1)`` (the sparse product's entries). The slots come in
+    groups of four (the caller pads with zero weights): one pass of 16 products per group,
+    summed in slot order.
+
+    ``points`` ``(C, J, 4, chunk, 3)``: the palette in chunks of :func:`point_chunk` frames,
+    zero past the last frame: ``[c, j, b, f, a] = palette[c chunk + f, j, a, b]``. One chunk
+    (``J`` joints x 4 rows of ``3 chunk`` doubles, 37 KB for 24 joints) stays in cache while
+    the vertices go through it, each blended into its row of a tile (whole SIMD registers of
+    frames, no copy), the tile then written frame by frame (:func:`_flush_rows`)."""
+    if point_chunk(frames) == 16:
+        _lbs_points_chunked(kv, joints, points, out, frames, 16, v0, v1)
+    else:
+        _lbs_points_chunked(kv, joints, points, out, frames, 8, v0, v1)
 
 
 @jit_parallel
 def lbs_points_parallel(
     kv: np.ndarray, joints: np.ndarray, points: np.ndarray, out: np.ndarray,
-    frames: int, block: int, parts: int,
+    frames: int, parts: int,
 ) -> None:  # fmt: skip
     vertices = out.size // (3 * frames)
     for c in prange(parts):
         lo, hi = bounds(vertices, parts, c)
-        lbs_points(kv, joints, points, out, frames, block, lo, hi)
+        lbs_points(kv, joints, points, out, frames, lo, hi)
 
 
 @jit_inline

@@ -173,7 +173,6 @@ def _compiled(inp: SkinInputs, dtype: Any) -> tuple[Float, Float | None] | None:
     weights = _kernels.flat(inp.weights)
     pos = flat_batch(inp.positions, inp.batch, 2)
     out = np.empty((frames, count, 3), dtype=dtype)
-    block = family.frame_block(joint_count, 12, frames)
     if pos.shape[0] == 1:
         homogeneous = np.concatenate([pos[0], np.ones((count, 1))], axis=1)
         slots = inp.joints.shape[1]
@@ -182,11 +181,11 @@ def _compiled(inp: SkinInputs, dtype: Any) -> tuple[Float, Float | None] | None:
         kv[:, :slots] = inp.weights[:, :, None] * homogeneous[:, None, :]
         index = np.zeros((count, slots + padded), dtype=np.int32)
         index[:, :slots] = inp.joints
-        points = _kernels.flat(pal[:, :, :3, :].transpose(1, 3, 0, 2))  # (J, 4, F, 3)
+        points = _chunked_points(pal, int(family.point_chunk(frames)))
         args: tuple[Any, ...] = (kv.reshape(-1), index.reshape(-1), points, out.reshape(-1))
-        args += (frames, block)
-        _kernels.run(family, "lbs_points", work, *args, tail=(0, count))
+        _kernels.run(family, "lbs_points", work, *args, frames, tail=(0, count))
     else:
+        block = family.frame_block(joint_count, 12, frames)
         table = _kernels.flat(pal[:, :, :3, :].reshape(frames, joint_count, 12).transpose(1, 2, 0))
         args = (_kernels.flat(pos), joints, weights, table, out.reshape(-1), frames, block)
         _kernels.run(family, "lbs_points_batched", work, *args, tail=(0, count))
@@ -200,6 +199,17 @@ def _compiled(inp: SkinInputs, dtype: Any) -> tuple[Float, Float | None] | None:
         _kernels.run(family, "lbs_normals", work, *args, tail=(0, count))
         normal = normal.reshape(*inp.batch, count, 3)
     return out.reshape(*inp.batch, count, 3), normal
+
+
+def _chunked_points(pal: Float, chunk: int) -> Float:
+    """The palettes ``(F, J, 4, 4)`` as the point kernel's rows: flat ``(C, J, 4, chunk, 3)``,
+    ``[c, j, b, f, a] = pal[c * chunk + f, j, a, b]``, zero past the last frame."""
+    frames, joint_count = pal.shape[:2]
+    chunks = -(-frames // chunk)
+    padded = np.zeros((chunks * chunk, joint_count, 3, 4))
+    padded[:frames] = pal[:, :, :3, :]
+    rows = padded.reshape(chunks, chunk, joint_count, 3, 4).transpose(0, 2, 4, 1, 3)
+    return _kernels.flat(rows)
 
 
 def _spread(x: Float, batch: tuple[int, ...]) -> Float:
