@@ -258,9 +258,11 @@ def _mannered(
     """Preferred velocities with the comfort terms: the group terms (Moussaïd et al. 2010)
     for agents sharing a group id, fading out over the last ``GroupTerms.fade`` meters to
     each member's (final) goal, then passing the player (:mod:`armatura.agents.passing`).
-    A member whose straight line to its group's centre crosses a wall of the walkable area
-    walks alone until it sees the group again (cohesion through a wall pins it to the wall)."""
+    A member whose straight line to its group's centre passes within its radius of a wall of
+    the walkable area walks alone until it sees the group again (cohesion through a wall pins
+    it to the wall); agents at their goals then make way (:mod:`armatura.agents.make_way`)."""
     out = np.array(preferred, dtype=np.float64, copy=True)
+    to_goal = np.linalg.norm(goals - state.positions[:n], axis=1)
     g = manners.groups
     if g is not None and scenario.groups is not None and np.any(scenario.groups >= 0):
         groups = scenario.groups
@@ -274,11 +276,10 @@ def _mannered(
             margin=g.margin, radii=state.radii[:n], tau=g.tau, max_speed=state.max_speeds[:n],
             max_slowdown=slowdown, pull_back=g.pull_back, slow_preferred=g.slow_preferred,
         )  # fmt: skip
-        to_goal = np.linalg.norm(goals - state.positions[:n], axis=1)
         weight = np.clip(to_goal / g.fade, 0.0, 1.0) if g.fade > 0 else np.ones(n)
         out[:n] += weight[:, None] * (grouped - out[:n])
     if manners.make_way > 0:
-        resting = np.linalg.norm(goals - state.positions[:n], axis=1) <= 2.0 * state.radii[:n]
+        resting = to_goal <= 2.0 * state.radii[:n]
         out[:n] = make_way_velocities(
             state.positions[:n], out[:n], resting, reach=manners.make_way_reach,
             speed=manners.make_way,
