@@ -8,10 +8,11 @@ per-influence dual-quaternion blend. The rig is a random 31-joint skeleton with 
 scattered around its bones, weighted by ``automatic_weights`` (4 influences), posed over ``F``
 frames of moderate random joint rotations (10,000 x 100 full, 2,000 x 20 quick).
 
-Ours runs under each engine (``[numba]``, ``[numpy]``; the SMPL-sized case also on one thread
-and with float32 output); the notes give the floors of the output measured in the same run
-(``_kernel_rows``): writing and copying an output-sized array, and the case's multiply-adds
-at the machine's matrix product rate (LBS: 16 per vertex, frame and coordinate).
+Ours runs under each engine (``[numba]``, ``[numpy]``; the SMPL-sized case also on one thread,
+into a reused buffer (``out=``) and with float32 output); the notes give the floors of the
+output measured in the same run (``_kernel_rows``): writing and copying an output-sized
+array, and the case's multiply-adds at the machine's matrix product rate (LBS: 16 per vertex,
+frame and coordinate).
 """
 
 from __future__ import annotations
@@ -182,6 +183,11 @@ def _smpl_sized(config: Config) -> list[Row]:
     name = f"skin_lbs SMPL-sized 6890 v x 24 j x {frames} poses"
     engines = (*ENGINES, "numba 1 thread") if "numba" in ENGINES else ENGINES
     mine = timed_engines(lambda: skin_lbs(p, j, w, pal), config, engines)
+    # into a reused buffer (out=), as the floors write theirs: a fresh result also pays the
+    # system for clearing new memory, about one write of the output
+    buffer = np.empty((frames, len(p), 3))
+    reused = timed_engines(lambda: skin_lbs(p, j, w, pal, out=buffer), config, engines)
+    mine.update({f"{engine}, out=": timed for engine, timed in reused.items()})
     einsum = best_of(lambda: numpy_einsum_lbs(p, j, w, pal), config)
     floor = floors(config, next(iter(mine.values())).result, madds=_madds(p, j, pal))
     rows = [

@@ -212,3 +212,54 @@ def test_every_dispatch_reaches_its_kernel(compiled: None, monkeypatch: pytest.M
     workload(rng)
     for name in ("local_to_model", "lbs_points", "lbs_normals", "dqs", "hermite", "slerp"):
         assert name in called, (name, called)
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="Linux's /proc is needed")
+def test_idle_core_does_not_count_this_process_s_own_busy_threads(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A thread of this process that is running (as a thread pool's workers spin right after
+    a parallel kernel) is not another program taking the cores: with ``/proc/loadavg`` saying
+    every core is taken by us, a core still counts as idle."""
+    import hashlib
+
+    stop = threading.Event()
+    data = bytes(1 << 22)
+
+    def spin() -> None:  # hashing a large buffer runs without the GIL: state R in /proc
+        while not stop.is_set():
+            hashlib.sha256(data).digest()
+
+    worker = threading.Thread(target=spin)
+    worker.start()
+    try:
+        seen = max(_kernels._own_running() for _ in range(200))
+    finally:
+        stop.set()
+        worker.join()
+    assert seen >= 1
+    cores = os.cpu_count() or 1
+    loadavg = f"0.5 0.5 0.5 {cores}/100 1\n".encode()
+
+    class Proc:
+        def __init__(self, *_: object, **__: object) -> None:
+            pass
+
+        def __enter__(self) -> Proc:
+            return self
+
+        def __exit__(self, *_: object) -> None:
+            pass
+
+        def read(self) -> bytes:
+            return loadavg
+
+    real_open = open
+    monkeypatch.setattr(
+        "builtins.open",
+        lambda path, *a, **k: Proc() if path == "/proc/loadavg" else real_open(path, *a, **k),
+    )
+    monkeypatch.setattr(_kernels, "_own_running", lambda: 1)
+    assert _kernels.idle_core()  # cores running, one of them ours
+    monkeypatch.setattr(_kernels, "_own_running", lambda: 0)
+    assert not _kernels.idle_core()  # cores running, none ours

@@ -13,6 +13,7 @@ import pytest
 from kernel_helpers import Engines
 from scipy.spatial.transform import Rotation
 
+import armatura._kernels as _kernels
 from armatura.errors import ValidationError
 from armatura.skin import skin_dqs, skin_lbs
 
@@ -72,6 +73,37 @@ def test_lbs_chunks_tiles_and_slots(
     w = rng.dirichlet(np.ones(slots), vertices)
     got = engines.compare(lambda: skin_lbs(p, j, w, pal))
     assert np.allclose(got, einsum_lbs(p, j, w, pal), atol=1e-12)
+
+
+@pytest.mark.parametrize(("vertices", "frames"), [(1, 20), (100, 9), (97, 35), (33, 8)])
+def test_lbs_streaming_stores(
+    engines: Engines, rng: np.random.Generator, monkeypatch: pytest.MonkeyPatch,
+    vertices: int, frames: int,
+) -> None:  # fmt: skip
+    """Outputs larger than the caches are written with streaming stores (every size here):
+    the same numbers as ordinary stores, to the bit, float64 and float32, into ``out=``."""
+    p, j, w, pal, _ = rig(rng, vertices, frames)
+    plain = engines.compare(lambda: skin_lbs(p, j, w, pal))
+    narrow = skin_lbs(p, j, w, pal, dtype=np.float32)
+    monkeypatch.setattr(_kernels, "STREAM_BYTES", 0)
+    assert np.array_equal(engines.compare(lambda: skin_lbs(p, j, w, pal)), plain)
+    assert np.array_equal(skin_lbs(p, j, w, pal, dtype=np.float32), narrow)
+    out = np.full(plain.shape, np.nan)
+    assert np.array_equal(skin_lbs(p, j, w, pal, out=out), plain)
+    assert np.allclose(plain, einsum_lbs(p, j, w, pal), atol=1e-12)
+    monkeypatch.setattr(_kernels, "STREAM_BYTES", 1 << 62)  # the other kernels, plain first
+    moving = p + rng.normal(scale=0.05, size=(frames, *p.shape))
+    normals = rng.normal(size=p.shape)
+    plain_moving = skin_lbs(moving, j, w, pal, normals=normals)
+    plain_dqs = skin_dqs(moving, j, w, pal, normals=normals)
+    monkeypatch.setattr(_kernels, "STREAM_BYTES", 0)
+    for a, b in zip(
+        (*engines.compare(lambda: skin_lbs(moving, j, w, pal, normals=normals)),
+         *engines.compare(lambda: skin_dqs(moving, j, w, pal, normals=normals))),
+        (*plain_moving, *plain_dqs),
+        strict=True,
+    ):  # fmt: skip
+        assert np.array_equal(a, b)
 
 
 def test_lbs_per_frame_inputs(engines: Engines, rng: np.random.Generator) -> None:

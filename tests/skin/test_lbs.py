@@ -232,3 +232,43 @@ def test_lbs_accepts_gltf_index_dtypes() -> None:
     expected = skin_lbs(p, j, w, m)
     for dtype in (np.uint8, np.uint16, np.int64):
         np.testing.assert_array_equal(skin_lbs(p, j.astype(dtype), w, m), expected)
+
+
+def test_lbs_out_receives_the_result() -> None:
+    """``out=`` is filled with what the call would have returned, and returned; float32 and
+    batch shapes too, with normals (the positions go to ``out``)."""
+    rng = np.random.default_rng(8)
+    p = rng.normal(size=(40, 3))
+    joints, weights = random_influences(rng, 40, 4, 5)
+    pal = random_affine(rng, (2, 3, 5), rigid=False)
+    want = skin_lbs(p, joints, weights, pal)
+    out = np.full((2, 3, 40, 3), np.nan)
+    assert skin_lbs(p, joints, weights, pal, out=out) is out
+    assert np.array_equal(out, want)
+    narrow = np.empty((2, 3, 40, 3), dtype=np.float32)
+    assert skin_lbs(p, joints, weights, pal, dtype=np.float32, out=narrow) is narrow
+    assert np.array_equal(narrow, want.astype(np.float32))
+    normals = rng.normal(size=(40, 3))
+    points, bent = skin_lbs(p, joints, weights, pal, normals=normals, out=out)
+    assert points is out and bent.shape == out.shape
+    assert np.array_equal(out, want)
+
+
+def test_lbs_bad_out() -> None:
+    p, j, w, m = _rig()  # result (2, 6, 3)
+    cases = [
+        ([[0.0] * 3] * 6, "out: expected a numpy array, got list"),
+        (
+            np.empty((6, 3)),
+            r"out: expected a float64 array of shape \(2, 6, 3\), got float64 \(6, 3\)",
+        ),
+        (np.empty((2, 6, 3), np.float32), "got float32"),
+        (np.empty((2, 3, 6)).transpose(0, 2, 1), "C-contiguous, writeable"),
+        (np.broadcast_to(np.empty(3), (2, 6, 3)), "C-contiguous, writeable"),
+    ]
+    for out, message in cases:
+        with pytest.raises(ValidationError, match=message):
+            skin_lbs(p, j, w, m, out=out)  # type: ignore[arg-type]
+    batch = np.broadcast_to(p, (2, 6, 3)).copy()
+    with pytest.raises(ValidationError, match="overlaps one"):
+        skin_lbs(batch, j, w, m, out=batch)  # in place would read what it had overwritten

@@ -44,6 +44,7 @@ __all__ = [
     "load",
     "parallel",
     "run",
+    "streaming",
     "threads",
     "use",
 ]
@@ -59,6 +60,12 @@ MINIMUM = {"rotations": 2048, "fk": 4096, "skinning": 16384, "tracks": 16384}
 #: thread is as fast, and on a busy machine (more runnable threads than cores) a parallel
 #: launch waits for a core to free up, which costs milliseconds
 PARALLEL = {"rotations": 500_000, "fk": 200_000, "skinning": 400_000, "tracks": 4_000_000}
+
+#: outputs of at least this many bytes are written with streaming stores (the skinning
+#: kernels): larger than a core's L2 and much of a shared L3, so that the lines would leave
+#: the caches before anyone read them again; a smaller output (a game loop's frame) stays in
+#: cache for its reader
+STREAM_BYTES = 8 << 20
 
 _MISSING: Any = object()
 
@@ -169,13 +176,41 @@ def idle_core() -> bool:
 
     A parallel launch on a machine whose cores are all taken waits for the scheduler to give
     its other threads a turn: on the shared 2-core machine that made a 5 ms kernel take 10 to
-    20 ms. Then one thread is faster, and the results are the same either way."""
+    20 ms. Then one thread is faster, and the results are the same either way.
+
+    This process's other running threads are not counted: right after a parallel kernel the
+    thread pool's workers spin, waiting for more work, and would otherwise make every second
+    call of a loop over a batch run on one thread."""
     try:
         with open("/proc/loadavg", "rb") as f:
             running = int(f.read().split()[3].split(b"/")[0])
     except (OSError, ValueError, IndexError):
         return True
-    return running < (os.cpu_count() or 1)
+    cores = os.cpu_count() or 1
+    if running < cores:
+        return True
+    return running - _own_running() < cores
+
+
+def _own_running() -> int:
+    """This process's threads in the running state, the calling one excepted (0 where Linux's
+    ``/proc/self/task`` cannot be read)."""
+    me = threading.get_native_id()
+    count = 0
+    try:
+        tasks = os.listdir("/proc/self/task")
+    except OSError:
+        return 0
+    for task in tasks:
+        if task == str(me):
+            continue
+        try:
+            with open(f"/proc/self/task/{task}/stat", "rb") as f:
+                state = f.read().rsplit(b")", 1)[1].split()[0]
+        except (OSError, IndexError):
+            continue
+        count += state == b"R"
+    return count
 
 
 def load(family: str, work: int) -> ModuleType | None:
@@ -209,6 +244,11 @@ def run(family: ModuleType, name: str, work: int, *args: Any, tail: tuple[int, .
         getattr(family, name + "_parallel")(*args, int(parts))
     else:
         getattr(family, name)(*args, *tail)
+
+
+def streaming(nbytes: int) -> bool:
+    """Whether an output of ``nbytes`` is written with streaming stores (:data:`STREAM_BYTES`)."""
+    return nbytes >= STREAM_BYTES
 
 
 def flat(x: ArrayLike, dtype: Any = np.float64) -> np.ndarray:

@@ -5,16 +5,24 @@ from ``__pycache__`` afterwards), ``fastmath=False`` (IEEE arithmetic in the ord
 results match numpy's to rounding), ``error_model="numpy"`` (a division by zero gives inf or
 nan as in numpy, and keeps loops vectorizable) and ``nogil=True``. :data:`jit_parallel` adds
 ``parallel=True`` for the drivers that split a batch into one contiguous range per thread.
+
+:func:`stream_store` and :func:`store_fence` are the streaming (non-temporal) stores of the
+kernels whose outputs are larger than the caches (``armatura._kernels.streaming``): such a
+store goes to memory without first reading the line into the cache, as an ordinary store to a
+line not in cache must (half the memory traffic of writing a large array).
 """
 
 from __future__ import annotations
 
 import functools
 import os
+import platform
 from typing import Any
 
 import numba
-from numba import prange
+from llvmlite import ir
+from numba import prange, types
+from numba.extending import intrinsic
 
 __all__ = [
     "bounds",
@@ -25,6 +33,8 @@ __all__ = [
     "jit_parallel",
     "prange",
     "spans",
+    "store_fence",
+    "stream_store",
 ]
 
 _OPTIONS: dict[str, Any] = {
@@ -69,3 +79,48 @@ def bounds(count: int, parts: int, part: int) -> tuple[int, int]:
     share of the batch."""
     step = spans(count, parts)
     return min(count, part * step), min(count, (part + 1) * step)
+
+
+_X86 = platform.machine().lower() in ("x86_64", "amd64", "i386", "i686")
+
+
+def _stream_store(typingctx: Any, arr: Any, index: Any, value: Any) -> Any:
+    """``arr[index] = value`` (cast to ``arr``'s dtype) as a non-temporal store, for a flat
+    C-contiguous ``arr`` and ``0 <= index < arr.size`` (not checked). Follow a run of them
+    with :func:`store_fence` before the data is read by another thread."""
+    sig = types.void(arr, index, value)
+
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> None:
+        data, i, v = args
+        array = context.make_array(signature.args[0])(context, builder, data)
+        ptr = builder.gep(array.data, [i])
+        v = context.cast(builder, v, signature.args[2], signature.args[0].dtype)
+        store = builder.store(v, ptr)
+        store.set_metadata(
+            "nontemporal", builder.module.add_metadata([ir.Constant(ir.IntType(32), 1)])
+        )
+
+    return sig, codegen
+
+
+def _store_fence(typingctx: Any) -> Any:
+    """Make the streaming stores before it visible to every thread (``sfence`` on x86, a full
+    fence elsewhere): the end of each thread's part of a kernel that used them."""
+    sig = types.void()
+
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> None:
+        if not _X86:
+            builder.fence("seq_cst")
+            return
+        name = "llvm.x86.sse.sfence"
+        fn = builder.module.globals.get(name)
+        if fn is None:
+            fn = ir.Function(builder.module, ir.FunctionType(ir.VoidType(), []), name=name)
+        builder.call(fn, [])
+
+    return sig, codegen
+
+
+# typed Any, as jit is: the compiled kernels call them with arrays and numbers
+stream_store: Any = intrinsic(_stream_store)
+store_fence: Any = intrinsic(_store_fence)

@@ -27,7 +27,15 @@ import math
 
 import numpy as np
 
-from armatura._kernels._numba import bounds, jit, jit_inline, jit_parallel, prange
+from armatura._kernels._numba import (
+    bounds,
+    jit,
+    jit_inline,
+    jit_parallel,
+    prange,
+    store_fence,
+    stream_store,
+)
 
 __all__ = [
     "dqs",
@@ -58,16 +66,22 @@ TILE = 3072
 
 @jit_inline
 def _flush(
-    buf: np.ndarray, tile: int, nb: int, nt: int, out: np.ndarray, f0: int, t0: int, vertices: int
-) -> None:
-    """Write a tile ``buf[f, vl, a]`` (``f < nb``, ``vl < nt``) to ``out[f0 + f, t0 + vl, a]``."""
+    buf: np.ndarray, tile: int, nb: int, nt: int, out: np.ndarray, f0: int, t0: int,
+    vertices: int, stream: bool,
+) -> None:  # fmt: skip
+    """Write a tile ``buf[f, vl, a]`` (``f < nb``, ``vl < nt``) to ``out[f0 + f, t0 + vl, a]``
+    (``stream``: by streaming stores, :func:`_flush_rows`)."""
     n3 = 3 * nt
     for f in range(nb):
         src = buf[3 * f * tile : 3 * f * tile + n3]
         o = ((f0 + f) * vertices + t0) * 3
         dst = out[o : o + n3]
-        for m in range(n3):
-            dst[m] = src[m]
+        if stream:
+            for m in range(n3):
+                stream_store(dst, m, src[m])
+        else:
+            for m in range(n3):
+                dst[m] = src[m]
 
 
 @jit
@@ -120,15 +134,25 @@ def _blend_points(
 
 @jit_inline
 def _flush_rows(
-    buf: np.ndarray, row: int, nb: int, nt: int, out: np.ndarray, f0: int, t0: int, vertices: int
-) -> None:
+    buf: np.ndarray, row: int, nb: int, nt: int, out: np.ndarray, f0: int, t0: int,
+    vertices: int, stream: bool,
+) -> None:  # fmt: skip
     """Write a tile ``buf[vl, 3 f + a]`` (``row`` doubles per vertex, ``f < nb``, ``vl < nt``)
-    to ``out[f0 + f, t0 + vl, a]``: each vertex as 4 doubles, the fourth overwritten by the
+    to ``out[f0 + f, t0 + vl, a]``. ``stream``: by streaming stores (:func:`stream_store`:
+    else each line of the tile's runs of frames is read into the cache before it is written,
+    twice the memory traffic); else each vertex as 4 doubles, the fourth overwritten by the
     next vertex's first (one 32-byte move instead of three), the tile's last as 3."""
     for f in range(nb):
         o = ((f0 + f) * vertices + t0) * 3
         dst = out[o : o + 3 * nt]
         src = buf[3 * f : 3 * f + row * nt]
+        if stream:
+            for vl in range(nt):
+                q = vl * row
+                stream_store(dst, 3 * vl, src[q])
+                stream_store(dst, 3 * vl + 1, src[q + 1])
+                stream_store(dst, 3 * vl + 2, src[q + 2])
+            continue
         for vl in range(nt - 1):
             q = vl * row
             x, y, z, w = src[q], src[q + 1], src[q + 2], src[q + 3]
@@ -140,7 +164,7 @@ def _flush_rows(
 @jit_inline
 def _lbs_points_chunked(
     kv: np.ndarray, joints: np.ndarray, points: np.ndarray, out: np.ndarray,
-    frames: int, chunk: int, v0: int, v1: int,
+    frames: int, chunk: int, stream: bool, v0: int, v1: int,
 ) -> None:  # fmt: skip
     """:func:`lbs_points` with ``chunk`` frames per chunk (a constant where it is inlined, so
     that the loops over a chunk's ``3 chunk`` doubles unroll into whole SIMD registers)."""
@@ -158,13 +182,15 @@ def _lbs_points_chunked(
             for vl in range(nt):
                 dst = buf[vl * row : (vl + 1) * row]
                 _blend_points(kv, joints, points, ci * span, row, t0 + vl, groups, dst)
-            _flush_rows(buf, row, nb, nt, out, f0, t0, vertices)
+            _flush_rows(buf, row, nb, nt, out, f0, t0, vertices, stream)
+    if stream:
+        store_fence()
 
 
 @jit
 def lbs_points(
     kv: np.ndarray, joints: np.ndarray, points: np.ndarray, out: np.ndarray,
-    frames: int, v0: int, v1: int,
+    frames: int, stream: bool, v0: int, v1: int,
 ) -> None:  # fmt: skip
     """Skinned rest positions: ``out[f, v] = sum_(i, b) kv[v, i, b] * palette[f, j_vi, :3, b]``
     with ``kv[v, i] = w_vi (p_v, 1)`` (the sparse product's entries). The slots come in
@@ -175,22 +201,23 @@ def lbs_points(
     zero past the last frame: ``[c, j, b, f, a] = palette[c chunk + f, j, a, b]``. One chunk
     (``J`` joints x 4 rows of ``3 chunk`` doubles, 37 KB for 24 joints) stays in cache while
     the vertices go through it, each blended into its row of a tile (whole SIMD registers of
-    frames, no copy), the tile then written frame by frame (:func:`_flush_rows`)."""
+    frames, no copy), the tile then written frame by frame (:func:`_flush_rows`; ``stream``:
+    by streaming stores, for outputs larger than the caches)."""
     if point_chunk(frames) == 16:
-        _lbs_points_chunked(kv, joints, points, out, frames, 16, v0, v1)
+        _lbs_points_chunked(kv, joints, points, out, frames, 16, stream, v0, v1)
     else:
-        _lbs_points_chunked(kv, joints, points, out, frames, 8, v0, v1)
+        _lbs_points_chunked(kv, joints, points, out, frames, 8, stream, v0, v1)
 
 
 @jit_parallel
 def lbs_points_parallel(
     kv: np.ndarray, joints: np.ndarray, points: np.ndarray, out: np.ndarray,
-    frames: int, parts: int,
+    frames: int, stream: bool, parts: int,
 ) -> None:  # fmt: skip
     vertices = out.size // (3 * frames)
     for c in prange(parts):
         lo, hi = bounds(vertices, parts, c)
-        lbs_points(kv, joints, points, out, frames, lo, hi)
+        lbs_points(kv, joints, points, out, frames, stream, lo, hi)
 
 
 @jit_inline
@@ -216,7 +243,7 @@ def _blend(
 @jit
 def lbs_points_batched(
     positions: np.ndarray, joints: np.ndarray, weights: np.ndarray, blocks12: np.ndarray,
-    out: np.ndarray, frames: int, block: int, v0: int, v1: int,
+    out: np.ndarray, frames: int, block: int, stream: bool, v0: int, v1: int,
 ) -> None:  # fmt: skip
     """Skinned positions given per frame (``positions (F V 3,)``, or ``(V 3,)`` for all):
     the blended 3x4 matrix of each vertex and frame applied to its point."""
@@ -245,18 +272,20 @@ def lbs_points_batched(
                             + mat[row + 2 * block] * pz
                             + mat[row + 3 * block]
                         )
-            _flush(buf, tile, nb, nt, out, f0, t0, vertices)
+            _flush(buf, tile, nb, nt, out, f0, t0, vertices, stream)
+    if stream:
+        store_fence()
 
 
 @jit_parallel
 def lbs_points_batched_parallel(
     positions: np.ndarray, joints: np.ndarray, weights: np.ndarray, blocks12: np.ndarray,
-    out: np.ndarray, frames: int, block: int, parts: int,
+    out: np.ndarray, frames: int, block: int, stream: bool, parts: int,
 ) -> None:  # fmt: skip
     vertices = out.size // (3 * frames)
     for c in prange(parts):
         lo, hi = bounds(vertices, parts, c)
-        lbs_points_batched(positions, joints, weights, blocks12, out, frames, block, lo, hi)
+        lbs_points_batched(positions, joints, weights, blocks12, out, frames, block, stream, lo, hi)
 
 
 @jit_inline
@@ -287,7 +316,7 @@ def _unit(x: float, y: float, z: float) -> tuple[float, float, float]:
 @jit
 def lbs_normals(
     normals: np.ndarray, joints: np.ndarray, weights: np.ndarray, blocks9: np.ndarray,
-    out: np.ndarray, frames: int, block: int, v0: int, v1: int,
+    out: np.ndarray, frames: int, block: int, stream: bool, v0: int, v1: int,
 ) -> None:  # fmt: skip
     """Skinned normals: the inverse transpose of each blended 3x3 (``sign(det) cof``) applied
     to the normal (``(V 3,)`` rest or ``(F V 3,)`` per frame), renormalized."""
@@ -314,18 +343,20 @@ def lbs_normals(
                     )  # fmt: skip
                     o = 3 * (f * tile + vl)
                     buf[o], buf[o + 1], buf[o + 2] = _unit(x, y, z)
-            _flush(buf, tile, nb, nt, out, f0, t0, vertices)
+            _flush(buf, tile, nb, nt, out, f0, t0, vertices, stream)
+    if stream:
+        store_fence()
 
 
 @jit_parallel
 def lbs_normals_parallel(
     normals: np.ndarray, joints: np.ndarray, weights: np.ndarray, blocks9: np.ndarray,
-    out: np.ndarray, frames: int, block: int, parts: int,
+    out: np.ndarray, frames: int, block: int, stream: bool, parts: int,
 ) -> None:  # fmt: skip
     vertices = out.size // (3 * frames)
     for c in prange(parts):
         lo, hi = bounds(vertices, parts, c)
-        lbs_normals(normals, joints, weights, blocks9, out, frames, block, lo, hi)
+        lbs_normals(normals, joints, weights, blocks9, out, frames, block, stream, lo, hi)
 
 
 @jit_inline
@@ -347,7 +378,8 @@ def _rotate(
 def dqs(
     dual: np.ndarray, stretch: np.ndarray, joints: np.ndarray, weights: np.ndarray,
     pivot: np.ndarray, positions: np.ndarray, normals: np.ndarray,
-    out: np.ndarray, out_normals: np.ndarray, frames: int, block: int, v0: int, v1: int,
+    out: np.ndarray, out_normals: np.ndarray, frames: int, block: int, stream: bool,
+    v0: int, v1: int,
 ) -> None:  # fmt: skip
     """Dual-quaternion skinning (:func:`armatura.skin.skin_dqs`): blend, flip the influences
     antipodal to the vertex's pivot joint, normalize, apply (after the blended ``stretch``
@@ -372,9 +404,11 @@ def dqs(
                     dual, stretch, joints, weights, pivot[v], positions, normals, per_frame,
                     normal_frame, b, st, buf, nbuf, tile, vl, v, slots, block, nb, f0, frames,
                 )  # fmt: skip
-            _flush(buf, tile, nb, nt, out, f0, t0, vertices)
+            _flush(buf, tile, nb, nt, out, f0, t0, vertices, stream)
             if with_normals:
-                _flush(nbuf, tile, nb, nt, out_normals, f0, t0, vertices)
+                _flush(nbuf, tile, nb, nt, out_normals, f0, t0, vertices, stream)
+    if stream:
+        store_fence()
 
 
 @jit_inline
@@ -446,12 +480,12 @@ def _dqs_vertex(
 def dqs_parallel(
     dual: np.ndarray, stretch: np.ndarray, joints: np.ndarray, weights: np.ndarray,
     pivot: np.ndarray, positions: np.ndarray, normals: np.ndarray,
-    out: np.ndarray, out_normals: np.ndarray, frames: int, block: int, parts: int,
+    out: np.ndarray, out_normals: np.ndarray, frames: int, block: int, stream: bool, parts: int,
 ) -> None:  # fmt: skip
     vertices = out.size // (3 * frames)
     for c in prange(parts):
         lo, hi = bounds(vertices, parts, c)
         dqs(
             dual, stretch, joints, weights, pivot, positions, normals,
-            out, out_normals, frames, block, lo, hi,
+            out, out_normals, frames, block, stream, lo, hi,
         )  # fmt: skip

@@ -38,6 +38,9 @@ class SkinInputs:
     batch: tuple[int, ...]
 
 
+_AFFINE_ROW = np.array([0.0, 0.0, 0.0, 1.0])
+
+
 def finite(arr: Float, name: str) -> None:
     if not np.all(np.isfinite(arr)):
         bad = np.argwhere(~np.isfinite(arr))[0]
@@ -60,8 +63,9 @@ def matrices(x: ArrayLike, name: str) -> Float:
     if arr.ndim < 3:
         raise ValidationError(f"{name}: expected shape (..., J, 4, 4), got {arr.shape}")
     finite(arr, name)
-    off = np.max(np.abs(arr[..., 3, :] - [0.0, 0.0, 0.0, 1.0]), axis=-1)
-    if off.size and np.max(off) > 1e-6:
+    last = arr[..., 3, :]
+    if last.size and np.abs(last - _AFFINE_ROW).max() > 1e-6:  # the index only on failure
+        off = np.max(np.abs(last - _AFFINE_ROW), axis=-1)
         idx = np.unravel_index(int(np.argmax(off)), off.shape)
         raise ValidationError(
             f"{name}: expected affine matrices with last row [0, 0, 0, 1], got "
@@ -98,18 +102,39 @@ def influences(
     return j.astype(np.int32), w
 
 
-def off_rows(weights: Float, tolerance: float) -> NDArray[np.bool_]:
-    """Rows whose sum misses 1 by more than ``tolerance`` per non-zero weight (at least one)."""
+def row_sums(weights: Float) -> Float:
+    """``weights (..., I)`` summed over its last axis (slot by slot: a reduction over a short
+    last axis is several times slower in numpy)."""
+    sums = weights[..., 0].copy()
+    for i in range(1, weights.shape[-1]):
+        sums += weights[..., i]
+    return sums
+
+
+def off_rows(weights: Float, tolerance: float, sums: Float | None = None) -> NDArray[np.bool_]:
+    """Rows whose sum misses 1 by more than ``tolerance`` per non-zero weight (at least one);
+    ``sums``: :func:`row_sums` of ``weights``, when already known."""
+    miss = np.abs((row_sums(weights) if sums is None else sums) - 1.0)
+    if not miss.size or miss.max() <= tolerance:  # within the least tolerance: none is off
+        return np.zeros(miss.shape, dtype=bool)
     nonzero = np.maximum(np.count_nonzero(weights, axis=-1), 1)
-    return np.abs(weights.sum(axis=-1) - 1.0) > tolerance * nonzero
+    return miss > tolerance * nonzero
 
 
-def warn_sums(weights: Float, *, tolerance: float, action: str, stacklevel: int = 4) -> bool:
-    """Warn (ArmaturaWarning) when rows do not sum to 1; True when any did not."""
-    bad = off_rows(weights, tolerance)
+def warn_sums(
+    weights: Float,
+    *,
+    tolerance: float,
+    action: str,
+    stacklevel: int = 4,
+    sums: Float | None = None,
+) -> bool:
+    """Warn (ArmaturaWarning) when rows do not sum to 1; True when any did not (``sums``:
+    :func:`row_sums` of ``weights``, when already known)."""
+    sums = row_sums(weights) if sums is None else sums
+    bad = off_rows(weights, tolerance, sums)
     if not np.any(bad):
         return False
-    sums = weights.sum(axis=-1)
     worst = int(np.argmax(np.where(bad, np.abs(sums - 1.0), -1.0)))
     zero = int(np.count_nonzero(sums == 0.0))
     extra = f", {zero} with no weight at all" if zero else ""
@@ -156,13 +181,19 @@ def skin_inputs(
             )
         shapes.append(nrm.shape[:-2])
     batch = batch_shape("skin", *shapes)
-    empty = ~np.any(w > 0, axis=1)
-    if need_weight and np.any(empty):
+    sums = row_sums(w)
+    if need_weight and not np.all(sums > 0):  # non-negative weights: a zero sum, none at all
+        empty = ~(sums > 0)
         raise ValidationError(
             f"weights: vertex {int(np.argmax(empty))} has no non-zero weight "
             f"({int(empty.sum())} such vertices); expected at least one influence per vertex"
         )
-    warn_sums(w, tolerance=GLTF_WEIGHT_TOLERANCE, action="used as given (see normalize_weights)")
+    warn_sums(
+        w,
+        tolerance=GLTF_WEIGHT_TOLERANCE,
+        action="used as given (see normalize_weights)",
+        sums=sums,
+    )
     return SkinInputs(pos, j, w, pal, nrm, batch)
 
 

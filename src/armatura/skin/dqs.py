@@ -165,7 +165,8 @@ def _compiled(
         _kernels.flat(pivot, np.int32), pos, nrm, out.reshape(-1), normal.reshape(-1),
         frames, block,
     )  # fmt: skip
-    _kernels.run(family, "dqs", work, *args, tail=(0, count))
+    stream = _kernels.streaming(out.nbytes)  # outputs larger than the caches
+    _kernels.run(family, "dqs", work, *args, stream, tail=(0, count))
     skinned = out.reshape(*inp.batch, count, 3)
     if inp.normals is None:
         return skinned, None

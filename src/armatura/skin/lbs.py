@@ -66,6 +66,7 @@ def skin_lbs(
     *,
     normals: None = None,
     dtype: DTypeLike = np.float64,
+    out: np.ndarray | None = None,
 ) -> Float: ...
 
 
@@ -78,6 +79,7 @@ def skin_lbs(
     *,
     normals: ArrayLike,
     dtype: DTypeLike = np.float64,
+    out: np.ndarray | None = None,
 ) -> tuple[Float, Float]: ...
 
 
@@ -89,6 +91,7 @@ def skin_lbs(
     *,
     normals: ArrayLike | None = None,
     dtype: DTypeLike = np.float64,
+    out: np.ndarray | None = None,
 ) -> Float | tuple[Float, Float]:
     """Linear blend skinning of ``positions`` by ``palette``.
 
@@ -108,17 +111,44 @@ def skin_lbs(
     ``dtype=np.float32`` returns float32 arrays (half the memory traffic of the output): the
     float64 result rounded once, so each component is within 2^-24 of it relatively
     (docs/kernels.md).
+
+    ``out``: a C-contiguous, writeable array of the result's shape and ``dtype`` that
+    receives the skinned positions (and is returned), as numpy's ``out=``: a loop over a
+    dataset or a render loop reuses one buffer instead of having the system hand over (and
+    clear) fresh memory for every call, which for a large batch costs about as much as
+    writing the result once. It must not overlap the inputs.
     """
     kind = out_dtype(dtype)
     inp = skin_inputs(positions, joints, weights, palette, normals)
-    fast = _compiled(inp, kind)
+    if out is not None:
+        check_out(out, (*inp.batch, inp.positions.shape[-2], 3), kind, inp)
+    fast = _compiled(inp, kind, out)
     if fast is not None:
         points, normal = fast
         return points if normal is None else (points, normal)
-    out, normal = _numpy_lbs(inp)
+    result, normal = _numpy_lbs(inp)
+    if out is not None:
+        np.copyto(out, result)
+        result = out
     if normal is None:
-        return out.astype(kind, copy=False)
-    return out.astype(kind, copy=False), normal.astype(kind, copy=False)
+        return result.astype(kind, copy=False)
+    return result.astype(kind, copy=False), normal.astype(kind, copy=False)
+
+
+def check_out(out: Any, shape: tuple[int, ...], kind: np.dtype[Any], inp: SkinInputs) -> None:
+    """``out=`` of a skinning function: an ndarray of ``shape`` and dtype ``kind``,
+    C-contiguous, writeable and apart from the inputs; ValidationError otherwise."""
+    if not isinstance(out, np.ndarray):
+        raise ValidationError(f"out: expected a numpy array, got {type(out).__name__}")
+    if out.shape != shape or out.dtype != kind:
+        raise ValidationError(
+            f"out: expected a {kind} array of shape {shape}, got {out.dtype} {out.shape}"
+        )
+    if not out.flags.c_contiguous or not out.flags.writeable:
+        raise ValidationError("out: expected a C-contiguous, writeable array")
+    inputs = (inp.positions, inp.palette, inp.weights, inp.normals)
+    if any(x is not None and np.may_share_memory(out, x) for x in inputs):
+        raise ValidationError("out: expected an array apart from the inputs (it overlaps one)")
 
 
 def _numpy_lbs(inp: SkinInputs) -> tuple[Float, Float | None]:
@@ -157,9 +187,11 @@ def _numpy_lbs(inp: SkinInputs) -> tuple[Float, Float | None]:
     return out, _spread(normal, inp.batch)
 
 
-def _compiled(inp: SkinInputs, dtype: Any) -> tuple[Float, Float | None] | None:
-    """:func:`skin_lbs` by the compiled kernels, or None for the numpy path (small jobs,
-    numba absent or switched off)."""
+def _compiled(
+    inp: SkinInputs, dtype: Any, into: np.ndarray | None = None
+) -> tuple[Float, Float | None] | None:
+    """:func:`skin_lbs` by the compiled kernels (the positions into ``into`` when given), or
+    None for the numpy path (small jobs, numba absent or switched off)."""
     frames = math.prod(inp.batch)
     count = inp.positions.shape[-2]
     work = frames * count
@@ -172,7 +204,8 @@ def _compiled(inp: SkinInputs, dtype: Any) -> tuple[Float, Float | None] | None:
     joints = _kernels.flat(inp.joints, np.int32)
     weights = _kernels.flat(inp.weights)
     pos = flat_batch(inp.positions, inp.batch, 2)
-    out = np.empty((frames, count, 3), dtype=dtype)
+    out = np.empty((frames, count, 3), dtype=dtype) if into is None else into
+    stream = _kernels.streaming(out.nbytes)  # outputs larger than the caches
     if pos.shape[0] == 1:
         homogeneous = np.concatenate([pos[0], np.ones((count, 1))], axis=1)
         slots = inp.joints.shape[1]
@@ -183,12 +216,12 @@ def _compiled(inp: SkinInputs, dtype: Any) -> tuple[Float, Float | None] | None:
         index[:, :slots] = inp.joints
         points = _chunked_points(pal, int(family.point_chunk(frames)))
         args: tuple[Any, ...] = (kv.reshape(-1), index.reshape(-1), points, out.reshape(-1))
-        _kernels.run(family, "lbs_points", work, *args, frames, tail=(0, count))
+        _kernels.run(family, "lbs_points", work, *args, frames, stream, tail=(0, count))
     else:
         block = family.frame_block(joint_count, 12, frames)
         table = _kernels.flat(pal[:, :, :3, :].reshape(frames, joint_count, 12).transpose(1, 2, 0))
         args = (_kernels.flat(pos), joints, weights, table, out.reshape(-1), frames, block)
-        _kernels.run(family, "lbs_points_batched", work, *args, tail=(0, count))
+        _kernels.run(family, "lbs_points_batched", work, *args, stream, tail=(0, count))
     normal = None
     if inp.normals is not None:
         nrm = flat_batch(inp.normals, inp.batch, 2)
@@ -196,9 +229,9 @@ def _compiled(inp: SkinInputs, dtype: Any) -> tuple[Float, Float | None] | None:
         table = _kernels.flat(pal[:, :, :3, :3].reshape(frames, joint_count, 9).transpose(1, 2, 0))
         normal = np.empty((frames, count, 3), dtype=dtype)
         args = (_kernels.flat(nrm), joints, weights, table, normal.reshape(-1), frames, block)
-        _kernels.run(family, "lbs_normals", work, *args, tail=(0, count))
+        _kernels.run(family, "lbs_normals", work, *args, stream, tail=(0, count))
         normal = normal.reshape(*inp.batch, count, 3)
-    return out.reshape(*inp.batch, count, 3), normal
+    return (out.reshape(*inp.batch, count, 3) if into is None else into), normal
 
 
 def _chunked_points(pal: Float, chunk: int) -> Float:
