@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from armatura.agents.crowd import CrowdParams, CrowdState, preferred_velocities, step
+from armatura.agents.obstacles import Obstacles
 from armatura.errors import ValidationError
 
 
@@ -87,6 +88,39 @@ def test_non_yielding_agent_keeps_its_course() -> None:
         s = step(s, 0.1)
         assert s.positions[0, 1] == 0.0
         assert np.linalg.norm(s.positions[0] - s.positions[1]) >= 0.5 * 0.99
+
+
+def test_right_of_way_the_other_takes_the_whole_detour() -> None:
+    """Head on, the agent with the right of way keeps its line and the other steps aside by
+    the whole radius sum (against half each in the symmetric case above); unlike a
+    non-yielding agent it still stops at a wall across its path."""
+    r = 0.25
+    s = CrowdState.create([[-3.0, 0.0], [3.0, 0.0]], [[3.0, 0.0], [-3.0, 0.0]], radius=r)
+    params = CrowdParams(separation_iterations=0)
+    gap, lateral = np.inf, 0.0
+    for _ in range(80):
+        s = step(s, 0.1, params, right_of_way=[True, False])
+        assert abs(s.positions[0, 1]) < 1e-9
+        gap = min(gap, float(np.linalg.norm(s.positions[0] - s.positions[1])))
+        lateral = max(lateral, abs(s.positions[1, 1]))
+    assert 2 * r * 0.999 <= gap <= 2 * r * 1.05
+    assert lateral == pytest.approx(2 * r, rel=0.1)  # the whole radius sum
+    np.testing.assert_allclose(s.positions, s.goals, atol=CrowdParams().arrival_distance)
+
+    wall = Obstacles.from_polygons([np.array([[1.0, -2.0], [1.4, -2.0], [1.4, 2.0], [1.0, 2.0]])])
+    for ahead, yields in (([True], [True]), ([False], [False])):
+        a = CrowdState.create([[-1.0, 0.0]], [[3.0, 0.0]], radius=r, yields=yields)
+        for _ in range(40):
+            a = step(a, 0.1, right_of_way=ahead, obstacles=wall)
+        if yields[0]:  # right of way: kept out of the wall
+            assert a.positions[0, 0] <= 1.0 - r + 1e-6
+        else:  # not yielding: through it
+            assert a.positions[0, 0] > 1.4
+
+
+def test_step_rejects_bad_right_of_way() -> None:
+    with pytest.raises(ValidationError, match=r"right_of_way: expected shape \(2,\)"):
+        step(_two(), 0.1, right_of_way=[True])
 
 
 def test_crowd_state_rejects_bad_positions() -> None:

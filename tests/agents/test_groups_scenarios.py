@@ -11,37 +11,72 @@ import math
 import numpy as np
 
 from armatura.agents.comfort import Comfort, comfort
-from armatura.agents.run import run
+from armatura.agents.run import CrowdRun, _rejoining, run
 from armatura.agents.scenarios import scenario
 from armatura.agents.social import group_velocities
 
 
-def _both(name: str) -> tuple[Comfort, Comfort]:
+def _both(name: str) -> tuple[Comfort, Comfort, CrowdRun, CrowdRun]:
     spec = scenario(name)
     assert spec.manners is not None and spec.groups is not None
     assert np.count_nonzero(spec.groups >= 0) >= 0.5 * spec.state.count
-    on = comfort(run(spec))
-    off = comfort(run(dataclasses.replace(spec, manners=None)))
+    with_terms = run(spec)
+    plain = run(dataclasses.replace(spec, manners=None))
+    on, off = comfort(with_terms), comfort(plain)
     for c in (on, off):
         assert c.arrivals.within, c.arrivals
         assert c.agents.gap > -0.01 * 0.5  # bodies apart (1 % of the radius sum)
     assert on.groups.groups == off.groups.groups > 20
-    return on, off
+    return on, off, with_terms, plain
+
+
+def _between_at_the_door(result: CrowdRun, groups: np.ndarray) -> tuple[float, float]:
+    """Over the pairs: the mean number of agents that pass the door (the wall at x = 0)
+    between a pair's two members, and the mean seconds between the two."""
+    x = result.positions[:, :, 0]
+    through = np.argmax(x > 0.0, axis=0)
+    assert np.all(x[through, np.arange(x.shape[1])] > 0.0)  # everyone went through
+    rank = np.argsort(np.argsort(through, kind="stable"), kind="stable")
+    between, seconds = [], []
+    for g in np.unique(groups[groups >= 0]):
+        a, b = np.flatnonzero(groups == g)
+        between.append(abs(int(rank[a]) - int(rank[b])) - 1)
+        seconds.append(abs(result.times[through[a]] - result.times[through[b]]))
+    return float(np.mean(between)), float(np.mean(seconds))
 
 
 def test_crossing_keeps_groups_together() -> None:
-    on, off = _both("crossing")  # walkers of different paces (1.1 to 1.5 m/s) drift apart
+    on, off, _, _ = _both("crossing")  # walkers of different paces (1.1 to 1.5 m/s) drift apart
     assert on.groups.mean < 0.7 * off.groups.mean
     assert on.groups.p95 < 0.5 * off.groups.p95
     assert on.groups.share_together > off.groups.share_together + 0.05
 
 
 def test_bottleneck_keeps_its_deadline_with_groups() -> None:
-    # pairs keep closer than without the terms in this scene (seed 0); the 1.2 m door still
-    # splits some of them, and with other paces not always less than without (docs/agents.md)
-    on, off = _both("bottleneck")
+    """Pairs keep closer than without the terms, and go through the door one after the
+    other: a member left behind at the door has the right of way (GroupTerms.rejoin), so few
+    others pass between the two (plain ORCA: about 11 of the 60)."""
+    on, off, with_terms, plain = _both("bottleneck")
     assert on.groups.share_together > off.groups.share_together + 0.05
     assert on.groups.mean < 0.85 * off.groups.mean and on.groups.p95 < off.groups.p95
+    groups = with_terms.scenario.groups
+    assert groups is not None
+    between, seconds = _between_at_the_door(with_terms, groups)
+    plain_between, plain_seconds = _between_at_the_door(plain, groups)
+    assert between < 3.5 and between < 0.4 * plain_between
+    assert seconds < 2.5 and seconds < 0.5 * plain_seconds
+
+
+def test_rejoining_marks_the_member_left_behind() -> None:
+    """Of each pair a wall cuts apart, the member farther from its goal; never a member in
+    sight of its group, nor an agent outside groups, nor the player's row."""
+    groups = np.array([0, 0, 1, 1, -1, 2, 2])
+    seen = np.array([-1, -1, 1, 1, -1, -1, 2])  # pair 0 cut apart; pair 1 in sight; 6 sees 5
+    to_goal = np.array([4.0, 1.0, 5.0, 2.0, 9.0, 6.0, 3.0])
+    got = _rejoining(groups, seen, to_goal, count=8)
+    assert got is not None
+    np.testing.assert_array_equal(got, [True, False, False, False, False, True, False, False])
+    assert _rejoining(groups, groups, to_goal, count=8) is None
 
 
 def test_gaze_slows_the_preferred_velocity_by_hand() -> None:

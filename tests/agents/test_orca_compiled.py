@@ -97,10 +97,14 @@ def test_steps_match_numpy_with_walls_player_and_spaces(engines: None, driver: s
         0, side=0.5, back=0.5, front=0.5, anticipation=0.5, horizon=4.0
     )
 
+    ahead = np.zeros(n, dtype=bool)
+    ahead[5::9] = True  # some with the right of way
+
     def run() -> CrowdState:
         s = state
-        for _ in range(6):
-            s = step(s, 0.1, CrowdParams(), obstacles=obstacles, spaces=spaces)
+        for k in range(6):
+            s = step(s, 0.1, CrowdParams(), obstacles=obstacles, spaces=spaces,
+                     right_of_way=ahead if k % 2 else None)  # fmt: skip
         return s
 
     ref, got = _both(run)

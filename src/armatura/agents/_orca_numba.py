@@ -171,6 +171,7 @@ def _agent(
     radii: NDArray[np.float64],
     max_speeds: NDArray[np.float64],
     yields: NDArray[np.bool_],
+    ahead: NDArray[np.bool_],
     preferred: NDArray[np.float64],
     neighbors: NDArray[np.intp],
     valid: NDArray[np.bool_],
@@ -238,12 +239,12 @@ def _agent(
                 diry = -(-rpx * r + rpy * leg) * inv_d2
             along = rvx * dirx + rvy * diry
             cx, cy = along * dirx - rvx, along * diry - rvy
-        resp = 0.5 if (yields[j] and max_speeds[j] > 0.0) else 1.0
+        resp = 0.5 if (yields[j] and max_speeds[j] > 0.0 and not ahead[j]) else 1.0
         row = hard + k
         px[row, 0] = vx + resp * cx
         px[row, 1] = vy + resp * cy
         dx[row, 0], dx[row, 1] = dirx, diry
-        act[row] = valid[a, k] and yields[a]
+        act[row] = valid[a, k] and yields[a] and not ahead[a]
     count = hard + k_count
     result = out[a]
     fail = _lp2(px, dx, act, count, max_speeds[a], preferred[a, 0], preferred[a, 1], False,
@@ -259,6 +260,7 @@ def orca_serial(
     radii: NDArray[np.float64],
     max_speeds: NDArray[np.float64],
     yields: NDArray[np.bool_],
+    ahead: NDArray[np.bool_],
     preferred: NDArray[np.float64],
     neighbors: NDArray[np.intp],
     valid: NDArray[np.bool_],
@@ -284,7 +286,8 @@ def orca_serial(
     scratch = np.empty(2)
     res = np.empty(2)
     for a in range(lo, hi):
-        _agent(a, positions, velocities, radii, max_speeds, yields, preferred, neighbors, valid,
+        _agent(a, positions, velocities, radii, max_speeds, yields, ahead, preferred, neighbors,
+               valid,
                margins, horizons, dt, op, od, oa, px, dx, act, qp, qd, qa, scratch, res,
                out)  # fmt: skip
 
@@ -296,6 +299,7 @@ def orca_parallel(
     radii: NDArray[np.float64],
     max_speeds: NDArray[np.float64],
     yields: NDArray[np.bool_],
+    ahead: NDArray[np.bool_],
     preferred: NDArray[np.float64],
     neighbors: NDArray[np.intp],
     valid: NDArray[np.bool_],
@@ -312,7 +316,7 @@ def orca_parallel(
     n = positions.shape[0]
     part = spans(n, threads)
     for t in prange(threads):
-        orca_serial(positions, velocities, radii, max_speeds, yields, preferred, neighbors,
+        orca_serial(positions, velocities, radii, max_speeds, yields, ahead, preferred, neighbors,
                     valid, margins, horizons, dt, op, od, oa, out, min(n, t * part),
                     min(n, (t + 1) * part))  # fmt: skip
 

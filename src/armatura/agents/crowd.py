@@ -310,11 +310,18 @@ def step(
     preferred: ArrayLike | None = None,
     obstacles: Obstacles | None = None,
     spaces: Spaces | None = None,
+    right_of_way: ArrayLike | None = None,
 ) -> CrowdState:
     """Advance the crowd by ``dt`` seconds (see the module docstring).
 
     ``spaces`` are personal spaces ORCA keeps between the agents where there is room, and the
     longer time horizons they ask for (:mod:`armatura.agents.personal_space`).
+
+    ``right_of_way (N,)`` bool: agents the others make way for this step. They do not avoid
+    other agents (the others take the whole of each pair's avoidance, as for a non-yielding
+    agent), but unlike a non-yielding agent they keep clear of the obstacles and are pushed
+    apart from the others in the overlap pass like everyone (so they cannot walk through a
+    wall or stand inside a neighbour).
 
     ``preferred (N, 2)`` overrides the preferred velocities. With ``obstacles``, a goal inside an
     obstacle is replaced by the nearest free point (the agent stops there), and an agent that
@@ -347,6 +354,9 @@ def step(
             v_pref[inside] = off * (speed / length)[:, None]
     if spaces is not None and not isinstance(spaces, Spaces):
         raise ValidationError(f"spaces: expected Spaces, got {type(spaces).__name__}")
+    ahead: NDArray[np.bool_] | None = None
+    if right_of_way is not None:
+        ahead = np.asarray(_array(right_of_way, "right_of_way", (n,), np.bool_), dtype=bool)
     neighbors, valid = _neighbors(state, params)
     margins = None
     horizon: float | Float = params.time_horizon
@@ -367,6 +377,7 @@ def step(
         obstacle_time_horizon=params.obstacle_time_horizon,
         obstacles=obstacles,
         margins=margins,
+        right_of_way=ahead,
     )
     positions = state.positions + velocities * dt
     if params.separation_iterations:

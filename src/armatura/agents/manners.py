@@ -96,7 +96,9 @@ class GroupTerms:
     preferred velocity, ``slow_preferred`` whether the gaze term slows the preferred velocity
     rather than the current one (see :func:`armatura.agents.social.group_velocities`); ``fade`` (m):
     the terms fade out linearly over the last ``fade`` meters to a member's goal, so members
-    with goals apart still reach them."""
+    with goals apart still reach them; ``rejoin``: a member that a wall cuts off from its
+    group, trailing it (left behind at a door), has the right of way until it sees the group
+    again: the others make way for it (:func:`armatura.agents.crowd.step`)."""
 
     gaze: float = 4.0
     cohesion: float = 3.0
@@ -110,6 +112,7 @@ class GroupTerms:
     pull_back: bool = False
     slow_preferred: bool = True
     fade: float = 3.0
+    rejoin: bool = True
 
     def __post_init__(self) -> None:
         _check(self)

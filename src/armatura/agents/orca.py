@@ -130,11 +130,15 @@ def orca_velocities(
     obstacle_time_horizon: float,
     obstacles: Obstacles | None = None,
     margins: Float | None = None,
+    right_of_way: NDArray[np.bool_] | None = None,
 ) -> Float:
     """New velocities ``(N, 2)``: for each yielding agent the ORCA optimum (see the module
     docstring); for each non-yielding agent its preferred velocity within its maximum speed.
-    ``time_horizon`` and ``margins`` as in :func:`agent_lines`."""
+    ``time_horizon`` and ``margins`` as in :func:`agent_lines`. Agents with ``right_of_way
+    (N,)`` take no part in avoiding other agents, who take the whole of it (as they do for a
+    non-yielding agent), but keep to their obstacle lines like any yielding agent."""
     n = len(positions)
+    ahead = np.zeros(n, dtype=bool) if right_of_way is None else right_of_way
     if obstacles is not None and obstacles.vertex_count:
         op, od, oa = obstacle_lines(
             positions, velocities, radii, max_speeds, obstacles, time_horizon=obstacle_time_horizon
@@ -147,8 +151,8 @@ def orca_velocities(
         out = np.empty((n, 2))
         args = (
             _c(positions), _c(velocities), _c(radii), _c(max_speeds), np.ascontiguousarray(yields),
-            _c(preferred), np.ascontiguousarray(neighbors, dtype=np.intp),
-            np.ascontiguousarray(valid),
+            np.ascontiguousarray(ahead, dtype=np.bool_), _c(preferred),
+            np.ascontiguousarray(neighbors, dtype=np.intp), np.ascontiguousarray(valid),
             np.zeros((n, k)) if margins is None else _c(margins),
             _c(np.broadcast_to(time_horizon, (n, k))), float(dt), _c(op), _c(od),
             np.ascontiguousarray(oa), out,
@@ -158,13 +162,13 @@ def orca_velocities(
         else:
             kernel.orca_serial(*args, 0, n)
         return out
-    reciprocal = yields & (max_speeds > 0)
+    reciprocal = yields & (max_speeds > 0) & ~ahead
     responsibility = np.where(reciprocal[neighbors], 0.5, 1.0)
     ap, ad = agent_lines(
         positions, velocities, radii, neighbors, responsibility, time_horizon=time_horizon,
         dt=dt, margins=margins,
     )  # fmt: skip
-    aa = valid & yields[:, None]
+    aa = valid & (yields & ~ahead)[:, None]
     oa = oa & yields[:, None]
     hard = op.shape[1]
     points = np.concatenate([op, ap], axis=1)

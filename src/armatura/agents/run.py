@@ -201,10 +201,13 @@ def run(
             state, goals=_stack(current, state.goals[n:]), preferred_speeds=speeds
         )
         preferred = preferred_velocities(state, params=params)
+        right_of_way = None
         if manners is not None:
-            preferred = _mannered(preferred, state, n, manners, scenario, goals, walkable)
+            preferred, right_of_way = _mannered(
+                preferred, state, n, manners, scenario, goals, walkable
+            )
         state = step(state, scenario.dt, params, preferred=preferred, obstacles=obstacles,
-                     spaces=spaces)  # fmt: skip
+                     spaces=spaces, right_of_way=right_of_way)  # fmt: skip
         record(k, state)
         if progress is not None:
             progress(k, steps)
@@ -254,20 +257,27 @@ def _mannered(
     scenario: Scenario,
     goals: Float,
     walkable: Walkable | None,
-) -> Float:
-    """Preferred velocities with the comfort terms: the group terms (Moussaïd et al. 2010)
-    for agents sharing a group id, fading out over the last ``GroupTerms.fade`` meters to
-    each member's (final) goal, then passing the player (:mod:`armatura.agents.passing`).
-    A member whose straight line to its group's centre passes within its radius of a wall of
-    the walkable area walks alone until it sees the group again (cohesion through a wall pins
-    it to the wall); agents at their goals then make way (:mod:`armatura.agents.make_way`)."""
+) -> tuple[Float, NDArray[np.bool_] | None]:
+    """Preferred velocities with the comfort terms, and who has the right of way this step
+    (None: nobody).
+
+    The group terms (Moussaïd et al. 2010) act on agents sharing a group id, fading out over
+    the last ``GroupTerms.fade`` meters to each member's (final) goal, then passing the
+    player (:mod:`armatura.agents.passing`). A member whose straight line to its group's
+    centre passes within its radius of a wall of the walkable area walks alone until it sees
+    the group again (cohesion through a wall pins it to the wall), and while it trails the
+    group (``GroupTerms.rejoin``, :func:`_rejoining`) the others make way for it. Agents at
+    their goals then make way for walkers (:mod:`armatura.agents.make_way`)."""
     out = np.array(preferred, dtype=np.float64, copy=True)
     to_goal = np.linalg.norm(goals - state.positions[:n], axis=1)
     g = manners.groups
+    right_of_way = None
     if g is not None and scenario.groups is not None and np.any(scenario.groups >= 0):
         groups = scenario.groups
         if walkable is not None:
             groups = _in_sight(groups, state.positions[:n], state.radii[:n], walkable)
+            if g.rejoin:
+                right_of_way = _rejoining(scenario.groups, groups, to_goal, state.count)
         crowd = _crowded(state.positions[:n], groups, g.crowded)
         slowdown = np.where(crowd, g.crowded_slowdown, g.max_slowdown)
         grouped = group_velocities(
@@ -290,7 +300,31 @@ def _mannered(
             state.radii[:n], state.positions[n], state.velocities[n], scenario.player.radius,
             manners.player,
         )  # fmt: skip
-    return out
+    return out, right_of_way
+
+
+def _rejoining(
+    groups: NDArray[np.int64], seen: NDArray[np.int64], to_goal: Float, count: int
+) -> NDArray[np.bool_] | None:
+    """``(count,)``: the members that a wall cuts off from their group (``seen`` -1 where
+    ``groups`` is not, :func:`_in_sight`) while another member is nearer its goal: the one
+    left behind at a door, its partner through. None when there are none. The others make
+    way for them (``right_of_way`` of :func:`armatura.agents.crowd.step`), as people let a
+    member of a group through to its companions; without it the crowd flowing past presses
+    such a member along the wall beside the door frame, and others take the door between
+    the two."""
+    cut = (groups >= 0) & (seen < 0)
+    if not np.any(cut):
+        return None
+    member = np.flatnonzero(groups >= 0)
+    _, label = np.unique(groups[member], return_inverse=True)
+    nearest = np.full(int(label.max()) + 1, np.inf)
+    np.minimum.at(nearest, label, to_goal[member])
+    behind = np.zeros(len(groups), dtype=bool)
+    behind[member] = to_goal[member] > nearest[label]
+    out = np.zeros(count, dtype=bool)
+    out[: len(groups)] = cut & behind
+    return out if np.any(out) else None
 
 
 def _shortcut(
