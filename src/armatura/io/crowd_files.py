@@ -226,7 +226,9 @@ def _manners(value: Any) -> Manners | None:
         return Manners(player=player, groups=groups, **numbers)
     except ValidationError as exc:  # "NAME: ...": a number out of range
         name, _, message = str(exc).partition(": ")
-        raise PointerError(f"/comfort/{name}", message) from None
+        if name in keys and message:
+            raise PointerError(f"/comfort/{name}", message) from None
+        raise PointerError("/comfort", str(exc)) from None  # a rule across keys, if any
 
 
 def _scenario(data: dict[str, Any], path: Path, max_frames: int, max_agent_steps: int) -> Scenario:
