@@ -104,6 +104,9 @@ def test_lbs_streaming_stores(
         strict=True,
     ):  # fmt: skip
         assert np.array_equal(a, b)
+    into = np.full(plain_dqs[0].shape, np.nan)
+    assert skin_dqs(moving, j, w, pal, normals=normals, out=into)[0] is into
+    assert np.array_equal(into, plain_dqs[0])
 
 
 def test_lbs_per_frame_inputs(engines: Engines, rng: np.random.Generator) -> None:

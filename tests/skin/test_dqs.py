@@ -173,3 +173,23 @@ def test_dqs_bad_inputs() -> None:
         skin_dqs(np.zeros((1, 3)), [[0, 1]], [[1.5, -0.5]], pal)
     with pytest.raises(ValidationError, match="positions: expected finite"):
         skin_dqs(np.full((1, 3), np.nan), [[0]], [[1.0]], pal)
+
+
+def test_dqs_out_receives_the_result() -> None:
+    rng = np.random.default_rng(12)
+    p = rng.normal(size=(30, 3))
+    joints, weights = random_influences(rng, 30, 3, 4)
+    weights[:, 0] += 0.1  # every vertex weighted
+    weights /= weights.sum(axis=1, keepdims=True)
+    pal = random_affine(rng, (5, 4), rigid=True)
+    want = skin_dqs(p, joints, weights, pal)
+    out = np.full((5, 30, 3), np.nan)
+    assert skin_dqs(p, joints, weights, pal, out=out) is out
+    assert np.array_equal(out, want)
+    narrow = np.empty((5, 30, 3), dtype=np.float32)
+    points, _ = skin_dqs(p, joints, weights, pal, normals=p, dtype=np.float32, out=narrow)
+    assert points is narrow and np.array_equal(narrow, want.astype(np.float32))
+    with pytest.raises(
+        ValidationError, match=r"out: expected a float64 array of shape \(5, 30, 3\)"
+    ):
+        skin_dqs(p, joints, weights, pal, out=np.empty((30, 3)))

@@ -197,6 +197,22 @@ def skin_inputs(
     return SkinInputs(pos, j, w, pal, nrm, batch)
 
 
+def check_out(out: Any, shape: tuple[int, ...], kind: np.dtype[Any], inp: SkinInputs) -> None:
+    """``out=`` of a skinning function: an ndarray of ``shape`` and dtype ``kind``,
+    C-contiguous, writeable and apart from the inputs; ValidationError otherwise."""
+    if not isinstance(out, np.ndarray):
+        raise ValidationError(f"out: expected a numpy array, got {type(out).__name__}")
+    if out.shape != shape or out.dtype != kind:
+        raise ValidationError(
+            f"out: expected a {kind} array of shape {shape}, got {out.dtype} {out.shape}"
+        )
+    if not out.flags.c_contiguous or not out.flags.writeable:
+        raise ValidationError("out: expected a C-contiguous, writeable array")
+    inputs = (inp.positions, inp.palette, inp.weights, inp.normals)
+    if any(x is not None and np.may_share_memory(out, x) for x in inputs):
+        raise ValidationError("out: expected an array apart from the inputs (it overlaps one)")
+
+
 def out_dtype(dtype: object) -> np.dtype[Any]:
     """The ``dtype=`` of the skinning functions: float64 (the default) or float32."""
     try:

@@ -25,6 +25,7 @@ from armatura.skin._inputs import (
     SkinInputs,
     batch_major,
     blend,
+    check_out,
     flat_batch,
     normalized,
     out_dtype,
@@ -50,6 +51,7 @@ def skin_dqs(
     scale: Scale = "error",
     rigid_tolerance: float = 1e-5,
     dtype: DTypeLike = np.float64,
+    out: np.ndarray | None = None,
 ) -> Float: ...
 
 
@@ -64,6 +66,7 @@ def skin_dqs(
     scale: Scale = "error",
     rigid_tolerance: float = 1e-5,
     dtype: DTypeLike = np.float64,
+    out: np.ndarray | None = None,
 ) -> tuple[Float, Float]: ...
 
 
@@ -77,6 +80,7 @@ def skin_dqs(
     scale: Scale = "error",
     rigid_tolerance: float = 1e-5,
     dtype: DTypeLike = np.float64,
+    out: np.ndarray | None = None,
 ) -> Float | tuple[Float, Float]:
     """Dual-quaternion skinning; arguments, shapes and result as :func:`~armatura.skin.skin_lbs`.
 
@@ -87,8 +91,9 @@ def skin_dqs(
     scale/shear parts ``S`` are blended linearly and applied first, then the rigid parts by
     dual quaternions (exact for rigid palettes). A mirroring or singular matrix
     (``det <= 0``) is always an error. Each vertex needs at least one non-zero weight.
-    Normals are rotated (after ``S^-T`` with ``"split"``) and renormalized. ``dtype``: as
-    :func:`~armatura.skin.skin_lbs` (float32 results are the float64 ones rounded once).
+    Normals are rotated (after ``S^-T`` with ``"split"``) and renormalized. ``dtype`` and
+    ``out``: as :func:`~armatura.skin.skin_lbs` (float32 results are the float64 ones rounded
+    once; ``out`` receives the positions).
     """
     kind = out_dtype(dtype)
     if scale not in ("error", "split"):
@@ -98,11 +103,13 @@ def skin_dqs(
             f"rigid_tolerance: expected a finite number >= 0, got {rigid_tolerance}"
         )
     inp = skin_inputs(positions, joints, weights, palette, normals, need_weight=True)
+    if out is not None:
+        check_out(out, (*inp.batch, inp.positions.shape[-2], 3), kind, inp)
     j, w = inp.joints, inp.weights
     pal = flat_batch(inp.palette, inp.batch, 3)  # (nb, J, 4, 4)
     rotation, pre = _rigid_parts(pal, scale, rigid_tolerance, inp.palette.shape[:-3])
     dual = _dual_quaternions(rotation, pal[:, :, :3, 3])  # (J, 8, nb)
-    fast = _compiled(inp, dual, pre, kind)
+    fast = _compiled(inp, dual, pre, kind, out)
     if fast is not None:
         points, normal = fast
         return points if normal is None else (points, normal)
@@ -116,7 +123,7 @@ def skin_dqs(
         stretch = blend(wmat, np.moveaxis(pre.reshape(*pre.shape[:2], 9), 0, -1))  # (V, 9, nb)
     count = pos.shape[0]
     n = math.prod(inp.batch)
-    out = np.empty((count, n, 3))
+    rows_out = np.empty((count, n, 3))
     out_normals = None if nrm is None else np.empty((count, n, 3))
     for start in range(0, count, BLOCK):  # blocks of vertices: the working set stays in cache
         rows = slice(start, start + BLOCK)
@@ -125,20 +132,24 @@ def skin_dqs(
             pos[rows],
             None if stretch is None else stretch[rows],
             None if nrm is None else nrm[rows],
-            out[rows],
+            rows_out[rows],
             None if out_normals is None else out_normals[rows],
         )
-    skinned = batch_major(out).reshape(*inp.batch, count, 3).astype(kind, copy=False)
+    skinned = batch_major(rows_out).reshape(*inp.batch, count, 3).astype(kind, copy=False)
+    if out is not None:
+        np.copyto(out, skinned)
+        skinned = out
     if out_normals is None:
         return skinned
     return skinned, batch_major(out_normals).reshape(*inp.batch, count, 3).astype(kind, copy=False)
 
 
 def _compiled(
-    inp: SkinInputs, dual: Float, pre: Float | None, dtype: Any
+    inp: SkinInputs, dual: Float, pre: Float | None, dtype: Any, into: np.ndarray | None = None
 ) -> tuple[Float, Float | None] | None:
     """:func:`skin_dqs` from the dual quaternions ``(J, 8, nb)`` (and the ``split`` factors
-    ``pre (nb, J, 3, 3)``) by the compiled kernel, or None for the numpy path."""
+    ``pre (nb, J, 3, 3)``) by the compiled kernel (the positions into ``into`` when given),
+    or None for the numpy path."""
     frames = math.prod(inp.batch)
     count = inp.positions.shape[-2]
     work = frames * count
@@ -157,7 +168,7 @@ def _compiled(
     nrm = np.empty(0)
     if inp.normals is not None:
         nrm = _kernels.flat(flat_batch(inp.normals, inp.batch, 2))
-    out = np.empty((frames, count, 3), dtype=dtype)
+    out = np.empty((frames, count, 3), dtype=dtype) if into is None else into
     normal = np.empty((frames, count, 3) if inp.normals is not None else 0, dtype=dtype)
     block = family.frame_block(joint_count, 8 + (9 if pre is not None else 0), frames)
     args = (
@@ -167,7 +178,7 @@ def _compiled(
     )  # fmt: skip
     stream = _kernels.streaming(out.nbytes)  # outputs larger than the caches
     _kernels.run(family, "dqs", work, *args, stream, tail=(0, count))
-    skinned = out.reshape(*inp.batch, count, 3)
+    skinned = out.reshape(*inp.batch, count, 3) if into is None else into
     if inp.normals is None:
         return skinned, None
     return skinned, normal.reshape(*inp.batch, count, 3)

@@ -24,6 +24,7 @@ from armatura.skin._inputs import (
     batch_major,
     batch_shape,
     blend,
+    check_out,
     flat_batch,
     matrices,
     normalized,
@@ -133,22 +134,6 @@ def skin_lbs(
     if normal is None:
         return result.astype(kind, copy=False)
     return result.astype(kind, copy=False), normal.astype(kind, copy=False)
-
-
-def check_out(out: Any, shape: tuple[int, ...], kind: np.dtype[Any], inp: SkinInputs) -> None:
-    """``out=`` of a skinning function: an ndarray of ``shape`` and dtype ``kind``,
-    C-contiguous, writeable and apart from the inputs; ValidationError otherwise."""
-    if not isinstance(out, np.ndarray):
-        raise ValidationError(f"out: expected a numpy array, got {type(out).__name__}")
-    if out.shape != shape or out.dtype != kind:
-        raise ValidationError(
-            f"out: expected a {kind} array of shape {shape}, got {out.dtype} {out.shape}"
-        )
-    if not out.flags.c_contiguous or not out.flags.writeable:
-        raise ValidationError("out: expected a C-contiguous, writeable array")
-    inputs = (inp.positions, inp.palette, inp.weights, inp.normals)
-    if any(x is not None and np.may_share_memory(out, x) for x in inputs):
-        raise ValidationError("out: expected an array apart from the inputs (it overlaps one)")
 
 
 def _numpy_lbs(inp: SkinInputs) -> tuple[Float, Float | None]:
