@@ -118,6 +118,27 @@ def test_right_of_way_the_other_takes_the_whole_detour() -> None:
             assert a.positions[0, 0] > 1.4
 
 
+def test_right_of_way_among_themselves_and_with_the_player() -> None:
+    """Two agents with the right of way share a detour half and half, as two without it; an
+    agent with it still steps aside wholly for a non-yielding one (the player)."""
+    r = 0.25
+    params = CrowdParams(separation_iterations=0)
+    start, goal = [[-3.0, 0.0], [3.0, 0.0]], [[3.0, 0.0], [-3.0, 0.0]]
+    s = CrowdState.create(start, goal, radius=r)
+    for _ in range(80):
+        s = step(s, 0.1, params, right_of_way=[True, True])
+        np.testing.assert_allclose(s.positions[0], -s.positions[1], atol=1e-9)
+    np.testing.assert_allclose(s.positions, s.goals, atol=CrowdParams().arrival_distance)
+    s = CrowdState.create(start, goal, radius=r, yields=[False, True])
+    lateral = 0.0
+    for _ in range(80):
+        s = step(s, 0.1, params, right_of_way=[False, True])
+        assert s.positions[0, 1] == 0.0
+        assert np.linalg.norm(s.positions[0] - s.positions[1]) >= 2 * r * 0.99
+        lateral = max(lateral, abs(s.positions[1, 1]))
+    assert lateral == pytest.approx(2 * r, rel=0.1)
+
+
 def test_step_rejects_bad_right_of_way() -> None:
     with pytest.raises(ValidationError, match=r"right_of_way: expected shape \(2,\)"):
         step(_two(), 0.1, right_of_way=[True])

@@ -239,12 +239,14 @@ def _agent(
                 diry = -(-rpx * r + rpy * leg) * inv_d2
             along = rvx * dirx + rvy * diry
             cx, cy = along * dirx - rvx, along * diry - rvy
-        resp = 0.5 if (yields[j] and max_speeds[j] > 0.0 and not ahead[j]) else 1.0
+        movable = yields[j] and max_speeds[j] > 0.0
+        same = ahead[j] == ahead[a]  # half each between movable agents of the same standing
+        resp = 0.5 if (movable and same) else 1.0
         row = hard + k
         px[row, 0] = vx + resp * cx
         px[row, 1] = vy + resp * cy
         dx[row, 0], dx[row, 1] = dirx, diry
-        act[row] = valid[a, k] and yields[a] and not ahead[a]
+        act[row] = valid[a, k] and yields[a] and not (ahead[a] and movable and not same)
     count = hard + k_count
     result = out[a]
     fail = _lp2(px, dx, act, count, max_speeds[a], preferred[a, 0], preferred[a, 1], False,

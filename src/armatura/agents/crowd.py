@@ -318,10 +318,11 @@ def step(
     longer time horizons they ask for (:mod:`armatura.agents.personal_space`).
 
     ``right_of_way (N,)`` bool: agents the others make way for this step. They do not avoid
-    other agents (the others take the whole of each pair's avoidance, as for a non-yielding
-    agent), but unlike a non-yielding agent they keep clear of the obstacles and are pushed
-    apart from the others in the overlap pass like everyone (so they cannot walk through a
-    wall or stand inside a neighbour).
+    the moving agents without it (those take the whole of each such pair's avoidance, as for
+    a non-yielding agent), but unlike a non-yielding agent they avoid each other (half each),
+    the non-yielding and standing agents (the player), keep clear of the obstacles and are
+    pushed apart from the others in the overlap pass like everyone (so they cannot walk
+    through a wall or stand inside a neighbour).
 
     ``preferred (N, 2)`` overrides the preferred velocities. With ``obstacles``, a goal inside an
     obstacle is replaced by the nearest free point (the agent stops there), and an agent that

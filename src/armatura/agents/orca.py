@@ -135,8 +135,10 @@ def orca_velocities(
     """New velocities ``(N, 2)``: for each yielding agent the ORCA optimum (see the module
     docstring); for each non-yielding agent its preferred velocity within its maximum speed.
     ``time_horizon`` and ``margins`` as in :func:`agent_lines`. Agents with ``right_of_way
-    (N,)`` take no part in avoiding other agents, who take the whole of it (as they do for a
-    non-yielding agent), but keep to their obstacle lines like any yielding agent."""
+    (N,)`` take no part in avoiding the movable agents without it, who take the whole of it
+    (as they do for a non-yielding agent); they avoid each other half and half, avoid the
+    non-yielding and standing agents wholly, and keep to their obstacle lines like any
+    yielding agent."""
     n = len(positions)
     ahead = np.zeros(n, dtype=bool) if right_of_way is None else right_of_way
     if obstacles is not None and obstacles.vertex_count:
@@ -162,13 +164,16 @@ def orca_velocities(
         else:
             kernel.orca_serial(*args, 0, n)
         return out
-    reciprocal = yields & (max_speeds > 0) & ~ahead
-    responsibility = np.where(reciprocal[neighbors], 0.5, 1.0)
+    movable = yields & (max_speeds > 0)
+    # half each between movable agents of the same standing; all of it toward the others
+    same = ahead[neighbors] == ahead[:, None]
+    responsibility = np.where(movable[neighbors] & same, 0.5, 1.0)
     ap, ad = agent_lines(
         positions, velocities, radii, neighbors, responsibility, time_horizon=time_horizon,
         dt=dt, margins=margins,
     )  # fmt: skip
-    aa = valid & (yields & ~ahead)[:, None]
+    # an agent with the right of way leaves the movable agents without it to avoid it
+    aa = valid & yields[:, None] & ~(ahead[:, None] & movable[neighbors] & ~same)
     oa = oa & yields[:, None]
     hard = op.shape[1]
     points = np.concatenate([op, ap], axis=1)
