@@ -33,6 +33,15 @@ hypothesis_settings.register_profile("ci", derandomize=True)
 hypothesis_settings.register_profile("explore", derandomize=False)
 hypothesis_settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
+# OpenBLAS's threads, one per core, cost far more than they give on the small solves the
+# suite runs, most of all beside another busy worker on the 2-core machine (`armatura face
+# solve` of 40 frames: 12-14 s with them, 2.5 s with one). One thread, here (numpy is not
+# imported yet) and in every command the tests start (they inherit the environment), unless
+# the shell sets a number; tests/app/test_demo.py measures the demo with the shell's setting.
+if "OPENBLAS_NUM_THREADS" not in os.environ:
+    os.environ["OPENBLAS_NUM_THREADS"] = "1"
+    os.environ["ARMATURA_TESTS_SET_OPENBLAS_NUM_THREADS"] = "1"
+
 # A shell without job control starts background jobs (`.ci/run &`) with SIGINT ignored, and
 # children inherit that: a Python child then never sees Ctrl-C, and the tests that press it
 # (`armatura view`, `serve`, `net simulate`) would wait on it. The suite runs as from a terminal.

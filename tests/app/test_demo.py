@@ -9,6 +9,7 @@ agents' clearance from the user's body, the camera's framing).
 from __future__ import annotations
 
 import json
+import os
 import re
 import resource
 import struct
@@ -35,12 +36,19 @@ AGENTS = 12
 
 @pytest.fixture(scope="module")
 def demo(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
-    """``armatura demo`` in a fresh folder, with its CPU time (its processes together)."""
+    """``armatura demo`` in a fresh folder, with its CPU time (its processes together), run
+    with the shell's OpenBLAS threads (not the one thread tests/conftest.py gives the rest)."""
     cwd = tmp_path_factory.mktemp("demo")
-    before = resource.getrusage(resource.RUSAGE_CHILDREN)
-    start = time.perf_counter()
-    done = run_cli("demo", cwd=cwd)
-    wall = time.perf_counter() - start
+    set_by_suite = os.environ.get("ARMATURA_TESTS_SET_OPENBLAS_NUM_THREADS") == "1"
+    threads = os.environ.pop("OPENBLAS_NUM_THREADS", None) if set_by_suite else None
+    try:
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        start = time.perf_counter()
+        done = run_cli("demo", cwd=cwd)
+        wall = time.perf_counter() - start
+    finally:
+        if threads is not None:
+            os.environ["OPENBLAS_NUM_THREADS"] = threads
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     assert done.returncode == 0, done.stderr
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)

@@ -2,11 +2,12 @@
 
 Four commands run once for the module (side by side): ``armatura vr trace`` + ``vr solve
 --view`` (the avatar with the trace's headset and controllers), ``armatura lipsync --view``
-(a face with morph targets), ``armatura convert BVH GLB --view`` and ``armatura demo --view``.
-Each written page is opened as ``armatura view PAGE.html`` serves it; three.js inside the page
-is the independent reference: the picture is drawn and moves, nothing is logged as an error,
-node world positions and morph weights equal ``armatura sample`` within 1e-4, and the tracker
-markers stand where the trace file (parsed here with the csv module) puts the devices.
+(a face with morph targets), ``armatura convert BVH GLB --view`` and ``armatura demo --view``
+(4 s of the room). Each written page is opened as ``armatura view PAGE.html`` serves it;
+three.js inside the page is the independent reference: the picture is drawn and moves,
+nothing is logged as an error, node world positions and morph weights equal ``armatura
+sample`` within 1e-4, and the tracker markers stand where the trace file (parsed here with
+the csv module) puts the devices.
 """
 
 from __future__ import annotations
@@ -57,8 +58,11 @@ def outputs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
         "hop": subprocess.Popen(
             _armatura("convert", str(HOP), "hop.glb", "--view"), cwd=out, env=env, **_PIPES
         ),
+        # 4 s of the room (the talker speaks from 1.2 s) and a small preview: the page is
+        # what is checked here; tests/app/test_demo.py runs the default demo
         "demo": subprocess.Popen(
-            _armatura("demo", "--out", "demo", "--view"), cwd=out, env=env, **_PIPES
+            _armatura("demo", "--out", "demo", "--view", "--duration", "4", "--fps", "6",
+                      "--size", "160x120"), cwd=out, env=env, **_PIPES,
         ),
     }  # fmt: skip
     pages = {}

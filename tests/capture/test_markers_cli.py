@@ -12,7 +12,7 @@ import numpy as np
 from armatura.anim.sample import sample
 from armatura.app.units import read_bvh_in_meters
 from armatura.io import bvh
-from armatura.io.c3d_files import read_c3d
+from armatura.io.c3d_files import MarkerTrajectories, read_c3d, write_c3d
 from armatura.skeleton.bone_map import find_bone_map
 from armatura.skeleton.fk import local_to_model
 from assets import TEST_DATA
@@ -44,12 +44,23 @@ def test_simulate_then_solve(tmp_path: Path) -> None:
     ib = [solved.skeleton.names.index(n) for n in names]
     mpjpe = np.linalg.norm(a[:, ia][..., :3, 3] - b[:, ib][..., :3, 3], axis=-1).mean()
     assert mpjpe < 0.02, mpjpe
-    # the same job through armatura batch: the same motion
+    # the same job through armatura batch: the same motion. Compared on one second of the
+    # simulated markers (the hop: gaps and noise as above), solved by both commands, so the
+    # full capture is solved once (the solve is most of this test's time)
+    short = tmp_path / "short"
+    short.mkdir()
+    write_c3d(short / "hop.c3d", MarkerTrajectories(markers.positions[760:880],
+                                                    markers.labels, markers.rate))  # fmt: skip
+    one = short / "hop.bvh"
+    done = run_cli("markers", "solve", str(short / "hop.c3d"), "--skeleton", str(HOP),
+                   "-o", str(one))  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert "120 frames from 40 markers" in done.stdout
     folder = tmp_path / "batch"
-    done = run_cli("batch", "markers-solve", str(tmp_path / "*.c3d"), "--out", str(folder),
+    done = run_cli("batch", "markers-solve", str(short / "*.c3d"), "--out", str(folder),
                    "--workers", "1", "--set", f"skeleton={HOP}")  # fmt: skip
     assert done.returncode == 0, done.stderr
-    assert (folder / "markers.bvh").read_bytes() == out.read_bytes()
+    assert (folder / "hop.bvh").read_bytes() == one.read_bytes()
 
 
 def test_solve_errors_leave_nothing(tmp_path: Path) -> None:
