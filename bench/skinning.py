@@ -183,8 +183,8 @@ def _smpl_sized(config: Config) -> list[Row]:
     name = f"skin_lbs SMPL-sized 6890 v x 24 j x {frames} poses"
     engines = (*ENGINES, "numba 1 thread") if "numba" in ENGINES else ENGINES
     mine = timed_engines(lambda: skin_lbs(p, j, w, pal), config, engines)
-    # into a reused buffer (out=), as the floors write theirs: a fresh result also pays the
-    # system for clearing new memory, about one write of the output
+    # into a reused buffer (out=), as the floors write theirs (under 32 MiB glibc hands the
+    # freed result back to the next call anyway: the two rows should agree)
     buffer = np.empty((frames, len(p), 3))
     reused = timed_engines(lambda: skin_lbs(p, j, w, pal, out=buffer), config, engines)
     mine.update({f"{engine}, out=": timed for engine, timed in reused.items()})

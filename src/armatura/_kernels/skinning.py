@@ -48,6 +48,8 @@ __all__ = [
     "lbs_points_batched_parallel",
     "lbs_points_parallel",
     "point_chunk",
+    "point_inputs",
+    "point_rows",
 ]
 
 
@@ -89,6 +91,50 @@ def point_chunk(frames: int) -> int:
     """Frames per chunk of :func:`lbs_points`' palette: 16, or 8 for batches of 8 frames or
     fewer (a chunk is computed whole, padding included)."""
     return 16 if frames > 8 else 8
+
+
+@jit
+def point_inputs(
+    positions: np.ndarray, joints: np.ndarray, weights: np.ndarray, kv: np.ndarray,
+    index: np.ndarray,
+) -> None:  # fmt: skip
+    """:func:`lbs_points`' per-vertex inputs from the rest mesh ``positions (V 3,)`` and the
+    ``joints`` / ``weights (V I,)``: ``kv (V W 4,)`` = ``w_vi (p_v, 1)`` and ``index (V W,)``
+    = ``j_vi``, the ``W - I`` padding slots (``W`` a multiple of four) weight 0 on joint 0."""
+    vertices = positions.size // 3
+    slots = joints.size // max(vertices, 1)
+    width = index.size // max(vertices, 1)
+    for v in range(vertices):
+        x, y, z = positions[3 * v], positions[3 * v + 1], positions[3 * v + 2]
+        for i in range(width):
+            e = v * width + i
+            if i < slots:
+                w = weights[v * slots + i]
+                index[e] = joints[v * slots + i]
+                kv[4 * e], kv[4 * e + 1], kv[4 * e + 2], kv[4 * e + 3] = w * x, w * y, w * z, w
+            else:
+                index[e] = 0
+                kv[4 * e], kv[4 * e + 1], kv[4 * e + 2], kv[4 * e + 3] = 0.0, 0.0, 0.0, 0.0
+
+
+@jit
+def point_rows(palette: np.ndarray, frames: int, joints: int, points: np.ndarray) -> None:
+    """:func:`lbs_points`' palette rows ``points (C J 4 k 3,)`` (``k`` frames per chunk):
+    ``[c, j, b, f, a] = palette[c k + f, j, a, b]``, zero past the last frame, from
+    ``palette (F J 4 4,)`` (or one palette ``(J 4 4,)`` for every frame)."""
+    per = joints * 16
+    given = palette.size // per  # F, or 1: the same palette every frame
+    chunk = point_chunk(frames)
+    chunks = (frames + chunk - 1) // chunk
+    for c in range(chunks):
+        for j in range(joints):
+            for b in range(4):
+                base = ((c * joints + j) * 4 + b) * chunk * 3
+                for f in range(chunk):
+                    frame = c * chunk + f
+                    src = (frame if given > 1 else 0) * per + j * 16 + b
+                    for a in range(3):
+                        points[base + 3 * f + a] = palette[src + 4 * a] if frame < frames else 0.0
 
 
 #: vertices per tile of :func:`lbs_points` (a tile of 16-frame rows: 12 KB, so that it and the

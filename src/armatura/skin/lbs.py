@@ -115,9 +115,9 @@ def skin_lbs(
 
     ``out``: a C-contiguous, writeable array of the result's shape and ``dtype`` that
     receives the skinned positions (and is returned), as numpy's ``out=``: a loop over a
-    dataset or a render loop reuses one buffer instead of having the system hand over (and
-    clear) fresh memory for every call, which for a large batch costs about as much as
-    writing the result once. It must not overlap the inputs.
+    dataset or a render loop reuses one buffer instead of having fresh memory for every call
+    (past 32 MiB, glibc's largest reused block, the system maps and clears new pages each
+    time: about as much again as writing the result). It must not overlap the inputs.
     """
     kind = out_dtype(dtype)
     inp = skin_inputs(positions, joints, weights, palette, normals)
@@ -192,15 +192,14 @@ def _compiled(
     out = np.empty((frames, count, 3), dtype=dtype) if into is None else into
     stream = _kernels.streaming(out.nbytes)  # outputs larger than the caches
     if pos.shape[0] == 1:
-        homogeneous = np.concatenate([pos[0], np.ones((count, 1))], axis=1)
-        slots = inp.joints.shape[1]
-        padded = -slots % 4  # the kernel takes slots in fours: pad with zero weights
-        kv = np.zeros((count, slots + padded, 4))
-        kv[:, :slots] = inp.weights[:, :, None] * homogeneous[:, None, :]
-        index = np.zeros((count, slots + padded), dtype=np.int32)
-        index[:, :slots] = inp.joints
-        points = _chunked_points(pal, int(family.point_chunk(frames)))
-        args: tuple[Any, ...] = (kv.reshape(-1), index.reshape(-1), points, out.reshape(-1))
+        width = -(-inp.joints.shape[1] // 4) * 4  # the kernel takes slots in fours
+        kv, index = np.empty(count * width * 4), np.empty(count * width, dtype=np.int32)
+        family.point_inputs(_kernels.flat(pos[0]), joints, weights, kv, index)
+        chunk = int(family.point_chunk(frames))
+        points = np.empty(-(-frames // chunk) * chunk * joint_count * 12)
+        family.point_rows(_kernels.flat(flat_batch(inp.palette, inp.batch, 3)), frames,
+                          joint_count, points)  # fmt: skip
+        args: tuple[Any, ...] = (kv, index, points, out.reshape(-1))
         _kernels.run(family, "lbs_points", work, *args, frames, stream, tail=(0, count))
     else:
         block = family.frame_block(joint_count, 12, frames)
@@ -217,17 +216,6 @@ def _compiled(
         _kernels.run(family, "lbs_normals", work, *args, stream, tail=(0, count))
         normal = normal.reshape(*inp.batch, count, 3)
     return (out.reshape(*inp.batch, count, 3) if into is None else into), normal
-
-
-def _chunked_points(pal: Float, chunk: int) -> Float:
-    """The palettes ``(F, J, 4, 4)`` as the point kernel's rows: flat ``(C, J, 4, chunk, 3)``,
-    ``[c, j, b, f, a] = pal[c * chunk + f, j, a, b]``, zero past the last frame."""
-    frames, joint_count = pal.shape[:2]
-    chunks = -(-frames // chunk)
-    padded = np.zeros((chunks * chunk, joint_count, 3, 4))
-    padded[:frames] = pal[:, :, :3, :]
-    rows = padded.reshape(chunks, chunk, joint_count, 3, 4).transpose(0, 2, 4, 1, 3)
-    return _kernels.flat(rows)
 
 
 def _spread(x: Float, batch: tuple[int, ...]) -> Float:
