@@ -11,7 +11,7 @@ import math
 import numpy as np
 
 from armatura.agents.comfort import Comfort, comfort
-from armatura.agents.run import CrowdRun, _rejoining, run
+from armatura.agents.run import CrowdRun, _members, _rejoining, run
 from armatura.agents.scenarios import scenario
 from armatura.agents.social import group_velocities
 
@@ -73,10 +73,10 @@ def test_rejoining_marks_the_member_left_behind() -> None:
     groups = np.array([0, 0, 1, 1, -1, 2, 2])
     seen = np.array([-1, -1, 1, 1, -1, -1, 2])  # pair 0 cut apart; pair 1 in sight; 6 sees 5
     to_goal = np.array([4.0, 1.0, 5.0, 2.0, 9.0, 6.0, 3.0])
-    got = _rejoining(groups, seen, to_goal, count=8)
+    got = _rejoining(seen, *_members(groups), to_goal, count=8)
     assert got is not None
     np.testing.assert_array_equal(got, [True, False, False, False, False, True, False, False])
-    assert _rejoining(groups, groups, to_goal, count=8) is None
+    assert _rejoining(groups, *_members(groups), to_goal, count=8) is None
 
 
 def test_gaze_slows_the_preferred_velocity_by_hand() -> None:

@@ -73,7 +73,7 @@ def test_agents_at_their_goals_make_way_for_a_boxed_in_walker() -> None:
 
 def test_a_member_whose_line_grazes_a_door_frame_walks_alone() -> None:
     from armatura.agents.navigation import Walkable
-    from armatura.agents.run import _in_sight
+    from armatura.agents.run import _in_sight, _members
 
     room = np.array([[-8.0, -8.0], [10.0, -8.0], [10.0, 8.0], [-8.0, 8.0]])
     wall = (np.array([[-0.2, 0.6], [0.2, 0.6], [0.2, 7.9], [-0.2, 7.9]]),
@@ -85,6 +85,6 @@ def test_a_member_whose_line_grazes_a_door_frame_walks_alone() -> None:
     p = np.array([[-0.6, 0.7], [2.0, -0.4], [-1.0, 0.3], [-1.0, -0.3]])
     centre = p[:2].mean(axis=0)
     assert 0.0 < float(walkable.segment_clearance(p[:1], centre[None])[0]) < 0.25
-    out = _in_sight(groups, p, np.full(4, 0.25), walkable)
+    out = _in_sight(groups, *_members(groups), p, np.full(4, 0.25), walkable)
     # the member by the frame walks its own path; the one through the door sees the centre
     np.testing.assert_array_equal(out, [-1, 0, 1, 1])

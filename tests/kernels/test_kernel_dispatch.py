@@ -238,27 +238,9 @@ def test_idle_core_does_not_count_this_process_s_own_busy_threads(
         stop.set()
         worker.join()
     assert seen >= 1
-    cores = os.cpu_count() or 1
-    loadavg = f"0.5 0.5 0.5 {cores}/100 1\n".encode()
-
-    class Proc:
-        def __init__(self, *_: object, **__: object) -> None:
-            pass
-
-        def __enter__(self) -> Proc:
-            return self
-
-        def __exit__(self, *_: object) -> None:
-            pass
-
-        def read(self) -> bytes:
-            return loadavg
-
-    real_open = open
-    monkeypatch.setattr(
-        "builtins.open",
-        lambda path, *a, **k: Proc() if path == "/proc/loadavg" else real_open(path, *a, **k),
-    )
+    running = _kernels._runnable()
+    assert running is not None and running >= 1  # this thread, at least
+    monkeypatch.setattr(_kernels, "_runnable", lambda: os.cpu_count() or 1)
     monkeypatch.setattr(_kernels, "_own_running", lambda: 1)
     assert _kernels.idle_core()  # cores running, one of them ours
     monkeypatch.setattr(_kernels, "_own_running", lambda: 0)

@@ -181,15 +181,23 @@ def idle_core() -> bool:
     This process's other running threads are not counted: right after a parallel kernel the
     thread pool's workers spin, waiting for more work, and would otherwise make every second
     call of a loop over a batch run on one thread."""
-    try:
-        with open("/proc/loadavg", "rb") as f:
-            running = int(f.read().split()[3].split(b"/")[0])
-    except (OSError, ValueError, IndexError):
+    running = _runnable()
+    if running is None:
         return True
     cores = os.cpu_count() or 1
     if running < cores:
         return True
     return running - _own_running() < cores
+
+
+def _runnable() -> int | None:
+    """Threads ready to run on the whole machine, the caller included (``/proc/loadavg``'s
+    fourth field), or None where it cannot be read."""
+    try:
+        with open("/proc/loadavg", "rb") as f:
+            return int(f.read().split()[3].split(b"/")[0])
+    except (OSError, ValueError, IndexError):
+        return None
 
 
 def _own_running() -> int:

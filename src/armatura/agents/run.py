@@ -275,9 +275,11 @@ def _mannered(
     if g is not None and scenario.groups is not None and np.any(scenario.groups >= 0):
         groups = scenario.groups
         if walkable is not None:
-            groups = _in_sight(groups, state.positions[:n], state.radii[:n], walkable)
+            member, label = _members(groups)
+            groups = _in_sight(groups, member, label, state.positions[:n], state.radii[:n],
+                               walkable)  # fmt: skip
             if g.rejoin:
-                right_of_way = _rejoining(scenario.groups, groups, to_goal, state.count)
+                right_of_way = _rejoining(groups, member, label, to_goal, state.count)
         crowd = _crowded(state.positions[:n], groups, g.crowded)
         slowdown = np.where(crowd, g.crowded_slowdown, g.max_slowdown)
         grouped = group_velocities(
@@ -303,27 +305,34 @@ def _mannered(
     return out, right_of_way
 
 
-def _rejoining(
-    groups: NDArray[np.int64], seen: NDArray[np.int64], to_goal: Float, count: int
-) -> NDArray[np.bool_] | None:
-    """``(count,)``: the members that a wall cuts off from their group (``seen`` -1 where
-    ``groups`` is not, :func:`_in_sight`) while another member is nearer its goal: the one
-    left behind at a door, its partner through. None when there are none. The others make
-    way for them (``right_of_way`` of :func:`armatura.agents.crowd.step`), as people let a
-    member of a group through to its companions; without it the crowd flowing past presses
-    such a member along the wall beside the door frame, and others take the door between
-    the two."""
-    cut = (groups >= 0) & (seen < 0)
-    if not np.any(cut):
-        return None
+def _members(groups: NDArray[np.int64]) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """The agents in a group (``groups >= 0``) and each one's group as ``0 .. G - 1``."""
     member = np.flatnonzero(groups >= 0)
     _, label = np.unique(groups[member], return_inverse=True)
+    return member, label
+
+
+def _rejoining(
+    seen: NDArray[np.int64],
+    member: NDArray[np.intp],
+    label: NDArray[np.intp],
+    to_goal: Float,
+    count: int,
+) -> NDArray[np.bool_] | None:
+    """``(count,)``: the members (``member``, their groups ``label``, :func:`_members`) that a
+    wall cuts off from their group (``seen`` -1, :func:`_in_sight`) while another member is
+    nearer its goal: the one left behind at a door, its partner through. None when there are
+    none. The others make way for them (``right_of_way`` of
+    :func:`armatura.agents.crowd.step`), as people let a member of a group through to its
+    companions; without it the crowd flowing past presses such a member along the wall
+    beside the door frame, and others take the door between the two."""
+    cut = seen[member] < 0
+    if not np.any(cut):
+        return None
     nearest = np.full(int(label.max()) + 1, np.inf)
     np.minimum.at(nearest, label, to_goal[member])
-    behind = np.zeros(len(groups), dtype=bool)
-    behind[member] = to_goal[member] > nearest[label]
     out = np.zeros(count, dtype=bool)
-    out[: len(groups)] = cut & behind
+    out[member] = cut & (to_goal[member] > nearest[label])
     return out if np.any(out) else None
 
 
@@ -356,13 +365,17 @@ def _crowded(positions: Float, groups: NDArray[np.int64], crowded: float) -> NDA
 
 
 def _in_sight(
-    groups: NDArray[np.int64], positions: Float, radii: Float, walkable: Walkable
+    groups: NDArray[np.int64],
+    member: NDArray[np.intp],
+    label: NDArray[np.intp],
+    positions: Float,
+    radii: Float,
+    walkable: Walkable,
 ) -> NDArray[np.int64]:
-    """``groups`` with -1 for members whose body could not walk straight to their group's
-    centroid: its segment there passes within the member's radius of a wall (a line through a
-    door that grazes its frame does not count: the member walks its path through the door)."""
-    member = groups >= 0
-    _, label = np.unique(groups[member], return_inverse=True)
+    """``groups`` with -1 for members (``member``, their groups ``label``: :func:`_members`)
+    whose body could not walk straight to their group's centroid: its segment there passes
+    within the member's radius of a wall (a line through a door that grazes its frame does
+    not count: the member walks its path through the door)."""
     count = np.bincount(label).astype(np.float64)
     centre = (
         np.stack([np.bincount(label, positions[member, c]) for c in (0, 1)], axis=-1)
@@ -370,7 +383,7 @@ def _in_sight(
     )
     clear = walkable.segment_clearance(positions[member], centre[label]) >= radii[member]
     out = groups.copy()
-    out[np.flatnonzero(member)[~clear]] = -1
+    out[member[~clear]] = -1
     return out
 
 

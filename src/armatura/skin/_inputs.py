@@ -111,10 +111,10 @@ def row_sums(weights: Float) -> Float:
     return sums
 
 
-def off_rows(weights: Float, tolerance: float, sums: Float | None = None) -> NDArray[np.bool_]:
-    """Rows whose sum misses 1 by more than ``tolerance`` per non-zero weight (at least one);
-    ``sums``: :func:`row_sums` of ``weights``, when already known."""
-    miss = np.abs((row_sums(weights) if sums is None else sums) - 1.0)
+def off_rows(weights: Float, tolerance: float, sums: Float) -> NDArray[np.bool_]:
+    """Rows whose sum (``sums``, :func:`row_sums`) misses 1 by more than ``tolerance`` per
+    non-zero weight (at least one)."""
+    miss = np.abs(sums - 1.0)
     if not miss.size or miss.max() <= tolerance:  # within the least tolerance: none is off
         return np.zeros(miss.shape, dtype=bool)
     nonzero = np.maximum(np.count_nonzero(weights, axis=-1), 1)
@@ -197,9 +197,11 @@ def skin_inputs(
     return SkinInputs(pos, j, w, pal, nrm, batch)
 
 
-def check_out(out: Any, shape: tuple[int, ...], kind: np.dtype[Any], inp: SkinInputs) -> None:
-    """``out=`` of a skinning function: an ndarray of ``shape`` and dtype ``kind``,
-    C-contiguous, writeable and apart from the inputs; ValidationError otherwise."""
+def check_out(out: Any, kind: np.dtype[Any], inp: SkinInputs) -> None:
+    """``out=`` of a skinning function: an ndarray of the positions' shape ``(*batch, V, 3)``
+    and dtype ``kind``, C-contiguous, writeable and apart from the inputs; ValidationError
+    otherwise."""
+    shape = (*inp.batch, inp.positions.shape[-2], 3)
     if not isinstance(out, np.ndarray):
         raise ValidationError(f"out: expected a numpy array, got {type(out).__name__}")
     if out.shape != shape or out.dtype != kind:

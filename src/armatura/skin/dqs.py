@@ -104,7 +104,7 @@ def skin_dqs(
         )
     inp = skin_inputs(positions, joints, weights, palette, normals, need_weight=True)
     if out is not None:
-        check_out(out, (*inp.batch, inp.positions.shape[-2], 3), kind, inp)
+        check_out(out, kind, inp)
     j, w = inp.joints, inp.weights
     pal = flat_batch(inp.palette, inp.batch, 3)  # (nb, J, 4, 4)
     rotation, pre = _rigid_parts(pal, scale, rigid_tolerance, inp.palette.shape[:-3])

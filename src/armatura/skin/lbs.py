@@ -122,7 +122,7 @@ def skin_lbs(
     kind = out_dtype(dtype)
     inp = skin_inputs(positions, joints, weights, palette, normals)
     if out is not None:
-        check_out(out, (*inp.batch, inp.positions.shape[-2], 3), kind, inp)
+        check_out(out, kind, inp)
     fast = _compiled(inp, kind, out)
     if fast is not None:
         points, normal = fast
@@ -182,7 +182,8 @@ def _compiled(
     work = frames * count
     if (family := _kernels.load("skinning", work)) is None:
         return None
-    pal = flat_batch(inp.palette, inp.batch, 3)
+    given = flat_batch(inp.palette, inp.batch, 3)  # (F or 1, J, 4, 4)
+    pal = given
     if pal.shape[0] != frames:  # one palette for many position sets: the kernels want F
         pal = np.broadcast_to(pal, (frames, *pal.shape[1:]))
     joint_count = pal.shape[1]
@@ -197,8 +198,7 @@ def _compiled(
         family.point_inputs(_kernels.flat(pos[0]), joints, weights, kv, index)
         chunk = int(family.point_chunk(frames))
         points = np.empty(-(-frames // chunk) * chunk * joint_count * 12)
-        family.point_rows(_kernels.flat(flat_batch(inp.palette, inp.batch, 3)), frames,
-                          joint_count, points)  # fmt: skip
+        family.point_rows(_kernels.flat(given), frames, joint_count, points)
         args: tuple[Any, ...] = (kv, index, points, out.reshape(-1))
         _kernels.run(family, "lbs_points", work, *args, frames, stream, tail=(0, count))
     else:

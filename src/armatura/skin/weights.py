@@ -55,7 +55,7 @@ def normalize_weights(weights: ArrayLike, *, tolerance: float = GLTF_WEIGHT_TOLE
             f"weights: row {tuple(int(k) for k in rows[0])} has no non-zero weight "
             f"({len(rows)} such rows); expected at least one influence per vertex"
         )
-    warn_sums(w, tolerance=tolerance, action="normalized", stacklevel=3)
+    warn_sums(w, tolerance=tolerance, action="normalized", stacklevel=3, sums=sums[..., 0])
     return w / sums
 
 
