@@ -12,8 +12,9 @@ branches) and a pose of ``T`` frames with random unit rotations. Peers:
 - pytransform3d's static ``TransformManager``, rebuilt and queried per frame (timed on a few
   frames, extrapolated).
 
-Ours runs under each engine (``[numba]``, ``[numba 1 thread]``, ``[numpy]``); the floors of the
-``(T, J, 4, 4)`` output measured in the same run are in the notes and in rows of their own
+Ours runs under each engine (``[numba]``, ``[numba 1 thread]``, ``[numpy]``), into a fresh result
+and into a reused buffer (``, out=``); the floors of the ``(T, J, 4, 4)`` output measured in the
+same run (writing into an allocated array) are in the notes and in rows of their own
 (``_kernel_rows``). ``fk_chain`` times :func:`armatura.skeleton.chain_to_model` over a clip.
 """
 
@@ -160,6 +161,11 @@ def _local_to_model(config: Config) -> list[Row]:
     name = f"fk local_to_model {frames}x{JOINTS}"
     engines = (*ENGINES, "numba 1 thread") if "numba" in ENGINES else ENGINES
     mine = timed_engines(lambda: local_to_model(skeleton, pose), config, engines)
+    # into a reused buffer (out=), as the floors write theirs: past 32 MiB (the full case's
+    # 40 MB) each fresh result is memory the system maps and clears anew
+    buffer = np.empty((frames, JOINTS, 4, 4))
+    reused = timed_engines(lambda: local_to_model(skeleton, pose, out=buffer), config, engines)
+    mine.update({f"{engine}, out=": timed for engine, timed in reused.items()})
     loop_frames = 100 if config.quick else 1_000
     manager_frames = 10 if config.quick else 50
     peers = [

@@ -146,6 +146,7 @@ def test_one_or_two_threads_and_any_calling_thread_give_identical_results(
     compiled: None, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     monkeypatch.setattr(_kernels, "PARALLEL", dict.fromkeys(_kernels.PARALLEL, 1))
+    monkeypatch.setattr(_kernels, "PREFAULT_BYTES", 0)  # its stores are overwritten
     monkeypatch.setattr(_kernels, "idle_core", lambda: True)
     if kernels.threads(2) < 2:
         pytest.skip("numba's pool has one thread on this machine")
@@ -212,6 +213,54 @@ def test_every_dispatch_reaches_its_kernel(compiled: None, monkeypatch: pytest.M
     workload(rng)
     for name in ("local_to_model", "lbs_points", "lbs_normals", "dqs", "hermite", "slerp"):
         assert name in called, (name, called)
+
+
+@pytest.mark.skipif(not compiled_available(), reason="numba not installed or switched off")
+def test_fresh_results_are_prefaulted_before_a_parallel_launch(
+    compiled: None, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A result the call allocates is mapped by the calling thread before a parallel kernel
+    writes it; a caller's ``out=`` buffer and one-thread launches are left alone."""
+    monkeypatch.setattr(_kernels, "PARALLEL", dict.fromkeys(_kernels.PARALLEL, 1))
+    monkeypatch.setattr(_kernels, "idle_core", lambda: True)
+    if kernels.threads(2) < 2:
+        pytest.skip("numba's pool has one thread on this machine")
+    seen: list[np.ndarray] = []
+    real = _kernels.prefault
+    monkeypatch.setattr(_kernels, "prefault", lambda out: (seen.append(out), real(out)))
+    rng = np.random.default_rng(4)
+    skeleton = Skeleton.from_offsets(["a", "b"], [-1, 0], rng.normal(size=(2, 3)))
+    q = rng.normal(size=(3000, 2, 4))
+    q /= np.linalg.norm(q, axis=-1, keepdims=True)
+    pose = Pose(np.zeros((3000, 2, 3)), q, np.ones((3000, 2, 3)))
+    result = local_to_model(skeleton, pose)
+    assert len(seen) == 1 and np.shares_memory(seen[0], result)
+    seen.clear()
+    local_to_model(skeleton, pose, out=np.empty((3000, 2, 4, 4)))
+    assert not seen
+    matrices = quat.as_matrix(q)
+    assert len(seen) == 1 and np.shares_memory(seen[0], matrices)
+    seen.clear()
+    kernels.threads(1)
+    try:
+        local_to_model(skeleton, pose)
+    finally:
+        kernels.threads(2)
+    assert not seen
+
+
+def test_prefault_stores_one_byte_per_page(monkeypatch: pytest.MonkeyPatch) -> None:
+    out = np.full(3 * 4096 // 8 + 5, np.pi)
+    monkeypatch.setattr(_kernels, "PREFAULT_BYTES", 0)
+    _kernels.prefault(out)
+    raw = out.view(np.uint8)
+    assert np.all(raw[::4096] == 0)
+    changed = np.flatnonzero(raw != np.full_like(out, np.pi).view(np.uint8))
+    assert set(changed.tolist()) <= set(range(0, raw.size, 4096))
+    small = np.full(10, np.pi)
+    monkeypatch.setattr(_kernels, "PREFAULT_BYTES", 1 << 20)
+    _kernels.prefault(small)  # below the size: untouched
+    assert np.all(small == np.pi)
 
 
 @pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="Linux's /proc is needed")

@@ -5,8 +5,10 @@ form with and without root frames."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from kernel_helpers import Engines
 
+import armatura._kernels as _kernels
 from armatura.math import quat, transform
 from armatura.skeleton import Pose, Skeleton, chain_to_model, local_to_model, model_rotations
 
@@ -60,6 +62,39 @@ def test_local_to_model_matches_numpy_and_matrix_products(
     got = engines.compare(lambda: local_to_model(skeleton, batched))
     assert got.shape == (7, 30, 31, 4, 4)
     engines.compare(lambda: local_to_model(skeleton))  # the rest pose, no batch
+
+
+def test_local_to_model_into_out(engines: Engines, rng: np.random.Generator) -> None:
+    """``out=`` receives what the call returns without it, under each engine, and is returned
+    (the caller's buffer is not prefaulted: only a result allocated by the call is)."""
+    skeleton = random_tree(rng, 31, roots=2)
+    pose = random_pose(rng, skeleton, (3, 250))
+
+    def into() -> np.ndarray:
+        out = np.full((3, 250, 31, 4, 4), np.nan)
+        assert local_to_model(skeleton, pose, out=out) is out
+        return out
+
+    got = engines.compare(into)
+    assert np.array_equal(got, local_to_model(skeleton, pose))
+
+
+def test_local_to_model_streaming_stores(
+    engines: Engines, rng: np.random.Generator, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Outputs larger than the caches are written with streaming stores (every size here,
+    with and without scale, into ``out=``): the same numbers as ordinary stores, to the bit,
+    and the product of matrices still."""
+    skeleton = random_tree(rng, 31, roots=2)
+    pose = random_pose(rng, skeleton, (333,))
+    unit = Pose(pose.translation, pose.rotation, np.ones_like(pose.scale))
+    plain = [local_to_model(skeleton, x) for x in (pose, unit)]
+    monkeypatch.setattr(_kernels, "STREAM_BYTES", 0)
+    for x, want in zip((pose, unit), plain, strict=True):
+        assert np.array_equal(engines.compare(lambda x=x: local_to_model(skeleton, x)), want)
+        out = np.full(want.shape, np.nan)
+        assert np.array_equal(local_to_model(skeleton, x, out=out), want)
+    assert np.allclose(plain[0], matrix_product_fk(skeleton, pose), atol=1e-12)
 
 
 def test_model_rotations(engines: Engines, rng: np.random.Generator) -> None:

@@ -98,6 +98,27 @@ def test_fk_wrong_joint_count() -> None:
         model_to_local(skel, np.zeros((3, 4, 4)))
 
 
+def test_fk_bad_out() -> None:
+    skeleton = Skeleton.from_offsets(["a", "b"], [-1, 0], [[0, 0, 0], [0, 1, 0]])
+    pose = Pose(np.zeros((5, 2, 3)), np.tile([0.0, 0.0, 0.0, 1.0], (5, 2, 1)), np.ones((5, 2, 3)))
+    cases = [
+        ([[0.0]], "out: expected a numpy array, got list"),
+        (np.empty((5, 2, 4)), r"expected a float64 array of shape \(5, 2, 4, 4\), got float64"),
+        (np.empty((5, 2, 4, 4), np.float32), "got float32"),
+        (np.empty((2, 5, 4, 4)).transpose(1, 0, 2, 3), "C-contiguous, writeable"),
+        (np.broadcast_to(np.eye(4), (5, 2, 4, 4)), "C-contiguous, writeable"),
+    ]
+    for out, message in cases:
+        with pytest.raises(ValidationError, match=message):
+            local_to_model(skeleton, pose, out=out)  # type: ignore[arg-type]
+    shared = np.zeros((5, 2, 4, 4))
+    overlapping = Pose(
+        shared[..., 0, :3], np.tile([0.0, 0.0, 0.0, 1.0], (5, 2, 1)), np.ones((5, 2, 3))
+    )
+    with pytest.raises(ValidationError, match="apart from the pose"):
+        local_to_model(skeleton, overlapping, out=shared)
+
+
 def test_pose_validation() -> None:
     with pytest.raises(ValidationError, match="share their leading shape"):
         Pose(np.zeros((2, 3)), np.zeros((3, 4)), np.ones((2, 3)))

@@ -43,6 +43,7 @@ __all__ = [
     "idle_core",
     "load",
     "parallel",
+    "prefault",
     "run",
     "streaming",
     "threads",
@@ -66,6 +67,11 @@ PARALLEL = {"rotations": 500_000, "fk": 200_000, "skinning": 400_000, "tracks": 
 #: the caches before anyone read them again; a smaller output (a game loop's frame) stays in
 #: cache for its reader
 STREAM_BYTES = 8 << 20
+
+#: a fresh output of at least this many bytes has its pages mapped by the calling thread
+#: before a parallel kernel writes it (:func:`prefault`)
+PREFAULT_BYTES = 1 << 20
+_PAGE = 4096
 
 _MISSING: Any = object()
 
@@ -241,17 +247,43 @@ def compiled_module(name: str) -> ModuleType | None:
     return mod
 
 
-def run(family: ModuleType, name: str, work: int, *args: Any, tail: tuple[int, ...] = ()) -> None:
+def run(
+    family: ModuleType,
+    name: str,
+    work: int,
+    *args: Any,
+    tail: tuple[int, ...] = (),
+    fresh: Sequence[np.ndarray] = (),
+) -> None:
     """Call kernel ``name`` of ``family``: its parallel driver ``name_parallel(*args,
     threads)`` (one contiguous part per thread) when ``work`` is large enough and
     :func:`parallel` allows, else the one-thread kernel ``name(*args, *tail)`` (``tail``:
-    e.g. the whole vertex range of the skinning kernels)."""
+    e.g. the whole vertex range of the skinning kernels). ``fresh``: the outputs the caller
+    has just allocated, mapped by :func:`prefault` before a parallel launch."""
     short = family.__name__.rsplit(".", 1)[-1]
     if work >= PARALLEL[short] and parallel():
+        for out in fresh:
+            prefault(out)
         parts = _state.numba.get_num_threads()  # type: ignore[union-attr]
         getattr(family, name + "_parallel")(*args, int(parts))
     else:
         getattr(family, name)(*args, *tail)
+
+
+def prefault(out: np.ndarray) -> None:
+    """Map the pages of a freshly allocated C-contiguous ``out`` of :data:`PREFAULT_BYTES` or
+    more from this thread: one store per 4 KiB page (its contents are to be overwritten).
+
+    Memory the system has just handed over has no pages yet; the first store to each one
+    maps it, and numpy asks for 2 MiB pages for large arrays. When a pool thread on another
+    core takes those first stores, the system may stop to gather free 2 MiB pages for it: a
+    40 MB forward kinematics output took 55-75 ms on two threads in the first several calls
+    of a process (4-6 ms afterwards, 5-8 ms on one thread). Mapped here first, the kernel
+    writes mapped memory; the stores themselves cost microseconds."""
+    if out.nbytes < PREFAULT_BYTES or not out.flags.c_contiguous:
+        return
+    flat_view = out.reshape(-1).view(np.uint8)
+    flat_view[::_PAGE] = 0
 
 
 def streaming(nbytes: int) -> bool:
@@ -291,5 +323,5 @@ def elementwise(
             return None
         args.append(flat(arr))
     out = np.empty((*batch, *element))
-    run(family, name, count, *args, out.reshape(-1))
+    run(family, name, count, *args, out.reshape(-1), fresh=(out,))
     return out

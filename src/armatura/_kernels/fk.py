@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from armatura._kernels._numba import bounds, jit, jit_parallel, prange
+from armatura._kernels._numba import bounds, jit, jit_parallel, prange, store_fence, stream_store
 from armatura._kernels.rotations import _product, _rotated
 
 __all__ = [
@@ -27,12 +27,16 @@ __all__ = [
 @jit
 def local_to_model(
     parents: np.ndarray, rotation: np.ndarray, translation: np.ndarray, scale: np.ndarray,
-    out: np.ndarray,
+    out: np.ndarray, stream: bool,
 ) -> None:  # fmt: skip
-    """``model[j] = model[parent[j]] @ T[j] @ R[j] @ S[j]``; ``scale`` empty for unit scale."""
+    """``model[j] = model[parent[j]] @ T[j] @ R[j] @ S[j]``; ``scale`` empty for unit scale.
+    Each frame's top three rows are composed in a small buffer (a parent's rows are read
+    from there), then written out with the constant bottom row; ``stream``: by streaming
+    stores (:func:`~armatura._kernels._numba.stream_store`)."""
     joints = parents.size
     frames = out.size // (16 * joints)
     scaled = scale.size > 0
+    buf = np.empty(12 * joints)
     for f in range(frames):
         for j in range(joints):
             r = 4 * (f * joints + j)
@@ -52,28 +56,45 @@ def local_to_model(
                 l20, l21, l22 = l20 * sx, l21 * sy, l22 * sz
             t = 3 * (f * joints + j)
             l03, l13, l23 = translation[t], translation[t + 1], translation[t + 2]
-            o = 16 * (f * joints + j)
+            o = 12 * j
             p = parents[j]
             if p < 0:
-                out[o], out[o + 1], out[o + 2], out[o + 3] = l00, l01, l02, l03
-                out[o + 4], out[o + 5], out[o + 6], out[o + 7] = l10, l11, l12, l13
-                out[o + 8], out[o + 9], out[o + 10], out[o + 11] = l20, l21, l22, l23
+                buf[o], buf[o + 1], buf[o + 2], buf[o + 3] = l00, l01, l02, l03
+                buf[o + 4], buf[o + 5], buf[o + 6], buf[o + 7] = l10, l11, l12, l13
+                buf[o + 8], buf[o + 9], buf[o + 10], buf[o + 11] = l20, l21, l22, l23
             else:
-                q = 16 * (f * joints + p)
+                q = 12 * p
                 for row in range(3):
                     e = q + 4 * row
-                    a0, a1, a2, a3 = out[e], out[e + 1], out[e + 2], out[e + 3]
-                    out[o + 4 * row] = a0 * l00 + a1 * l10 + a2 * l20
-                    out[o + 4 * row + 1] = a0 * l01 + a1 * l11 + a2 * l21
-                    out[o + 4 * row + 2] = a0 * l02 + a1 * l12 + a2 * l22
-                    out[o + 4 * row + 3] = a0 * l03 + a1 * l13 + a2 * l23 + a3
-            out[o + 12], out[o + 13], out[o + 14], out[o + 15] = 0.0, 0.0, 0.0, 1.0
+                    a0, a1, a2, a3 = buf[e], buf[e + 1], buf[e + 2], buf[e + 3]
+                    buf[o + 4 * row] = a0 * l00 + a1 * l10 + a2 * l20
+                    buf[o + 4 * row + 1] = a0 * l01 + a1 * l11 + a2 * l21
+                    buf[o + 4 * row + 2] = a0 * l02 + a1 * l12 + a2 * l22
+                    buf[o + 4 * row + 3] = a0 * l03 + a1 * l13 + a2 * l23 + a3
+        base = 16 * f * joints
+        if stream:
+            for j in range(joints):
+                o, b = base + 16 * j, 12 * j
+                for k in range(12):
+                    stream_store(out, o + k, buf[b + k])
+                stream_store(out, o + 12, 0.0)
+                stream_store(out, o + 13, 0.0)
+                stream_store(out, o + 14, 0.0)
+                stream_store(out, o + 15, 1.0)
+        else:
+            for j in range(joints):
+                o, b = base + 16 * j, 12 * j
+                for k in range(12):
+                    out[o + k] = buf[b + k]
+                out[o + 12], out[o + 13], out[o + 14], out[o + 15] = 0.0, 0.0, 0.0, 1.0
+    if stream:
+        store_fence()
 
 
 @jit_parallel
 def local_to_model_parallel(
     parents: np.ndarray, rotation: np.ndarray, translation: np.ndarray, scale: np.ndarray,
-    out: np.ndarray, parts: int,
+    out: np.ndarray, stream: bool, parts: int,
 ) -> None:  # fmt: skip
     joints = parents.size
     n = out.size // (16 * joints)
@@ -86,6 +107,7 @@ def local_to_model_parallel(
             translation[3 * joints * lo : 3 * joints * hi],
             part_scale,
             out[16 * joints * lo : 16 * joints * hi],
+            stream,
         )
 
 

@@ -89,12 +89,18 @@ def _fk_block(
     out[..., 3, 3] = 1.0
 
 
-def local_to_model(skeleton: Skeleton, pose: Pose | None = None) -> Float:
+def local_to_model(
+    skeleton: Skeleton, pose: Pose | None = None, *, out: np.ndarray | None = None
+) -> Float:
     """Model-space matrices ``(..., J, 4, 4)`` of every joint of ``pose`` (default: rest).
 
     ``model[j] = model[parent[j]] @ T[j] @ R[j] @ S[j]``. The loop runs over joints; frames
     (any batch shape) are the last axis of a structure-of-arrays layout, so each step is a
     handful of contiguous array operations, done in cache-sized blocks of frames.
+
+    ``out``: a float64 C-contiguous array of the result's shape to write into (returned): a
+    loop over clips reuses one buffer instead of fresh memory per call (past 32 MiB each
+    fresh result is memory the system maps and clears anew).
     """
     pose = skeleton.rest if pose is None else pose
     if not isinstance(pose, Pose):
@@ -109,19 +115,22 @@ def local_to_model(skeleton: Skeleton, pose: Pose | None = None) -> Float:
     rotation = pose.rotation.reshape(n, j_count, 4)
     translation = pose.translation.reshape(n, j_count, 3)
     scale = None if np.all(pose.scale == 1.0) else pose.scale.reshape(n, j_count, 3)
-    result = np.empty((n, j_count, 4, 4))
-    if _compiled(skeleton.parents, n, rotation, translation, scale, result):
-        return result.reshape(*batch, j_count, 4, 4)
-    for start in range(0, n, BLOCK):  # blocks of frames, not a loop per frame
-        stop = start + BLOCK
-        _fk_block(
-            skeleton.parents,
-            rotation[start:stop],
-            translation[start:stop],
-            None if scale is None else scale[start:stop],
-            result[start:stop],
-        )
-    return result.reshape(*batch, j_count, 4, 4)
+    if out is None:
+        result = np.empty((n, j_count, 4, 4))
+    else:
+        _check_out(out, (*batch, j_count, 4, 4), pose)
+        result = out.reshape(n, j_count, 4, 4)
+    if not _compiled(skeleton.parents, n, rotation, translation, scale, result, out is None):
+        for start in range(0, n, BLOCK):  # blocks of frames, not a loop per frame
+            stop = start + BLOCK
+            _fk_block(
+                skeleton.parents,
+                rotation[start:stop],
+                translation[start:stop],
+                None if scale is None else scale[start:stop],
+                result[start:stop],
+            )
+    return result.reshape(*batch, j_count, 4, 4) if out is None else out
 
 
 def _compiled(
@@ -131,16 +140,35 @@ def _compiled(
     translation: Float,
     scale: Float | None,
     out: Float,
+    fresh: bool,
 ) -> bool:
-    """:func:`local_to_model` by the compiled kernel into ``out``; False for the numpy path."""
+    """:func:`local_to_model` by the compiled kernel into ``out`` (``fresh``: just allocated
+    here); False for the numpy path."""
     work = n * len(parents)
     if (family := _kernels.load("fk", work)) is None:
         return False
     scl = np.empty(0) if scale is None else _kernels.flat(scale)
     par = _kernels.flat(parents, np.int32)
     flats = (_kernels.flat(rotation), _kernels.flat(translation), scl, out.reshape(-1))
-    _kernels.run(family, "local_to_model", work, par, *flats)
+    stream = _kernels.streaming(out.nbytes)
+    _kernels.run(family, "local_to_model", work, par, *flats, stream,
+                 fresh=(out,) if fresh else ())  # fmt: skip
     return True
+
+
+def _check_out(out: object, shape: tuple[int, ...], pose: Pose) -> None:
+    """``out=`` of :func:`local_to_model`: a float64 ndarray of ``shape``, C-contiguous,
+    writeable and apart from the pose's arrays; ValidationError otherwise."""
+    if not isinstance(out, np.ndarray):
+        raise ValidationError(f"out: expected a numpy array, got {type(out).__name__}")
+    if out.shape != shape or out.dtype != np.float64:
+        raise ValidationError(
+            f"out: expected a float64 array of shape {shape}, got {out.dtype} {out.shape}"
+        )
+    if not out.flags.c_contiguous or not out.flags.writeable:
+        raise ValidationError("out: expected a C-contiguous, writeable array")
+    if any(np.may_share_memory(out, a) for a in (pose.rotation, pose.translation, pose.scale)):
+        raise ValidationError("out: expected an array apart from the pose (it overlaps it)")
 
 
 def model_positions(skeleton: Skeleton, pose: Pose | None = None) -> Float:
@@ -215,7 +243,8 @@ def model_rotations(skeleton: Skeleton, rotation: ArrayLike) -> Float:
     if (family := _kernels.load("fk", work)) is not None:
         out = np.empty(r.shape)
         par = _kernels.flat(skeleton.parents, np.int32)
-        _kernels.run(family, "model_rotations", work, par, _kernels.flat(r), out.reshape(-1))
+        _kernels.run(family, "model_rotations", work, par, _kernels.flat(r), out.reshape(-1),
+                     fresh=(out,))  # fmt: skip
         return out
     out = np.array(r, dtype=np.float64, copy=True)
     for j, p in enumerate(skeleton.parents.tolist()):
@@ -296,7 +325,8 @@ def chain_to_model(
         none = np.empty(0)
         args = [_kernels.flat(a) if a is not None else none for a in (r, o, rr, rp)]
         outs = (rot.reshape(-1), pos.reshape(-1))
-        _kernels.run(family, "chain_to_model", work, _kernels.flat(par, np.int32), *args, *outs)
+        _kernels.run(family, "chain_to_model", work, _kernels.flat(par, np.int32), *args, *outs,
+                     fresh=outs)  # fmt: skip
         return rot, pos
     for k, p in enumerate(par):
         if p >= 0:
