@@ -249,6 +249,53 @@ def test_fresh_results_are_prefaulted_before_a_parallel_launch(
     assert not seen
 
 
+def test_aligned_tables() -> None:
+    """The kernels' tables start on a cache line, whatever numpy's allocator returns."""
+    for count in (0, 1, 7, 1000):
+        for kind in (np.float64, np.int32, np.float32):
+            arr = _kernels.aligned(count, kind)
+            assert arr.shape == (count,) and arr.dtype == kind
+            assert arr.flags.writeable and arr.flags.c_contiguous
+            assert count == 0 or arr.ctypes.data % _kernels.ALIGN == 0  # empty: no data
+    source = np.arange(24.0).reshape(2, 3, 4).transpose(2, 0, 1)  # not contiguous
+    got = _kernels.flat_aligned(source)
+    assert got.ctypes.data % _kernels.ALIGN == 0
+    assert np.array_equal(got, np.ascontiguousarray(source).reshape(-1))
+    assert _kernels.flat_aligned(got) is not None and np.shares_memory(
+        _kernels.flat_aligned(got), got
+    )
+    assert _kernels.flat_aligned(np.arange(5), np.float64).dtype == np.float64
+
+
+@pytest.mark.skipif(not compiled_available(), reason="numba not installed or switched off")
+def test_skinning_kernels_read_aligned_palettes(
+    compiled: None, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The palette tables every skinning kernel reads by vector loads start on a cache line."""
+    seen: dict[str, list[int]] = {}
+    real = _kernels.run
+
+    def spy(family: object, name: str, *args: object, **kw: object) -> None:
+        seen[name] = [a.ctypes.data % _kernels.ALIGN for a in args if isinstance(a, np.ndarray)]
+        real(family, name, *args, **kw)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(_kernels, "run", spy)
+    rng = np.random.default_rng(6)
+    points = rng.normal(size=(300, 3))
+    joints = rng.integers(0, 5, (300, 4)).astype(np.int32)
+    weights = rng.dirichlet(np.ones(4), 300)
+    pal = np.broadcast_to(np.eye(4), (80, 5, 4, 4)).copy()
+    pal[:, :, :3, 3] = rng.normal(size=(80, 5, 3))
+    skin_lbs(points, joints, weights, pal)
+    kv, _, table = seen["lbs_points"][:3]
+    assert kv == 0 and table == 0
+    moving = points + rng.normal(scale=0.01, size=(80, 300, 3))
+    skin_lbs(moving, joints, weights, pal, normals=points)
+    assert seen["lbs_points_batched"][3] == 0 and seen["lbs_normals"][3] == 0
+    skin_dqs(points, joints, weights, pal)
+    assert seen["dqs"][0] == 0
+
+
 def test_prefault_stores_one_byte_per_page(monkeypatch: pytest.MonkeyPatch) -> None:
     out = np.full(3 * 4096 // 8 + 5, np.pi)
     monkeypatch.setattr(_kernels, "PREFAULT_BYTES", 0)

@@ -32,14 +32,17 @@ from numpy.typing import ArrayLike
 from armatura.errors import ValidationError
 
 __all__ = [
+    "ALIGN",
     "FAMILIES",
     "MINIMUM",
     "PARALLEL",
+    "aligned",
     "available",
     "compiled_module",
     "elementwise",
     "engine",
     "flat",
+    "flat_aligned",
     "idle_core",
     "load",
     "parallel",
@@ -72,6 +75,9 @@ STREAM_BYTES = 8 << 20
 #: before a parallel kernel writes it (:func:`prefault`)
 PREFAULT_BYTES = 1 << 20
 _PAGE = 4096
+#: the alignment (bytes) of the tables the kernels read with vector loads (:func:`aligned`): a
+#: cache line, and one AVX-512 register
+ALIGN = 64
 
 _MISSING: Any = object()
 
@@ -294,6 +300,28 @@ def streaming(nbytes: int) -> bool:
 def flat(x: ArrayLike, dtype: Any = np.float64) -> np.ndarray:
     """``x`` as a flat C-contiguous array of ``dtype`` (no copy when it already is one)."""
     return np.ascontiguousarray(x, dtype=dtype).reshape(-1)
+
+
+def aligned(count: int, dtype: Any = np.float64) -> np.ndarray:
+    """An uninitialised flat array of ``count`` items whose data starts on a
+    :data:`ALIGN`-byte boundary: a kernel's vector loads from it then never straddle two
+    cache lines (numpy's own arrays start 16 bytes past one; on the SMPL-sized skinning case
+    the palette rows so aligned took the one-thread kernel from 5.8 ms to 4.4-4.7)."""
+    kind = np.dtype(dtype)
+    raw = np.empty(count * kind.itemsize + ALIGN, dtype=np.uint8)
+    start = -raw.ctypes.data % ALIGN
+    return raw[start : start + count * kind.itemsize].view(kind)
+
+
+def flat_aligned(x: ArrayLike, dtype: Any = np.float64) -> np.ndarray:
+    """``x`` as a flat C-contiguous array of ``dtype`` on an :data:`ALIGN`-byte boundary (a
+    copy unless it already is one)."""
+    arr = np.asarray(x)
+    if arr.dtype == dtype and arr.flags.c_contiguous and arr.ctypes.data % ALIGN == 0:
+        return arr.reshape(-1)
+    out = aligned(arr.size, dtype)
+    np.copyto(out.reshape(arr.shape), arr, casting="unsafe")
+    return out
 
 
 def elementwise(

@@ -161,7 +161,7 @@ def _compiled(
     stretch = np.empty(0)
     if pre is not None:
         table = np.moveaxis(pre.reshape(pre.shape[0], joint_count, 9), 0, -1)
-        stretch = _kernels.flat(np.broadcast_to(table, (joint_count, 9, frames)))
+        stretch = _kernels.flat_aligned(np.broadcast_to(table, (joint_count, 9, frames)))
     w = inp.weights
     pivot = inp.joints[np.arange(count), np.argmax(w, axis=1)]
     pos = _kernels.flat(flat_batch(inp.positions, inp.batch, 2))
@@ -172,7 +172,7 @@ def _compiled(
     normal = np.empty((frames, count, 3) if inp.normals is not None else 0, dtype=dtype)
     block = family.frame_block(joint_count, 8 + (9 if pre is not None else 0), frames)
     args = (
-        _kernels.flat(dual), stretch, _kernels.flat(inp.joints, np.int32), _kernels.flat(w),
+        _kernels.flat_aligned(dual), stretch, _kernels.flat(inp.joints, np.int32), _kernels.flat(w),
         _kernels.flat(pivot, np.int32), pos, nrm, out.reshape(-1), normal.reshape(-1),
         frames, block,
     )  # fmt: skip

@@ -194,23 +194,27 @@ def _compiled(
     stream = _kernels.streaming(out.nbytes)  # outputs larger than the caches
     if pos.shape[0] == 1:
         width = -(-inp.joints.shape[1] // 4) * 4  # the kernel takes slots in fours
-        kv, index = np.empty(count * width * 4), np.empty(count * width, dtype=np.int32)
+        kv, index = _kernels.aligned(count * width * 4), np.empty(count * width, dtype=np.int32)
         family.point_inputs(_kernels.flat(pos[0]), joints, weights, kv, index)
         chunk = int(family.point_chunk(frames))
-        points = np.empty(-(-frames // chunk) * chunk * joint_count * 12)
+        points = _kernels.aligned(-(-frames // chunk) * chunk * joint_count * 12)
         family.point_rows(_kernels.flat(given), frames, joint_count, points)
         args: tuple[Any, ...] = (kv, index, points, out.reshape(-1))
         _kernels.run(family, "lbs_points", work, *args, frames, stream, tail=(0, count))
     else:
         block = family.frame_block(joint_count, 12, frames)
-        table = _kernels.flat(pal[:, :, :3, :].reshape(frames, joint_count, 12).transpose(1, 2, 0))
+        table = _kernels.flat_aligned(
+            pal[:, :, :3, :].reshape(frames, joint_count, 12).transpose(1, 2, 0)
+        )
         args = (_kernels.flat(pos), joints, weights, table, out.reshape(-1), frames, block)
         _kernels.run(family, "lbs_points_batched", work, *args, stream, tail=(0, count))
     normal = None
     if inp.normals is not None:
         nrm = flat_batch(inp.normals, inp.batch, 2)
         block = family.frame_block(joint_count, 9, frames)
-        table = _kernels.flat(pal[:, :, :3, :3].reshape(frames, joint_count, 9).transpose(1, 2, 0))
+        table = _kernels.flat_aligned(
+            pal[:, :, :3, :3].reshape(frames, joint_count, 9).transpose(1, 2, 0)
+        )
         normal = np.empty((frames, count, 3), dtype=dtype)
         args = (_kernels.flat(nrm), joints, weights, table, normal.reshape(-1), frames, block)
         _kernels.run(family, "lbs_normals", work, *args, stream, tail=(0, count))
