@@ -241,6 +241,16 @@ def test_fresh_results_are_prefaulted_before_a_parallel_launch(
     matrices = quat.as_matrix(q)
     assert len(seen) == 1 and np.shares_memory(seen[0], matrices)
     seen.clear()
+    points = rng.normal(size=(100, 3))
+    joints = rng.integers(0, 2, (100, 2)).astype(np.int32)
+    weights = rng.dirichlet(np.ones(2), 100)
+    pal = local_to_model(skeleton, pose)[:200]
+    seen.clear()
+    skinned = skin_lbs(points, joints, weights, pal)
+    assert len(seen) == 1 and np.shares_memory(seen[0], skinned)
+    seen.clear()
+    skin_lbs(points, joints, weights, pal, out=np.empty((200, 100, 3)))
+    assert not seen
     kernels.threads(1)
     try:
         local_to_model(skeleton, pose)

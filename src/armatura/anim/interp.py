@@ -137,9 +137,9 @@ def _compiled(track: Track, kind: str, k: np.ndarray, alpha: Float) -> Float | N
     keys = _kernels.flat(track.values)
     args = (_kernels.flat(k, np.int64), _kernels.flat(alpha), out.reshape(-1))
     if kind == "hermite":
-        _kernels.run(family, "hermite", work, track.times, keys, *args)
+        _kernels.run(family, "hermite", work, track.times, keys, *args, fresh=(out,))
     else:
-        _kernels.run(family, "linear", work, keys, *args)
+        _kernels.run(family, "linear", work, keys, *args, fresh=(out,))
     return out
 
 

@@ -177,7 +177,8 @@ def _compiled(
         frames, block,
     )  # fmt: skip
     stream = _kernels.streaming(out.nbytes)  # outputs larger than the caches
-    _kernels.run(family, "dqs", work, *args, stream, tail=(0, count))
+    fresh = (normal,) if into is not None else (out, normal)  # a caller's out= is left alone
+    _kernels.run(family, "dqs", work, *args, stream, tail=(0, count), fresh=fresh)
     skinned = out.reshape(*inp.batch, count, 3) if into is None else into
     if inp.normals is None:
         return skinned, None

@@ -192,6 +192,7 @@ def _compiled(
     pos = flat_batch(inp.positions, inp.batch, 2)
     out = np.empty((frames, count, 3), dtype=dtype) if into is None else into
     stream = _kernels.streaming(out.nbytes)  # outputs larger than the caches
+    fresh = (out,) if into is None else ()  # a caller's out= buffer is left alone
     if pos.shape[0] == 1:
         width = -(-inp.joints.shape[1] // 4) * 4  # the kernel takes slots in fours
         kv, index = _kernels.aligned(count * width * 4), np.empty(count * width, dtype=np.int32)
@@ -200,14 +201,16 @@ def _compiled(
         points = _kernels.aligned(-(-frames // chunk) * chunk * joint_count * 12)
         family.point_rows(_kernels.flat(given), frames, joint_count, points)
         args: tuple[Any, ...] = (kv, index, points, out.reshape(-1))
-        _kernels.run(family, "lbs_points", work, *args, frames, stream, tail=(0, count))
+        _kernels.run(family, "lbs_points", work, *args, frames, stream, tail=(0, count),
+                     fresh=fresh)  # fmt: skip
     else:
         block = family.frame_block(joint_count, 12, frames)
         table = _kernels.flat_aligned(
             pal[:, :, :3, :].reshape(frames, joint_count, 12).transpose(1, 2, 0)
         )
         args = (_kernels.flat(pos), joints, weights, table, out.reshape(-1), frames, block)
-        _kernels.run(family, "lbs_points_batched", work, *args, stream, tail=(0, count))
+        _kernels.run(family, "lbs_points_batched", work, *args, stream, tail=(0, count),
+                     fresh=fresh)  # fmt: skip
     normal = None
     if inp.normals is not None:
         nrm = flat_batch(inp.normals, inp.batch, 2)
@@ -217,7 +220,8 @@ def _compiled(
         )
         normal = np.empty((frames, count, 3), dtype=dtype)
         args = (_kernels.flat(nrm), joints, weights, table, normal.reshape(-1), frames, block)
-        _kernels.run(family, "lbs_normals", work, *args, stream, tail=(0, count))
+        _kernels.run(family, "lbs_normals", work, *args, stream, tail=(0, count),
+                     fresh=(normal,))  # fmt: skip
         normal = normal.reshape(*inp.batch, count, 3)
     return (out.reshape(*inp.batch, count, 3) if into is None else into), normal
 
