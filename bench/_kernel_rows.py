@@ -11,6 +11,12 @@ output's size and dtype:
   product rate (numpy's BLAS on a 1000 x 1000 product, all cores).
 
 ``x/write`` is ours divided by the write floor: within 3x means ``x/write <= 3``.
+
+Ours and the floors are the best of up to :data:`REPEATS` calls (within the run's time
+budget), not the five of the peers: a call of a few milliseconds on the shared 2-core
+machine swings by a fifth from one second to the next (a 1000 x 1000 matrix product ran at
+30 to 46 GFLOP/s within ten seconds), and the best of five often missed a quiet moment for
+one side of a ratio and found one for the other.
 """
 
 from __future__ import annotations
@@ -31,6 +37,8 @@ def _engines() -> tuple[str, ...]:
 
 
 ENGINES = _engines()
+#: the most calls ours and the floors are timed over (each a best of these, within the budget)
+REPEATS = 20
 _GEMM: list[float] = []
 
 
@@ -52,8 +60,9 @@ class Floors:
         out = np.empty(shape, dtype=dtype)
         source = np.ones(shape, dtype=dtype)
         self.nbytes = out.nbytes
-        self.write = best_of(lambda: out.fill(0.5), config).seconds
-        self.copy = best_of(lambda: np.copyto(out, source), config).seconds
+        repeats = _repeats(config)
+        self.write = best_of(lambda: out.fill(0.5), config, repeats=repeats).seconds
+        self.copy = best_of(lambda: np.copyto(out, source), config, repeats=repeats).seconds
         self.gemm = madds / gemm_rate(config) if madds else None
 
     def note(self, ours: float) -> str:
@@ -64,6 +73,10 @@ class Floors:
         if self.gemm is not None:
             text += f", gemm {self.gemm * 1e3:.2f} ms"
         return text
+
+
+def _repeats(config: Config) -> int:
+    return config.repeats if config.quick else max(config.repeats, REPEATS)
 
 
 def floors(config: Config, out: np.ndarray, madds: float = 0) -> Floors:
@@ -82,7 +95,7 @@ def timed_engines(
         if single:
             kernels.threads(1)
         try:
-            out[engine] = best_of(fn, config)
+            out[engine] = best_of(fn, config, repeats=_repeats(config))
         finally:
             kernels.threads(count)
             kernels.use("auto")

@@ -78,7 +78,10 @@ def best_of(fn: Callable[[], Any], config: Config, *, repeats: int | None = None
     """One warm-up call of ``fn``, then the best of up to ``repeats`` timed calls.
 
     The warm-up is timed too; if it shows that the repeats would take longer than
-    ``config.budget_s``, fewer are run (never fewer than one).
+    ``config.budget_s``, fewer are run (never fewer than one). The garbage collector runs
+    once before the warm-up and is off during the timed calls, as in :mod:`timeit` (a
+    collection before every call, as here before, walked every object of the benchmark
+    process and left the caches cold for the next call: 0.4-0.5 ms on a 3 ms skinning call).
     """
     want = config.repeats if repeats is None else repeats
     gc.collect()
@@ -87,11 +90,16 @@ def best_of(fn: Callable[[], Any], config: Config, *, repeats: int | None = None
     warm = time.perf_counter() - start
     runs = max(1, min(want, math.floor(config.budget_s / max(warm, 1e-9))))
     best = math.inf
-    for _ in range(runs):
-        gc.collect()
-        start = time.perf_counter()
-        result = fn()
-        best = min(best, time.perf_counter() - start)
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        for _ in range(runs):
+            start = time.perf_counter()
+            result = fn()
+            best = min(best, time.perf_counter() - start)
+    finally:
+        if enabled:
+            gc.enable()
     return Timed(best, runs, result)
 
 
