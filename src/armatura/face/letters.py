@@ -160,6 +160,39 @@ def _compile(table: str) -> MappingProxyType[str, tuple[_Rule, ...]]:
 
 RULES = _compile(_RULES)
 
+
+_Candidate = tuple[re.Pattern[str] | None, str, re.Pattern[str] | None, tuple[str, ...]]
+
+
+def _by_next(
+    rules: MappingProxyType[str, tuple[_Rule, ...]],
+) -> dict[str, dict[str, tuple[_Candidate, ...]]]:
+    """Each letter's rules that can match before each next character (a-z or the word's end):
+    a one-letter group always, a longer one only when its second letter is that character;
+    in the table's order, so the first match is the same. An empty context is None (nothing
+    to test: a search for an empty left context would scan the word up to the letter)."""
+    ahead = "abcdefghijklmnopqrstuvwxyz "
+
+    def candidate(rule: _Rule) -> _Candidate:
+        left, group, right, phonemes = rule
+        return (
+            None if left.pattern == "(?:)$" else left,
+            group,
+            None if right.pattern == "" else right,
+            phonemes,
+        )
+
+    return {
+        letter: {
+            d: tuple(candidate(r) for r in group_rules if len(r[1]) == 1 or r[1][1] == d)
+            for d in ahead
+        }
+        for letter, group_rules in rules.items()
+    }
+
+
+_BY_NEXT = _by_next(RULES)
+
 _FINAL_STRESS = ("ee", "eer", "oon", "oo", "ique", "ette", "esque", "ade")
 _PENULT_STRESS = ("tion", "sion", "cian", "tial", "cial", "tious", "cious", "ic", "ics")
 _REDUCIBLE = frozenset(("AE", "AA", "AO", "EH"))
@@ -183,11 +216,11 @@ def _apply(letters: str) -> list[tuple[int, str]]:
     out: list[tuple[int, str]] = []
     i = 1
     while i < len(padded) - 1:
-        for left, group, right, phonemes in RULES[padded[i]]:
+        for left, group, right, phonemes in _BY_NEXT[padded[i]][padded[i + 1]]:
             if (
                 padded.startswith(group, i)
-                and left.search(padded, 0, i)
-                and right.match(padded, i + len(group))
+                and (left is None or left.search(padded, 0, i))
+                and (right is None or right.match(padded, i + len(group)))
             ):
                 out.extend((i - 1, p) for p in phonemes)
                 i += len(group)
@@ -208,12 +241,10 @@ def _stem_end(letters: str) -> int:
     end = len(letters)
     for _ in range(2):
         for suffix in _SUFFIXES:
+            if not letters.endswith(suffix, 0, end):
+                continue
             stem = letters[: end - len(suffix)]
-            if (
-                letters[:end].endswith(suffix)
-                and len(stem) >= 3
-                and any(c in "aeiouy" for c in stem)
-            ):
+            if len(stem) >= 3 and any(c in "aeiouy" for c in stem):
                 end -= len(suffix)
                 break
     return end
