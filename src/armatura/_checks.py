@@ -2,10 +2,11 @@
 input is validated): messages say which argument, what was expected and what came in.
 
 Arrays: :data:`Float`, :func:`as_float`, :func:`finite`, :func:`as_quat`, :func:`as_vec3`,
-:func:`broadcast`. Numbers: :func:`positive` (arguments), :func:`number` (values of a parsed
-JSON or TOML document, named by their JSON pointer; :class:`PointerError`). Poses and
-figures: :func:`check_positions`, :func:`check_parents`, :func:`check_names`. Pictures and
-files: :func:`check_size`, :func:`check_suffix`.
+:func:`broadcast`, :func:`check_out` (a numpy-style ``out=`` buffer). Numbers:
+:func:`positive` (arguments), :func:`number` (values of a parsed JSON or TOML document,
+named by their JSON pointer; :class:`PointerError`). Poses and figures:
+:func:`check_positions`, :func:`check_parents`, :func:`check_names`. Pictures and files:
+:func:`check_size`, :func:`check_suffix`.
 """
 
 from __future__ import annotations
@@ -62,6 +63,29 @@ def broadcast(name: str, *arrays: Any) -> tuple[int, ...]:
     except ValueError as exc:
         shapes = ", ".join(str(np.shape(a)) for a in arrays)
         raise ValidationError(f"{name}: batch shapes do not broadcast: {shapes}") from exc
+
+
+def check_out(
+    out: object,
+    shape: tuple[int, ...],
+    dtype: Any,
+    inputs: Sequence[np.ndarray | None],
+    apart: str = "the inputs (it overlaps one)",
+) -> None:
+    """An ``out=`` buffer: an ndarray of ``shape`` and ``dtype``, C-contiguous, writeable and
+    sharing no memory with any of ``inputs`` (``apart`` ends that message);
+    ValidationError otherwise."""
+    kind = np.dtype(dtype)
+    if not isinstance(out, np.ndarray):
+        raise ValidationError(f"out: expected a numpy array, got {type(out).__name__}")
+    if out.shape != shape or out.dtype != kind:
+        raise ValidationError(
+            f"out: expected a {kind} array of shape {shape}, got {out.dtype} {out.shape}"
+        )
+    if not out.flags.c_contiguous or not out.flags.writeable:
+        raise ValidationError("out: expected a C-contiguous, writeable array")
+    if any(x is not None and np.may_share_memory(out, x) for x in inputs):
+        raise ValidationError(f"out: expected an array apart from {apart}")
 
 
 def _is_number(value: object) -> TypeGuard[SupportsFloat]:

@@ -271,9 +271,7 @@ def test_aligned_tables() -> None:
     got = _kernels.flat_aligned(source)
     assert got.ctypes.data % _kernels.ALIGN == 0
     assert np.array_equal(got, np.ascontiguousarray(source).reshape(-1))
-    assert _kernels.flat_aligned(got) is not None and np.shares_memory(
-        _kernels.flat_aligned(got), got
-    )
+    assert np.shares_memory(_kernels.flat_aligned(got), got)  # already aligned: no copy
     assert _kernels.flat_aligned(np.arange(5), np.float64).dtype == np.float64
 
 

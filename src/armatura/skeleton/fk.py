@@ -13,7 +13,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 import armatura._kernels as _kernels
-from armatura._checks import Float, as_float, broadcast
+from armatura._checks import Float, as_float, broadcast, check_out
 from armatura.errors import ValidationError
 from armatura.math import quat, transform
 from armatura.skeleton.pose import Pose
@@ -118,7 +118,8 @@ def local_to_model(
     if out is None:
         result = np.empty((n, j_count, 4, 4))
     else:
-        _check_out(out, (*batch, j_count, 4, 4), pose)
+        arrays = (pose.rotation, pose.translation, pose.scale)
+        check_out(out, (*batch, j_count, 4, 4), np.float64, arrays, "the pose (it overlaps it)")
         result = out.reshape(n, j_count, 4, 4)
     if not _compiled(skeleton.parents, n, rotation, translation, scale, result, out is None):
         for start in range(0, n, BLOCK):  # blocks of frames, not a loop per frame
@@ -154,21 +155,6 @@ def _compiled(
     _kernels.run(family, "local_to_model", work, par, *flats, stream,
                  fresh=(out,) if fresh else ())  # fmt: skip
     return True
-
-
-def _check_out(out: object, shape: tuple[int, ...], pose: Pose) -> None:
-    """``out=`` of :func:`local_to_model`: a float64 ndarray of ``shape``, C-contiguous,
-    writeable and apart from the pose's arrays; ValidationError otherwise."""
-    if not isinstance(out, np.ndarray):
-        raise ValidationError(f"out: expected a numpy array, got {type(out).__name__}")
-    if out.shape != shape or out.dtype != np.float64:
-        raise ValidationError(
-            f"out: expected a float64 array of shape {shape}, got {out.dtype} {out.shape}"
-        )
-    if not out.flags.c_contiguous or not out.flags.writeable:
-        raise ValidationError("out: expected a C-contiguous, writeable array")
-    if any(np.may_share_memory(out, a) for a in (pose.rotation, pose.translation, pose.scale)):
-        raise ValidationError("out: expected an array apart from the pose (it overlaps it)")
 
 
 def model_positions(skeleton: Skeleton, pose: Pose | None = None) -> Float:

@@ -19,6 +19,7 @@ import scipy.sparse
 from numpy.typing import ArrayLike, NDArray
 
 from armatura._checks import Float, as_float
+from armatura._checks import check_out as checked_out
 from armatura.errors import ArmaturaWarning, ValidationError
 
 #: glTF 2.0, "Skinned Mesh Attributes": the validator's threshold on ``|sum - 1|`` is 2e-7
@@ -198,21 +199,10 @@ def skin_inputs(
 
 
 def check_out(out: Any, kind: np.dtype[Any], inp: SkinInputs) -> None:
-    """``out=`` of a skinning function: an ndarray of the positions' shape ``(*batch, V, 3)``
-    and dtype ``kind``, C-contiguous, writeable and apart from the inputs; ValidationError
-    otherwise."""
+    """``out=`` of a skinning function: :func:`armatura._checks.check_out` of the positions'
+    shape ``(*batch, V, 3)`` and dtype ``kind``, apart from the inputs."""
     shape = (*inp.batch, inp.positions.shape[-2], 3)
-    if not isinstance(out, np.ndarray):
-        raise ValidationError(f"out: expected a numpy array, got {type(out).__name__}")
-    if out.shape != shape or out.dtype != kind:
-        raise ValidationError(
-            f"out: expected a {kind} array of shape {shape}, got {out.dtype} {out.shape}"
-        )
-    if not out.flags.c_contiguous or not out.flags.writeable:
-        raise ValidationError("out: expected a C-contiguous, writeable array")
-    inputs = (inp.positions, inp.palette, inp.weights, inp.normals)
-    if any(x is not None and np.may_share_memory(out, x) for x in inputs):
-        raise ValidationError("out: expected an array apart from the inputs (it overlaps one)")
+    checked_out(out, shape, kind, (inp.positions, inp.palette, inp.weights, inp.normals))
 
 
 def out_dtype(dtype: object) -> np.dtype[Any]:
